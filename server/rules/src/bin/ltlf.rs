@@ -1,0 +1,236 @@
+//! `ltlf`: compile LTLf formulas to DFAs and monitor traces (the formats are relied on by
+//! other tools; see the crate README in the issue / DESIGN.md §4).
+//!
+//! * `ltlf dfa FORMULA [--format json|dot]`
+//! * `ltlf monitor FORMULA --traces FILE [--weight W]`
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use rulesim_rules::{CompileOptions, Dfa, Formula, Rule};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "ltlf", version, about = "LTLf -> DFA compiler and rule monitor (Spot syntax)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Compile FORMULA to a minimal complete DFA and print it.
+    Dfa {
+        /// The formula, in Spot's infix syntax.
+        formula: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Json)]
+        format: Format,
+    },
+    /// Run the rule monitor of FORMULA over traces (one JSON array of steps per line).
+    Monitor {
+        /// The formula, in Spot's infix syntax.
+        formula: String,
+        /// File with one trace per line: a JSON array of steps, each an object atom -> bool.
+        #[arg(long)]
+        traces: PathBuf,
+        /// Penalty per violation (<= 0).
+        #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
+        weight: f64,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Json,
+    Dot,
+}
+
+fn parse_formula(text: &str) -> Result<Formula> {
+    Formula::parse(text).with_context(|| format!("cannot parse formula {text:?}"))
+}
+
+fn json_str(s: &str) -> String {
+    serde_json::to_string(s).expect("strings serialise")
+}
+
+fn dfa_json(d: &Dfa) -> String {
+    let atoms: Vec<String> = d.atoms().iter().map(|a| json_str(&a.to_string())).collect();
+    let list = |v: Vec<u32>| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut tr = String::new();
+    for q in 0..d.num_states() {
+        for l in 0..d.num_letters() {
+            if !tr.is_empty() {
+                tr.push_str(", ");
+            }
+            let _ = write!(tr, "[{}, {}, {}]", q, l, d.step(q, l));
+        }
+    }
+    format!(
+        "{{\"atoms\": [{}], \"states\": {}, \"initial\": {}, \"accepting\": [{}], \"dead\": [{}], \"safety\": {}, \"transitions\": [{}]}}",
+        atoms.join(", "),
+        d.num_states(),
+        d.initial(),
+        list(d.accepting_states()),
+        list(d.dead_states()),
+        d.is_safety(),
+        tr
+    )
+}
+
+fn letter_label(d: &Dfa, l: u64) -> String {
+    if d.num_atoms() == 0 {
+        return "1".into();
+    }
+    d.atoms()
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            if l >> i & 1 == 1 {
+                a.to_string()
+            } else {
+                format!("!{a}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" & ")
+}
+
+fn dfa_dot(d: &Dfa) -> String {
+    let mut s = String::from("digraph dfa {\n  rankdir=LR;\n  node [shape=circle];\n  start [shape=point];\n  start -> 0;\n");
+    for q in 0..d.num_states() {
+        let shape = if d.accepts_end(q) {
+            "doublecircle"
+        } else {
+            "circle"
+        };
+        let label = if d.is_dead(q) {
+            format!("{q} (dead)")
+        } else {
+            q.to_string()
+        };
+        let _ = writeln!(s, "  {q} [shape={shape}, label={}];", json_str(&label));
+    }
+    for q in 0..d.num_states() {
+        // Group letters by target, targets in ascending order.
+        let mut by_target: std::collections::BTreeMap<u32, Vec<u64>> = Default::default();
+        for l in 0..d.num_letters() {
+            by_target.entry(d.step(q, l)).or_default().push(l);
+        }
+        for (t, ls) in by_target {
+            let label = if ls.len() as u64 == d.num_letters() {
+                "1".to_string()
+            } else {
+                ls.iter()
+                    .map(|&l| letter_label(d, l))
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            };
+            let _ = writeln!(s, "  {q} -> {t} [label={}];", json_str(&label));
+        }
+    }
+    s.push_str("}\n");
+    s
+}
+
+fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
+    let value: serde_json::Value = serde_json::from_str(line)
+        .map_err(|e| anyhow!("line {lineno}: malformed trace: {e}"))?;
+    let steps = value.as_array().ok_or_else(|| {
+        anyhow!("line {lineno}: malformed trace: expected a JSON array of steps")
+    })?;
+    let mon = rule.monitor();
+    let mut state = mon.initial_state();
+    let mut penalties = Vec::with_capacity(steps.len());
+    for (si, step) in steps.iter().enumerate() {
+        let obj = step.as_object().ok_or_else(|| {
+            anyhow!(
+                "line {lineno}: step {}: malformed step: expected a JSON object mapping atoms to booleans",
+                si + 1
+            )
+        })?;
+        let mut letter = 0u64;
+        for (i, a) in rule.atoms().iter().enumerate() {
+            let key = a.to_string();
+            match obj.get(&key) {
+                Some(serde_json::Value::Bool(b)) => letter |= (*b as u64) << i,
+                Some(other) => bail!(
+                    "line {lineno}: step {}: atom `{key}` has value {other}, expected true or false",
+                    si + 1
+                ),
+                None => bail!("line {lineno}: step {}: no value for atom `{key}`", si + 1),
+            }
+        }
+        penalties.push(mon.step(&mut state, letter));
+    }
+    let fin = mon.final_transit(&state);
+    let ps: Vec<String> = penalties
+        .iter()
+        .map(|p| serde_json::to_string(p).expect("finite"))
+        .collect();
+    Ok(format!(
+        "{{\"penalties\": [{}], \"violations\": {}, \"final_penalty\": {}}}",
+        ps.join(", "),
+        state.violations,
+        serde_json::to_string(&fin).expect("finite")
+    ))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let options = CompileOptions::default();
+    let out = match cli.cmd {
+        Cmd::Dfa { formula, format } => {
+            let f = parse_formula(&formula)?;
+            let d = Dfa::compile(&f, &options).context("cannot compile formula")?;
+            match format {
+                Format::Json => dfa_json(&d) + "\n",
+                Format::Dot => dfa_dot(&d),
+            }
+        }
+        Cmd::Monitor {
+            formula,
+            traces,
+            weight,
+        } => {
+            let f = parse_formula(&formula)?;
+            let rule = Rule::new("formula", f, weight, &options)?;
+            let text = std::fs::read_to_string(&traces)
+                .with_context(|| format!("cannot read traces file {}", traces.display()))?;
+            let mut out = String::new();
+            for (i, line) in text.lines().enumerate() {
+                if line.trim().is_empty() {
+                    continue;
+                }
+                let l = monitor_line(&rule, line, i + 1)
+                    .with_context(|| format!("in {}", traces.display()))?;
+                out.push_str(&l);
+                out.push('\n');
+            }
+            out
+        }
+    };
+    let stdout = std::io::stdout();
+    let mut lock = stdout.lock();
+    lock.write_all(out.as_bytes())?;
+    lock.flush()?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ltlf: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,969 @@
+//! LTLf -> minimal complete DFA, by formula progression with normalisation, then minimisation.
+//!
+//! # Construction
+//!
+//! 1. The formula is put in negation normal form (NNF) over the operators
+//!    `& | X X[!] F G U R W M` and literals, with two extra propositions: `end` (the remaining
+//!    suffix is empty) and `more` (it is not). Sub-formulas are hash-consed in an arena.
+//! 2. A *residual* (an automaton state) is a positive boolean combination of *elements* (literals,
+//!    `end`, `more` and temporal sub-formulas), kept as a canonical DNF: a sorted antichain of
+//!    sorted cubes, with absorption, `a & !a` cubes removed and `end & C` reduced to `end` or
+//!    `false` by the end check of `C`. Only existing sub-formulas ever occur, so there are
+//!    finitely many residuals and the exploration terminates.
+//! 3. Each element has an *expansion*: a list of (guard, next) pairs, where the guard is a cube
+//!    of literals over the current letter and `next` is the residual that the rest of the trace
+//!    must satisfy. This is the LTLf unfolding (`G φ = φ & X G φ` with `G` true on the empty
+//!    suffix, `F φ = φ | X[!] F φ`, weak `X φ` leaves `φ | end`, strong `X[!] φ` leaves
+//!    `φ & more`, ...). The successor of a residual on a letter is the disjunction of the nexts
+//!    of the satisfied pairs; it is computed once per block of letters that satisfy the same
+//!    pairs, by splitting on atom bits.
+//! 4. A residual accepts the end of the trace when its *end check* holds: `end`, `G`, `W`, `R`
+//!    and weak `X` true; `more`, literals, `F`, `U`, `M` and strong `X[!]` false
+//!    (DESIGN.md §4). For the initial state that is the end check on the formula itself.
+//! 5. The reachable DFA is minimised with Moore's partition refinement, renumbered in BFS order
+//!    from the initial state (so the result is canonical), and each state is labelled dead (no
+//!    accepting state reachable) and accepting-at-end.
+
+use crate::formula::{Atom, Formula};
+use std::collections::HashMap;
+use std::rc::Rc;
+use thiserror::Error;
+
+/// Limits that guard the compiler against blow-up.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CompileOptions {
+    /// Largest number of automaton states explored before minimisation.
+    pub max_states: usize,
+    /// Largest number of distinct atoms (the transition table has `2^atoms` columns).
+    pub max_atoms: usize,
+    /// Largest number of cubes in one residual or pairs in one expansion.
+    pub max_terms: usize,
+}
+
+impl Default for CompileOptions {
+    fn default() -> Self {
+        CompileOptions {
+            max_states: 10_000,
+            max_atoms: 16,
+            max_terms: 100_000,
+        }
+    }
+}
+
+/// Why a formula could not be compiled.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+pub enum CompileError {
+    /// Exploration reached more states than [`CompileOptions::max_states`].
+    #[error(
+        "the automaton has more than {limit} states (the state limit); simplify the rule or raise max_states"
+    )]
+    StateLimit {
+        /// The limit that was exceeded.
+        limit: usize,
+    },
+    /// The formula has more atoms than [`CompileOptions::max_atoms`].
+    #[error("the formula has {count} distinct atoms, more than the limit of {limit}")]
+    TooManyAtoms {
+        /// Atoms in the formula.
+        count: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A residual formula or an expansion grew beyond [`CompileOptions::max_terms`].
+    #[error("a residual formula grew beyond {limit} terms (the term limit); simplify the rule or raise max_terms")]
+    TermLimit {
+        /// The limit that was exceeded.
+        limit: usize,
+    },
+}
+
+/// A minimal, complete deterministic automaton over the valuations of a formula's atoms.
+///
+/// Letters are bit masks: bit `i` is the value of `atoms()[i]`. The initial state is `0` and
+/// states are numbered in breadth-first order (letters ascending) from it, so two equivalent
+/// formulas over the same atoms compile to identical automata.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Dfa {
+    atoms: Vec<Atom>,
+    n_atoms: u32,
+    trans: Vec<u32>,
+    accepting: Vec<bool>,
+    dead: Vec<bool>,
+    safety: bool,
+}
+
+impl Dfa {
+    /// Compiles `formula` with Spot's finite-trace semantics and the end acceptance of
+    /// DESIGN.md §4.
+    pub fn compile(formula: &Formula, options: &CompileOptions) -> Result<Dfa, CompileError> {
+        let atoms = formula.atoms();
+        if atoms.len() > options.max_atoms || atoms.len() > 63 {
+            return Err(CompileError::TooManyAtoms {
+                count: atoms.len(),
+                limit: options.max_atoms.min(63),
+            });
+        }
+        let mut b = Builder::new(atoms.len() as u32, options.clone());
+        let root = b.nnf(formula, false, &atoms);
+        let (trans, accepting) = b.explore(root)?;
+        Ok(minimise(atoms, &trans, &accepting))
+    }
+
+    /// The atoms, in letter-bit order.
+    pub fn atoms(&self) -> &[Atom] {
+        &self.atoms
+    }
+
+    /// Index (letter bit) of the atom `name` with placeholder `placeholder`, if the formula has it.
+    pub fn atom_index(&self, name: &str, placeholder: Option<u32>) -> Option<usize> {
+        self.atoms
+            .iter()
+            .position(|a| a.name == name && a.placeholder == placeholder)
+    }
+
+    /// Number of atoms `n`; letters are `0..2^n`.
+    pub fn num_atoms(&self) -> u32 {
+        self.n_atoms
+    }
+
+    /// Number of letters, `2^num_atoms()`.
+    pub fn num_letters(&self) -> u64 {
+        1u64 << self.n_atoms
+    }
+
+    /// Number of states.
+    pub fn num_states(&self) -> u32 {
+        self.accepting.len() as u32
+    }
+
+    /// The initial state (always 0).
+    pub fn initial(&self) -> u32 {
+        0
+    }
+
+    /// The successor of `state` on `letter`. Bits of `letter` beyond the atoms are ignored.
+    ///
+    /// # Panics
+    /// If `state` is not a state of this automaton.
+    #[inline]
+    pub fn step(&self, state: u32, letter: u64) -> u32 {
+        let mask = (1u64 << self.n_atoms) - 1;
+        self.trans[((state as usize) << self.n_atoms) | (letter & mask) as usize]
+    }
+
+    /// The flat transition table, indexed `state * 2^n + letter`.
+    pub fn transition_table(&self) -> &[u32] {
+        &self.trans
+    }
+
+    /// True when no accepting state is reachable from `state` (every continuation violates).
+    pub fn is_dead(&self, state: u32) -> bool {
+        self.dead[state as usize]
+    }
+
+    /// True when the trace read so far (since the start or a reset) satisfies the formula,
+    /// i.e. the end of the trace is accepted in `state`.
+    pub fn accepts_end(&self, state: u32) -> bool {
+        self.accepting[state as usize]
+    }
+
+    /// True when the language is prefix-closed (every non-dead state accepts the end).
+    ///
+    /// The empty trace counts: a rule whose initial state rejects the end (such as `a`) is not
+    /// a safety rule.
+    pub fn is_safety(&self) -> bool {
+        self.safety
+    }
+
+    /// The accepting states, ascending.
+    pub fn accepting_states(&self) -> Vec<u32> {
+        (0..self.num_states())
+            .filter(|&q| self.accepting[q as usize])
+            .collect()
+    }
+
+    /// The dead states, ascending (at most one, as the automaton is minimal).
+    pub fn dead_states(&self) -> Vec<u32> {
+        (0..self.num_states())
+            .filter(|&q| self.dead[q as usize])
+            .collect()
+    }
+
+    /// The state reached from the initial state by `word`.
+    pub fn run(&self, word: &[u64]) -> u32 {
+        word.iter().fold(self.initial(), |q, &l| self.step(q, l))
+    }
+
+    /// Whether the finite trace `word` satisfies the formula (without resets).
+    pub fn accepts(&self, word: &[u64]) -> bool {
+        self.accepts_end(self.run(word))
+    }
+}
+
+type NodeId = u32;
+type Cube = Vec<NodeId>;
+type Dnf = Vec<Cube>;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+struct Guard {
+    pos: u64,
+    neg: u64,
+}
+
+const TOP: Guard = Guard { pos: 0, neg: 0 };
+
+type Pairs = Vec<(Guard, Dnf)>;
+
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+enum Node {
+    True,
+    False,
+    Lit(u32, bool),
+    End,
+    More,
+    And(Vec<NodeId>),
+    Or(Vec<NodeId>),
+    X(NodeId),
+    Sx(NodeId),
+    F(NodeId),
+    G(NodeId),
+    U(NodeId, NodeId),
+    R(NodeId, NodeId),
+    W(NodeId, NodeId),
+    M(NodeId, NodeId),
+}
+
+struct Builder {
+    n_atoms: u32,
+    opts: CompileOptions,
+    nodes: Vec<Node>,
+    index: HashMap<Node, NodeId>,
+    dnf_memo: HashMap<NodeId, Rc<Dnf>>,
+    exp_memo: HashMap<NodeId, Rc<Pairs>>,
+    cube_memo: HashMap<Cube, Rc<Pairs>>,
+    end_id: NodeId,
+    more_id: NodeId,
+}
+
+fn dnf_true() -> Dnf {
+    vec![Vec::new()]
+}
+
+fn is_subset(small: &[NodeId], big: &[NodeId]) -> bool {
+    let mut j = 0;
+    for &x in small {
+        while j < big.len() && big[j] < x {
+            j += 1;
+        }
+        if j == big.len() || big[j] != x {
+            return false;
+        }
+        j += 1;
+    }
+    true
+}
+
+impl Builder {
+    fn new(n_atoms: u32, opts: CompileOptions) -> Self {
+        let mut b = Builder {
+            n_atoms,
+            opts,
+            nodes: Vec::new(),
+            index: HashMap::new(),
+            dnf_memo: HashMap::new(),
+            exp_memo: HashMap::new(),
+            cube_memo: HashMap::new(),
+            end_id: 0,
+            more_id: 0,
+        };
+        b.end_id = b.mk(Node::End);
+        b.more_id = b.mk(Node::More);
+        b
+    }
+
+    fn mk(&mut self, n: Node) -> NodeId {
+        if let Some(&id) = self.index.get(&n) {
+            return id;
+        }
+        let id = self.nodes.len() as NodeId;
+        self.nodes.push(n.clone());
+        self.index.insert(n, id);
+        id
+    }
+
+    fn mk_junction(&mut self, conj: bool, parts: Vec<NodeId>) -> NodeId {
+        let (unit, zero) = if conj {
+            (Node::True, Node::False)
+        } else {
+            (Node::False, Node::True)
+        };
+        let mut flat = Vec::new();
+        for p in parts {
+            match &self.nodes[p as usize] {
+                n if *n == unit => {}
+                n if *n == zero => return self.mk(zero),
+                Node::And(cs) if conj => flat.extend(cs.iter().copied()),
+                Node::Or(cs) if !conj => flat.extend(cs.iter().copied()),
+                _ => flat.push(p),
+            }
+        }
+        flat.sort_unstable();
+        flat.dedup();
+        match flat.len() {
+            0 => self.mk(unit),
+            1 => flat[0],
+            _ => self.mk(if conj {
+                Node::And(flat)
+            } else {
+                Node::Or(flat)
+            }),
+        }
+    }
+
+    fn is_const(&self, id: NodeId, value: bool) -> bool {
+        self.nodes[id as usize] == if value { Node::True } else { Node::False }
+    }
+
+    /// Negation normal form of `f` (negated when `neg`), with sound constant folding only.
+    fn nnf(&mut self, f: &Formula, neg: bool, atoms: &[Atom]) -> NodeId {
+        use Formula as Fo;
+        match f {
+            Fo::Const(b) => self.mk(if *b != neg { Node::True } else { Node::False }),
+            Fo::Atom(a) => {
+                let i = atoms.binary_search(a).expect("atom collected") as u32;
+                self.mk(Node::Lit(i, !neg))
+            }
+            Fo::Not(g) => self.nnf(g, !neg, atoms),
+            Fo::And(a, b) | Fo::Or(a, b) => {
+                let conj = matches!(f, Fo::And(..)) != neg;
+                let x = self.nnf(a, neg, atoms);
+                let y = self.nnf(b, neg, atoms);
+                self.mk_junction(conj, vec![x, y])
+            }
+            Fo::Implies(a, b) => {
+                // a -> b == !a | b ; negated: a & !b
+                let x = self.nnf(a, !neg, atoms);
+                let y = self.nnf(b, neg, atoms);
+                self.mk_junction(neg, vec![x, y])
+            }
+            Fo::Equiv(a, b) | Fo::Xor(a, b) => {
+                // a <-> b == (a & b) | (!a & !b); a xor b == (a & !b) | (!a & b)
+                let equiv = matches!(f, Fo::Equiv(..)) != neg;
+                let pa = self.nnf(a, false, atoms);
+                let na = self.nnf(a, true, atoms);
+                let pb = self.nnf(b, false, atoms);
+                let nb = self.nnf(b, true, atoms);
+                let (l, r) = if equiv {
+                    (
+                        self.mk_junction(true, vec![pa, pb]),
+                        self.mk_junction(true, vec![na, nb]),
+                    )
+                } else {
+                    (
+                        self.mk_junction(true, vec![pa, nb]),
+                        self.mk_junction(true, vec![na, pb]),
+                    )
+                };
+                self.mk_junction(false, vec![l, r])
+            }
+            Fo::Next(g) | Fo::StrongNext(g) => {
+                let strong = matches!(f, Fo::StrongNext(..)) != neg;
+                let c = self.nnf(g, neg, atoms);
+                if strong {
+                    if self.is_const(c, false) {
+                        return c;
+                    }
+                    self.mk(Node::Sx(c))
+                } else {
+                    if self.is_const(c, true) {
+                        return c;
+                    }
+                    self.mk(Node::X(c))
+                }
+            }
+            Fo::Finally(g) | Fo::Globally(g) => {
+                let glob = matches!(f, Fo::Globally(..)) != neg;
+                let c = self.nnf(g, neg, atoms);
+                if glob {
+                    if self.is_const(c, true) {
+                        return c;
+                    }
+                    self.mk(Node::G(c))
+                } else {
+                    if self.is_const(c, false) {
+                        return c;
+                    }
+                    self.mk(Node::F(c))
+                }
+            }
+            Fo::Until(a, b) | Fo::Release(a, b) | Fo::WeakUntil(a, b) | Fo::StrongRelease(a, b) => {
+                let x = self.nnf(a, neg, atoms);
+                let y = self.nnf(b, neg, atoms);
+                // Duals: !(a U b) = !a R !b, !(a W b) = !a M !b.
+                let kind = match (f, neg) {
+                    (Fo::Until(..), false) | (Fo::Release(..), true) => 'U',
+                    (Fo::Release(..), false) | (Fo::Until(..), true) => 'R',
+                    (Fo::WeakUntil(..), false) | (Fo::StrongRelease(..), true) => 'W',
+                    _ => 'M',
+                };
+                match kind {
+                    'U' if self.is_const(y, false) => y,
+                    'M' if self.is_const(y, false) => y,
+                    'R' if self.is_const(y, true) => y,
+                    'W' if self.is_const(y, true) => y,
+                    'U' => self.mk(Node::U(x, y)),
+                    'R' => self.mk(Node::R(x, y)),
+                    'W' => self.mk(Node::W(x, y)),
+                    _ => self.mk(Node::M(x, y)),
+                }
+            }
+        }
+    }
+
+    /// End check of an element: its value on the empty suffix.
+    fn elem_end(&self, id: NodeId) -> bool {
+        match self.nodes[id as usize] {
+            Node::End | Node::X(_) | Node::G(_) | Node::R(..) | Node::W(..) | Node::True => true,
+            _ => false,
+        }
+    }
+
+    fn dnf_end(&self, d: &Dnf) -> bool {
+        d.iter().any(|c| c.iter().all(|&e| self.elem_end(e)))
+    }
+
+    fn check_terms(&self, n: usize) -> Result<(), CompileError> {
+        if n > self.opts.max_terms {
+            Err(CompileError::TermLimit {
+                limit: self.opts.max_terms,
+            })
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Canonical form of a DNF: normalised cubes, absorption, sorted.
+    fn canon(&self, cubes: Vec<Cube>) -> Result<Dnf, CompileError> {
+        let mut out: Vec<Cube> = Vec::with_capacity(cubes.len());
+        'cubes: for mut c in cubes {
+            c.sort_unstable();
+            c.dedup();
+            if c.binary_search(&self.end_id).is_ok() {
+                // end & C == end when C holds on the empty suffix, false otherwise.
+                if c.iter().all(|&e| self.elem_end(e)) {
+                    out.push(vec![self.end_id]);
+                }
+                continue;
+            }
+            for &e in &c {
+                if let Node::Lit(a, true) = self.nodes[e as usize] {
+                    if let Some(&ne) = self.index.get(&Node::Lit(a, false)) {
+                        if c.binary_search(&ne).is_ok() {
+                            continue 'cubes;
+                        }
+                    }
+                }
+            }
+            out.push(c);
+        }
+        out.sort_unstable_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
+        out.dedup();
+        let mut kept: Vec<Cube> = Vec::with_capacity(out.len());
+        for c in out {
+            if !kept.iter().any(|k| is_subset(k, &c)) {
+                kept.push(c);
+            }
+        }
+        self.check_terms(kept.len())?;
+        Ok(kept)
+    }
+
+    fn dnf_and(&self, a: &Dnf, b: &Dnf) -> Result<Dnf, CompileError> {
+        if a.is_empty() || b.is_empty() {
+            return Ok(Vec::new());
+        }
+        self.check_terms(a.len() * b.len())?;
+        let mut cubes = Vec::with_capacity(a.len() * b.len());
+        for x in a {
+            for y in b {
+                let mut c = x.clone();
+                c.extend_from_slice(y);
+                cubes.push(c);
+            }
+        }
+        self.canon(cubes)
+    }
+
+    fn dnf_or(&self, a: &Dnf, b: &Dnf) -> Result<Dnf, CompileError> {
+        let mut cubes = a.clone();
+        cubes.extend(b.iter().cloned());
+        self.canon(cubes)
+    }
+
+    fn dnf(&mut self, id: NodeId) -> Result<Rc<Dnf>, CompileError> {
+        if let Some(d) = self.dnf_memo.get(&id) {
+            return Ok(d.clone());
+        }
+        let d = match self.nodes[id as usize].clone() {
+            Node::True => dnf_true(),
+            Node::False => Vec::new(),
+            Node::And(cs) => {
+                let mut acc = dnf_true();
+                for c in cs {
+                    let dc = self.dnf(c)?;
+                    acc = self.dnf_and(&acc, &dc)?;
+                }
+                acc
+            }
+            Node::Or(cs) => {
+                let mut acc = Vec::new();
+                for c in cs {
+                    let dc = self.dnf(c)?;
+                    acc = self.dnf_or(&acc, &dc)?;
+                }
+                acc
+            }
+            _ => vec![vec![id]],
+        };
+        let d = Rc::new(d);
+        self.dnf_memo.insert(id, d.clone());
+        Ok(d)
+    }
+
+    /// Drops false nexts, merges equal guards, removes pairs subsumed by a weaker guard with a
+    /// weaker next.
+    fn norm_pairs(&self, mut pairs: Pairs) -> Result<Pairs, CompileError> {
+        pairs.retain(|(_, n)| !n.is_empty());
+        pairs.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut merged: Pairs = Vec::with_capacity(pairs.len());
+        for (g, n) in pairs {
+            match merged.last_mut() {
+                Some((lg, ln)) if *lg == g => {
+                    let m = self.dnf_or(ln, &n)?;
+                    *ln = m;
+                }
+                _ => merged.push((g, n)),
+            }
+        }
+        if merged.len() <= 512 {
+            let implies = |strong: &Dnf, weak: &Dnf| {
+                strong.iter().all(|c| weak.iter().any(|w| is_subset(w, c)))
+            };
+            let mut keep = vec![true; merged.len()];
+            for i in 0..merged.len() {
+                for j in 0..merged.len() {
+                    if i == j || !keep[j] {
+                        continue;
+                    }
+                    let (gi, ni) = &merged[i];
+                    let (gj, nj) = &merged[j];
+                    // pair i is redundant when pair j fires whenever i does and covers its next.
+                    if gj.pos & !gi.pos == 0 && gj.neg & !gi.neg == 0 && implies(ni, nj) {
+                        keep[i] = false;
+                        break;
+                    }
+                }
+            }
+            let mut k = keep.iter();
+            merged.retain(|_| *k.next().expect("same length"));
+        }
+        self.check_terms(merged.len())?;
+        Ok(merged)
+    }
+
+    fn prod(&self, a: &Pairs, b: &Pairs) -> Result<Pairs, CompileError> {
+        self.check_terms(a.len() * b.len())?;
+        let mut out = Vec::with_capacity(a.len() * b.len());
+        for (ga, na) in a {
+            for (gb, nb) in b {
+                let g = Guard {
+                    pos: ga.pos | gb.pos,
+                    neg: ga.neg | gb.neg,
+                };
+                if g.pos & g.neg != 0 {
+                    continue;
+                }
+                let n = self.dnf_and(na, nb)?;
+                if !n.is_empty() {
+                    out.push((g, n));
+                }
+            }
+        }
+        self.norm_pairs(out)
+    }
+
+    fn union(&self, a: &Pairs, b: &Pairs) -> Result<Pairs, CompileError> {
+        let mut out = a.clone();
+        out.extend(b.iter().cloned());
+        self.norm_pairs(out)
+    }
+
+    fn exp_cube(&mut self, cube: &Cube) -> Result<Rc<Pairs>, CompileError> {
+        if let Some(p) = self.cube_memo.get(cube) {
+            return Ok(p.clone());
+        }
+        let mut acc: Pairs = vec![(TOP, dnf_true())];
+        for &e in cube {
+            let pe = self.exp(e)?;
+            acc = self.prod(&acc, &pe)?;
+            if acc.is_empty() {
+                break;
+            }
+        }
+        let acc = Rc::new(acc);
+        self.cube_memo.insert(cube.clone(), acc.clone());
+        Ok(acc)
+    }
+
+    fn exp_dnf(&mut self, d: &Dnf) -> Result<Pairs, CompileError> {
+        let mut out = Vec::new();
+        for c in d {
+            let p = self.exp_cube(c)?;
+            out.extend(p.iter().cloned());
+        }
+        self.norm_pairs(out)
+    }
+
+    fn exp_node(&mut self, id: NodeId) -> Result<Pairs, CompileError> {
+        let d = self.dnf(id)?;
+        self.exp_dnf(&d)
+    }
+
+    /// Expansion of an element: (guard on the current letter, residual for the rest).
+    fn exp(&mut self, id: NodeId) -> Result<Rc<Pairs>, CompileError> {
+        if let Some(p) = self.exp_memo.get(&id) {
+            return Ok(p.clone());
+        }
+        let me: Pairs = vec![(TOP, vec![vec![id]])];
+        let p = match self.nodes[id as usize].clone() {
+            Node::True => vec![(TOP, dnf_true())],
+            Node::False | Node::End => Vec::new(),
+            Node::More => vec![(TOP, dnf_true())],
+            Node::Lit(a, pos) => {
+                let bit = 1u64 << a;
+                let g = if pos {
+                    Guard { pos: bit, neg: 0 }
+                } else {
+                    Guard { pos: 0, neg: bit }
+                };
+                vec![(g, dnf_true())]
+            }
+            Node::And(_) | Node::Or(_) => self.exp_node(id)?,
+            Node::X(c) => {
+                let d = self.dnf(c)?;
+                let n = self.dnf_or(&d, &vec![vec![self.end_id]])?;
+                vec![(TOP, n)]
+            }
+            Node::Sx(c) => {
+                let d = self.dnf(c)?;
+                let n = self.dnf_and(&d, &vec![vec![self.more_id]])?;
+                self.norm_pairs(vec![(TOP, n)])?
+            }
+            Node::F(c) => {
+                let e = self.exp_node(c)?;
+                self.union(&e, &me)?
+            }
+            Node::G(c) => {
+                let e = self.exp_node(c)?;
+                self.prod(&e, &me)?
+            }
+            Node::U(a, b) | Node::W(a, b) => {
+                let eb = self.exp_node(b)?;
+                let ea = self.exp_node(a)?;
+                let stay = self.prod(&ea, &me)?;
+                self.union(&eb, &stay)?
+            }
+            Node::R(a, b) | Node::M(a, b) => {
+                let eb = self.exp_node(b)?;
+                let ea = self.exp_node(a)?;
+                let either = self.union(&ea, &me)?;
+                self.prod(&eb, &either)?
+            }
+        };
+        let p = Rc::new(p);
+        self.exp_memo.insert(id, p.clone());
+        Ok(p)
+    }
+
+    /// Breadth-first exploration of the residuals reachable from `root`.
+    /// Returns the flat transition table and the end acceptance of every state.
+    fn explore(&mut self, root: NodeId) -> Result<(Vec<u32>, Vec<bool>), CompileError> {
+        let letters = 1usize << self.n_atoms;
+        let init = (*self.dnf(root)?).clone();
+        let mut states: Vec<Dnf> = vec![init.clone()];
+        let mut index: HashMap<Dnf, u32> = HashMap::new();
+        index.insert(init, 0);
+        let mut trans: Vec<u32> = Vec::new();
+        let mut s = 0;
+        while s < states.len() {
+            let pairs = self.exp_dnf(&states[s].clone())?;
+            let mut row = vec![0u32; letters];
+            let mut memo: HashMap<Vec<u32>, u32> = HashMap::new();
+            let all: Vec<u32> = (0..pairs.len() as u32).collect();
+            let mut ctx = Fill {
+                pairs: &pairs,
+                row: &mut row,
+                memo: &mut memo,
+                states: &mut states,
+                index: &mut index,
+            };
+            self.fill(&mut ctx, all, self.n_atoms as i32 - 1, 0)?;
+            trans.extend_from_slice(&row);
+            s += 1;
+        }
+        let accepting = states.iter().map(|d| self.dnf_end(d)).collect();
+        Ok((trans, accepting))
+    }
+
+    /// Fills `row[base .. base + 2^(bit+1)]`, where `live` are the pairs whose guards agree with
+    /// the letter bits above `bit` already fixed in `base`.
+    fn fill(
+        &self,
+        ctx: &mut Fill<'_>,
+        live: Vec<u32>,
+        bit: i32,
+        base: usize,
+    ) -> Result<(), CompileError> {
+        let low: u64 = if bit < 0 {
+            0
+        } else {
+            (1u64 << (bit + 1)) - 1
+        };
+        let splits = live.iter().any(|&i| {
+            let g = ctx.pairs[i as usize].0;
+            (g.pos | g.neg) & low != 0
+        });
+        if !splits {
+            let target = match ctx.memo.get(&live) {
+                Some(&t) => t,
+                None => {
+                    let mut cubes = Vec::new();
+                    for &i in &live {
+                        cubes.extend(ctx.pairs[i as usize].1.iter().cloned());
+                    }
+                    let next = self.canon(cubes)?;
+                    let t = match ctx.index.get(&next) {
+                        Some(&t) => t,
+                        None => {
+                            if ctx.states.len() >= self.opts.max_states {
+                                return Err(CompileError::StateLimit {
+                                    limit: self.opts.max_states,
+                                });
+                            }
+                            let t = ctx.states.len() as u32;
+                            ctx.states.push(next.clone());
+                            ctx.index.insert(next, t);
+                            t
+                        }
+                    };
+                    ctx.memo.insert(live, t);
+                    t
+                }
+            };
+            let len = (low + 1) as usize;
+            ctx.row[base..base + len].fill(target);
+            return Ok(());
+        }
+        let b = 1u64 << bit;
+        let one: Vec<u32> = live
+            .iter()
+            .copied()
+            .filter(|&i| ctx.pairs[i as usize].0.neg & b == 0)
+            .collect();
+        let zero: Vec<u32> = live
+            .into_iter()
+            .filter(|&i| ctx.pairs[i as usize].0.pos & b == 0)
+            .collect();
+        self.fill(ctx, one, bit - 1, base | b as usize)?;
+        self.fill(ctx, zero, bit - 1, base)
+    }
+}
+
+struct Fill<'a> {
+    pairs: &'a Pairs,
+    row: &'a mut Vec<u32>,
+    memo: &'a mut HashMap<Vec<u32>, u32>,
+    states: &'a mut Vec<Dnf>,
+    index: &'a mut HashMap<Dnf, u32>,
+}
+
+/// Moore partition refinement, BFS renumbering from state 0, dead states and safety.
+fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
+    let n_atoms = atoms.len() as u32;
+    let letters = 1usize << n_atoms;
+    let n = accepting.len();
+    let mut class: Vec<u32> = accepting.iter().map(|&a| a as u32).collect();
+    let mut count = usize::MAX;
+    loop {
+        let mut ids: HashMap<Vec<u32>, u32> = HashMap::new();
+        let mut next = vec![0u32; n];
+        let mut sig = Vec::with_capacity(letters + 1);
+        for q in 0..n {
+            sig.clear();
+            sig.push(class[q]);
+            sig.extend(
+                trans[q * letters..(q + 1) * letters]
+                    .iter()
+                    .map(|&t| class[t as usize]),
+            );
+            let fresh = ids.len() as u32;
+            next[q] = *ids.entry(sig.clone()).or_insert(fresh);
+        }
+        let c = ids.len();
+        class = next;
+        if c == count {
+            break;
+        }
+        count = c;
+    }
+    // BFS renumbering from the class of the initial state.
+    let mut repr: Vec<Option<usize>> = vec![None; count];
+    for q in 0..n {
+        if repr[class[q] as usize].is_none() {
+            repr[class[q] as usize] = Some(q);
+        }
+    }
+    let mut order: Vec<u32> = Vec::with_capacity(count); // new id -> class
+    let mut new_id: Vec<u32> = vec![u32::MAX; count]; // class -> new id
+    new_id[class[0] as usize] = 0;
+    order.push(class[0]);
+    let mut head = 0;
+    while head < order.len() {
+        let q = repr[order[head] as usize].expect("class has a member");
+        for l in 0..letters {
+            let c = class[trans[q * letters + l] as usize] as usize;
+            if new_id[c] == u32::MAX {
+                new_id[c] = order.len() as u32;
+                order.push(c as u32);
+            }
+        }
+        head += 1;
+    }
+    let m = order.len();
+    let mut mtrans = vec![0u32; m * letters];
+    let mut macc = vec![false; m];
+    for (i, &c) in order.iter().enumerate() {
+        let q = repr[c as usize].expect("class has a member");
+        macc[i] = accepting[q];
+        for l in 0..letters {
+            mtrans[i * letters + l] = new_id[class[trans[q * letters + l] as usize] as usize];
+        }
+    }
+    // Dead states: no accepting state reachable (backward fixpoint).
+    let mut alive = macc.clone();
+    let succ: Vec<Vec<u32>> = (0..m)
+        .map(|q| {
+            let mut s = mtrans[q * letters..(q + 1) * letters].to_vec();
+            s.sort_unstable();
+            s.dedup();
+            s
+        })
+        .collect();
+    loop {
+        let mut changed = false;
+        for q in 0..m {
+            if !alive[q] && succ[q].iter().any(|&t| alive[t as usize]) {
+                alive[q] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let dead: Vec<bool> = alive.iter().map(|a| !a).collect();
+    let safety = (0..m).all(|q| dead[q] || macc[q]);
+    Dfa {
+        atoms,
+        n_atoms,
+        trans: mtrans,
+        accepting: macc,
+        dead,
+        safety,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dfa(s: &str) -> Dfa {
+        Dfa::compile(&Formula::parse(s).unwrap(), &CompileOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn g_a_has_two_states_and_is_safety() {
+        let d = dfa("G a");
+        assert_eq!(d.num_states(), 2);
+        assert!(d.accepts_end(0));
+        assert_eq!(d.step(0, 1), 0);
+        assert_eq!(d.step(0, 0), 1);
+        assert!(d.is_dead(1));
+        assert!(d.is_safety());
+    }
+
+    #[test]
+    fn f_a_is_not_safety_and_rejects_the_empty_trace() {
+        let d = dfa("F a");
+        assert_eq!(d.num_states(), 2);
+        assert!(!d.accepts_end(0));
+        assert!(!d.is_dead(0));
+        assert!(d.accepts(&[0, 1]));
+        assert!(!d.accepts(&[0, 0]));
+        assert!(!d.is_safety());
+        assert!(d.dead_states().is_empty());
+    }
+
+    #[test]
+    fn weak_and_strong_next_at_the_last_position() {
+        let weak = dfa("X a");
+        assert!(weak.accepts_end(0), "empty trace: weak next holds");
+        assert!(weak.accepts(&[0]));
+        assert!(weak.accepts(&[0, 1]));
+        assert!(!weak.accepts(&[0, 0]));
+        let strong = dfa("X[!] a");
+        assert!(!strong.accepts_end(0));
+        assert!(!strong.accepts(&[0]));
+        assert!(strong.accepts(&[0, 1]));
+        assert!(dfa("!X a") == dfa("X[!] !a"));
+    }
+
+    #[test]
+    fn equivalent_formulas_compile_identically() {
+        assert_eq!(dfa("G(a -> X b)"), dfa("!F(a & X[!] !b)"));
+        assert_eq!(dfa("a U b"), dfa("!(!a R !b)"));
+        assert_eq!(dfa("a W b"), dfa("b R (a | b)"));
+        assert_eq!(dfa("a M b"), dfa("b U (a & b)"));
+    }
+
+    #[test]
+    fn limits_give_clear_errors() {
+        let f = Formula::parse("G(a -> X X X X X b)").unwrap();
+        let tight = CompileOptions {
+            max_states: 3,
+            ..CompileOptions::default()
+        };
+        let e = Dfa::compile(&f, &tight).unwrap_err();
+        assert_eq!(e, CompileError::StateLimit { limit: 3 });
+        assert!(e.to_string().contains("state limit"));
+        let atoms = CompileOptions {
+            max_atoms: 1,
+            ..CompileOptions::default()
+        };
+        let e = Dfa::compile(&Formula::parse("a & b").unwrap(), &atoms).unwrap_err();
+        assert_eq!(e, CompileError::TooManyAtoms { count: 2, limit: 1 });
+    }
+
+    #[test]
+    fn constants() {
+        let t = dfa("true");
+        assert_eq!(t.num_states(), 1);
+        assert!(t.accepts_end(0) && t.is_safety());
+        let f = dfa("false");
+        assert_eq!(f.num_states(), 1);
+        assert!(f.is_dead(0));
+        let gf = dfa("G false");
+        assert_eq!(gf.num_states(), 2);
+        assert!(gf.accepts_end(0) && gf.is_dead(1));
+    }
+}
