@@ -1,0 +1,386 @@
+//! The reference acceptance cases (shared/reference/acceptance-cases.md): rule monitors,
+//! the zipper rule and multi-agent instantiation. Penalty weight -1 throughout.
+
+use rulesim_rules::{CompileOptions, MonitorError, MonitorState, Rule, RuleInstances};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+fn rule(f: &str) -> Rule {
+    Rule::parse("rule", f, -1.0, &CompileOptions::default()).unwrap()
+}
+
+/// A step given as the set of true atoms (by name, no placeholders); every other atom of the
+/// rule is false.
+fn step_of(rule: &Rule, true_atoms: &[&str]) -> BTreeMap<String, bool> {
+    for t in true_atoms {
+        assert!(
+            rule.atoms().iter().any(|a| a.to_string() == *t),
+            "atom {t} not in rule"
+        );
+    }
+    rule.atoms()
+        .iter()
+        .map(|a| (a.name.clone(), true_atoms.contains(&a.name.as_str())))
+        .collect()
+}
+
+struct Run {
+    penalties: Vec<f64>,
+    violations: Vec<u32>,
+    state: MonitorState,
+}
+
+fn run(rule: &Rule, steps: &[&[&str]]) -> Run {
+    run_from(rule, rule.initial_state(), steps)
+}
+
+fn run_from(rule: &Rule, mut state: MonitorState, steps: &[&[&str]]) -> Run {
+    let mut penalties = Vec::new();
+    let mut violations = Vec::new();
+    for s in steps {
+        let v = step_of(rule, s);
+        penalties.push(rule.step(&mut state, &v, &[]).unwrap());
+        violations.push(state.violations);
+    }
+    Run {
+        penalties,
+        violations,
+        state,
+    }
+}
+
+const T: &[&str] = &["label"];
+const F: &[&str] = &[];
+
+#[test]
+fn g_label_true_then_false() {
+    let r = rule("G label");
+    assert_eq!(run(&r, &[T, F]).penalties, [0.0, -1.0]);
+}
+
+#[test]
+fn g_label_counts_repeated_violations() {
+    let r = rule("G label");
+    assert_eq!(run(&r, &[T, T, F, T, F, T]).violations, [0, 0, 1, 1, 2, 2]);
+}
+
+#[test]
+fn f_label_never_true_pays_at_the_end() {
+    let r = rule("F label");
+    let out = run(&r, &[F, F]);
+    assert_eq!(out.penalties, [0.0, 0.0]);
+    assert_eq!(r.final_transit(&out.state), -1.0);
+}
+
+#[test]
+fn f_label_true_once() {
+    let r = rule("F label");
+    let out = run(&r, &[T]);
+    assert_eq!(out.penalties, [0.0]);
+    assert_eq!(r.final_transit(&out.state), 0.0);
+    let out = run(&r, &[F, T, T, F]);
+    assert_eq!(out.penalties, [0.0; 4]);
+    assert_eq!(r.final_transit(&out.state), 0.0, "it held once");
+}
+
+#[test]
+fn f_g_a() {
+    let r = rule("F (G a)");
+    let out = run(&r, &[&[], &[]]);
+    assert_eq!(r.final_transit(&out.state), -1.0);
+    let out = run(&r, &[&["a"], &["a"]]);
+    assert_eq!(out.penalties, [0.0, 0.0]);
+    assert_eq!(r.final_transit(&out.state), 0.0);
+    let out = run_from(&r, out.state, &[&[]]);
+    assert_eq!(out.penalties, [0.0]);
+    assert_eq!(r.final_transit(&out.state), -1.0);
+}
+
+#[test]
+fn g_not_label() {
+    let r = rule("G !label");
+    assert_eq!(run(&r, &[T]).penalties, [-1.0]);
+}
+
+#[test]
+fn tautologies_never_pay() {
+    for f in ["G true", "G !false"] {
+        let r = rule(f);
+        let mut s = r.initial_state();
+        assert_eq!(r.final_transit(&s), 0.0, "{f} on the empty trace");
+        for _ in 0..5 {
+            assert_eq!(r.step_letter(&mut s, 0), 0.0, "{f}");
+            assert_eq!(r.final_transit(&s), 0.0, "{f}");
+        }
+        assert_eq!(s.violations, 0);
+    }
+}
+
+#[test]
+fn contradictions_pay_every_step() {
+    for f in ["G false", "G !true"] {
+        let r = rule(f);
+        let mut s = r.initial_state();
+        for i in 1..=5 {
+            assert_eq!(r.step_letter(&mut s, 0), -1.0, "{f}");
+            assert_eq!(s.violations, i);
+        }
+    }
+}
+
+#[test]
+fn missing_label_is_an_error_naming_it() {
+    let r = rule("G label");
+    let mut s = r.initial_state();
+    let empty: BTreeMap<String, bool> = BTreeMap::new();
+    let e = r.step(&mut s, &empty, &[]).unwrap_err();
+    assert_eq!(
+        e,
+        MonitorError::MissingAtom {
+            atom: "label".into(),
+            agent: None
+        }
+    );
+    assert!(e.to_string().contains("`label`"), "{e}");
+}
+
+#[test]
+fn g_not_a_and_b() {
+    let r = rule("G(!(a & b))");
+    let out = run(&r, &[&["a"], &["a", "b"], &["b"], &["a", "b"], &["a", "b"], &[]]);
+    assert_eq!(out.penalties, [0.0, -1.0, 0.0, -1.0, -1.0, 0.0]);
+    assert_eq!(r.final_transit(&out.state), 0.0);
+}
+
+#[test]
+fn weak_next_holds_at_the_last_position() {
+    let r = rule("G(a -> X b)");
+    let out = run(&r, &[&["a"]]);
+    assert_eq!(out.penalties, [0.0]);
+    assert_eq!(r.final_transit(&out.state), 0.0);
+}
+
+#[test]
+fn strong_next_fails_at_the_last_position() {
+    let r = rule("G(a -> X[!] b)");
+    let out = run(&r, &[&["a"]]);
+    assert_eq!(out.penalties, [0.0]);
+    assert_eq!(r.final_transit(&out.state), -1.0);
+}
+
+#[test]
+fn empty_trace_end_check() {
+    // G, W, R and weak X obligations hold on the empty trace; F, U, M, strong X and atoms not.
+    for (f, pays) in [
+        ("G p", false),
+        ("F p", true),
+        ("p W q", false),
+        ("p R q", false),
+        ("X p", false),
+        ("p U q", true),
+        ("p M q", true),
+        ("X[!] p", true),
+        ("p", true),
+        ("!p", true),
+        ("!X p", true),
+        ("!F p", false),
+    ] {
+        let r = rule(f);
+        let expected = if pays { -1.0 } else { 0.0 };
+        assert_eq!(r.final_transit(&r.initial_state()), expected, "{f}");
+    }
+}
+
+// ---------------------------------------------------------------- zipper
+
+const ZIPPER: &str = "(in_direct_front#0 & !merged_ego & (in_direct_front#0 | merged#0) U merged_ego) -> G(merged_ego & merged#0 -> !in_direct_front#0)";
+
+/// Runs the zipper rule for one other agent (id 7) over steps written as
+/// (merged_ego, merged#0, in_direct_front#0) strings like "FFT".
+fn zipper(steps: &[&str]) -> (Vec<f64>, f64) {
+    let r = Arc::new(rule(ZIPPER));
+    assert_eq!(r.placeholders(), 1);
+    let mut inst = RuleInstances::new(r);
+    inst.sync_agents(&[7]);
+    let mut pens = Vec::new();
+    for s in steps {
+        let b: Vec<bool> = s.chars().map(|c| c == 'T').collect();
+        let v = |name: &str, agent: Option<u32>| -> Option<bool> {
+            match (name, agent) {
+                ("merged_ego", None) => Some(b[0]),
+                ("merged", Some(7)) => Some(b[1]),
+                ("in_direct_front", Some(7)) => Some(b[2]),
+                _ => None,
+            }
+        };
+        pens.push(inst.step(&v).unwrap());
+    }
+    (pens, inst.final_transit())
+}
+
+#[test]
+fn zipper_same_lane_vehicle_merges_first_and_ego_follows_directly() {
+    let (p, fin) = zipper(&["FFT", "FTF", "TTT"]);
+    assert_eq!(p, [0.0, 0.0, -1.0], "violation at step 3");
+    // After the reset nothing has been read: the zipper rule holds on the empty remainder.
+    assert_eq!(fin, 0.0);
+}
+
+#[test]
+fn zipper_other_lane_vehicle_came_in_between() {
+    let (p, fin) = zipper(&["FFT", "FTF", "FTF", "TTF"]);
+    assert_eq!(p, [0.0; 4]);
+    assert_eq!(fin, 0.0);
+}
+
+#[test]
+fn zipper_not_directly_in_front_at_the_start() {
+    let (p, fin) = zipper(&["FFF", "FFT", "FTT", "TTT"]);
+    assert_eq!(p, [0.0; 4]);
+    assert_eq!(fin, 0.0);
+}
+
+#[test]
+fn zipper_lane_change_then_directly_behind_again() {
+    let (p, fin) = zipper(&["FFT", "FTT", "FTF", "TTF", "TTT"]);
+    assert_eq!(p, [0.0, 0.0, 0.0, 0.0, -1.0], "violation at step 5");
+    assert_eq!(fin, 0.0);
+}
+
+#[test]
+fn zipper_rule_compiles_to_a_small_safety_automaton() {
+    let r = rule(ZIPPER);
+    assert_eq!(r.dfa().num_states(), 5);
+    assert_eq!(r.dfa().dead_states().len(), 1);
+    // Violations of the zipper rule are visible on prefixes: it never pays a final penalty.
+    assert!(r.is_safety());
+}
+
+// ---------------------------------------------------------------- multi-agent
+
+#[test]
+fn two_placeholders_two_agents_give_two_ordered_instances() {
+    let r = Arc::new(rule("G (a#0 & b#1)"));
+    assert_eq!(r.placeholders(), 2);
+    let mut inst = RuleInstances::new(r);
+    let s = inst.sync_agents(&[2, 1]);
+    assert_eq!(s.created, 2);
+    let tuples: Vec<&[u32]> = inst.instances().iter().map(|i| i.tuple()).collect();
+    assert_eq!(tuples, [&[1, 2][..], &[2, 1][..]]);
+    // a(1) & b(2) true, a(2) false: only instance (1,2) holds.
+    let v = |name: &str, agent: Option<u32>| -> Option<bool> {
+        match (name, agent?) {
+            ("a", 1) => Some(true),
+            ("a", 2) => Some(false),
+            ("b", _) => Some(true),
+            _ => None,
+        }
+    };
+    assert_eq!(inst.step(&v).unwrap(), -1.0);
+    assert_eq!(inst.instances()[0].last_penalty(), 0.0);
+    assert_eq!(inst.instances()[1].last_penalty(), -1.0);
+    assert_eq!(inst.instances()[1].violations(), 1);
+}
+
+#[test]
+fn single_placeholder_label_of_agent_one() {
+    let r = Arc::new(rule("G label#0"));
+    let mut inst = RuleInstances::new(r);
+    inst.sync_agents(&[1]);
+    assert_eq!(inst.len(), 1);
+    for (value, expected) in [(true, 0.0), (false, -1.0)] {
+        let v = move |name: &str, agent: Option<u32>| {
+            (name == "label" && agent == Some(1)).then_some(value)
+        };
+        assert_eq!(inst.step(&v).unwrap(), expected);
+    }
+}
+
+#[test]
+fn removed_agent_instances_are_dropped_without_penalty() {
+    let r = Arc::new(rule("G behind#0"));
+    let mut inst = RuleInstances::new(r);
+    inst.sync_agents(&[1, 2]);
+    let all_behind = |name: &str, agent: Option<u32>| (name == "behind" && agent.is_some()).then_some(true);
+    assert_eq!(inst.step(&all_behind).unwrap(), 0.0);
+    let s = inst.sync_agents(&[1]);
+    assert_eq!((s.created, s.dropped), (0, 1));
+    assert_eq!(inst.len(), 1);
+    assert_eq!(inst.instances()[0].tuple(), &[1]);
+    // Agent 2 has no labels any more: that is fine, its instance is gone.
+    let only_1 = |name: &str, agent: Option<u32>| (name == "behind" && agent == Some(1)).then_some(true);
+    assert_eq!(inst.step(&only_1).unwrap(), 0.0);
+    assert_eq!(inst.final_transit(), 0.0);
+    assert_eq!(inst.total_violations(), 0);
+}
+
+#[test]
+fn sync_keeps_states_of_remaining_agents_and_starts_new_ones_fresh() {
+    let r = Arc::new(rule("G label#0"));
+    let mut inst = RuleInstances::new(r.clone());
+    inst.sync_agents(&[3, 5]);
+    let bad_for_3 = |name: &str, agent: Option<u32>| {
+        (name == "label").then_some(agent != Some(3))
+    };
+    assert_eq!(inst.step(&bad_for_3).unwrap(), -1.0);
+    let s = inst.sync_agents(&[1, 3, 5, 9]);
+    assert_eq!((s.created, s.dropped), (2, 0));
+    let v: Vec<(u32, u32)> = inst
+        .instances()
+        .iter()
+        .map(|i| (i.tuple()[0], i.violations()))
+        .collect();
+    assert_eq!(v, [(1, 0), (3, 1), (5, 0), (9, 0)]);
+    // A missing label of a present agent is an error naming atom and agent; nothing moves.
+    let before = inst.states();
+    let no_9 = |name: &str, agent: Option<u32>| (name == "label" && agent != Some(9)).then_some(true);
+    let e = inst.step(&no_9).unwrap_err();
+    assert_eq!(
+        e,
+        MonitorError::MissingAtom {
+            atom: "label".into(),
+            agent: Some(9)
+        }
+    );
+    assert_eq!(inst.states(), before);
+    // Rule without placeholders: exactly one instance whatever the agents.
+    let mut plain = RuleInstances::new(Arc::new(rule("G a")));
+    assert_eq!(plain.len(), 1);
+    plain.sync_agents(&[1, 2, 3]);
+    assert_eq!(plain.len(), 1);
+    assert!(plain.instances()[0].tuple().is_empty());
+}
+
+#[test]
+fn fast_path_equals_valuation_path() {
+    let r = Arc::new(rule(ZIPPER));
+    let mut a = RuleInstances::new(r.clone());
+    let mut b = RuleInstances::new(r.clone());
+    a.sync_agents(&[1, 2, 3]);
+    b.sync_agents(&[1, 2, 3]);
+    let idx = |n: &str, k: Option<u32>| r.dfa().atom_index(n, k).unwrap();
+    let (ego, merged, front) = (
+        idx("merged_ego", None),
+        idx("merged", Some(0)),
+        idx("in_direct_front", Some(0)),
+    );
+    for t in 0..12u32 {
+        let val = |name: &str, agent: Option<u32>| -> Option<bool> {
+            Some(match (name, agent) {
+                ("merged_ego", None) => t >= 6,
+                ("merged", Some(x)) => t >= 2 * x,
+                ("in_direct_front", Some(x)) => (t + x) % 3 == 0,
+                _ => return None,
+            })
+        };
+        let pa = a.step(&val).unwrap();
+        let pb = b.step_with(|tuple| {
+            let x = tuple[0];
+            ((t >= 6) as u64) << ego
+                | ((t >= 2 * x) as u64) << merged
+                | (((t + x) % 3 == 0) as u64) << front
+        });
+        assert_eq!(pa, pb, "tick {t}");
+        assert_eq!(a.states(), b.states());
+    }
+}
