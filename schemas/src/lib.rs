@@ -1,0 +1,23 @@
+//! `rulesim-schemas`: the data formats every other rulesim crate agrees on.
+//!
+//! Owns: the map file and scenario file formats (TOML, versioned, with source spans so that
+//! validation errors can name file, line and column), the ego action vocabulary, the binary
+//! recording format (framed bincode, readable up to the last complete frame), and the episode
+//! result type. Parsing and encoding live here because they *are* the format; there is no
+//! simulation logic here.
+//!
+//! May depend on: no project crate (external: serde, serde_spanned, toml, bincode, thiserror).
+
+pub mod action;
+pub mod map;
+pub mod recording;
+pub mod result;
+pub mod scenario;
+pub mod source;
+
+pub use action::{EgoAction, MacroAction};
+pub use map::{LaneSpec, MapFile};
+pub use recording::{Recording, RecordingError, RecordingHeader, TickRecord};
+pub use result::{EpisodeResult, Outcome};
+pub use scenario::{AgentSpec, BehaviorSpec, GoalSpec, ScenarioFile, StartSpec};
+pub use source::{FormatError, LineCol, SourceText};

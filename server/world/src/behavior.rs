@@ -1,0 +1,392 @@
+//! The other agents' behavior, after BARK's `BehaviorMobilRuleBased`: IDM longitudinal control,
+//! MOBIL lane-change decisions with a gap filter, and lane tracking (pure pursuit on the
+//! tracked corridor's reference line).
+//!
+//! Parameters default to the paper's (DESIGN.md §2). The IDM acceleration is clamped to
+//! [`IDM_ACCEL_BOUNDS`] = [-5, 8] m/s², BARK's bounds.
+
+use rulesim_schemas::BehaviorSpec;
+
+/// Clamp range of the IDM acceleration (m/s²), BARK's bounds.
+pub const IDM_ACCEL_BOUNDS: (f64, f64) = (-5.0, 8.0);
+/// The ego's desired velocity for its gap-keeping macro action (m/s).
+pub const EGO_DESIRED_SPEED: f64 = 14.0;
+/// Smallest gap used in the IDM interaction term, so overlapping vehicles brake hard instead
+/// of dividing by zero (m).
+pub const MIN_IDM_GAP: f64 = 0.01;
+
+/// IDM parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdmParams {
+    /// Desired velocity v0 (m/s).
+    pub v0: f64,
+    /// Maximum acceleration a (m/s²).
+    pub a_max: f64,
+    /// Desired time headway T (s).
+    pub headway: f64,
+    /// Comfortable deceleration b (m/s², positive).
+    pub b_comf: f64,
+    /// Minimum gap s0 (m).
+    pub s0: f64,
+    /// Exponent δ.
+    pub delta: f64,
+}
+
+impl Default for IdmParams {
+    fn default() -> Self {
+        Self {
+            v0: 10.0,
+            a_max: 1.7,
+            headway: 2.5,
+            b_comf: 2.0,
+            s0: 2.0,
+            delta: 4.0,
+        }
+    }
+}
+
+/// MOBIL and lane-change filter parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MobilParams {
+    /// Politeness p.
+    pub politeness: f64,
+    /// Safe deceleration b_safe (m/s², positive): the new follower may not have to brake harder.
+    pub b_safe: f64,
+    /// Acceleration threshold a_thr (m/s²).
+    pub a_thr: f64,
+    /// Filter: minimum gap behind to the new follower (m), plus `time_gap` times its speed.
+    pub min_rear_gap: f64,
+    /// Filter: minimum gap ahead to the new leader (m), plus `time_gap` times own speed.
+    pub min_front_gap: f64,
+    /// Filter: time gap (s).
+    pub time_gap: f64,
+}
+
+impl Default for MobilParams {
+    fn default() -> Self {
+        Self {
+            politeness: 0.0,
+            b_safe: 4.0,
+            a_thr: 0.2,
+            min_rear_gap: 0.5,
+            min_front_gap: 1.0,
+            time_gap: 0.5,
+        }
+    }
+}
+
+/// All behavior parameters of one agent.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BehaviorParams {
+    /// Longitudinal model.
+    pub idm: IdmParams,
+    /// Lateral decisions.
+    pub mobil: MobilParams,
+    /// Standard deviation of a per-step acceleration noise (uniform, zero mean), m/s².
+    pub accel_noise_std: f64,
+}
+
+impl BehaviorParams {
+    /// The paper's defaults with a scenario's overrides applied; `ego` selects the ego's
+    /// default desired velocity (14 m/s) instead of the others' (10 m/s).
+    pub fn from_spec(spec: &BehaviorSpec, ego: bool) -> Self {
+        let d = Self::default();
+        let pick = |o: Option<f64>, dflt: f64| o.unwrap_or(dflt);
+        let v0_default = if ego { EGO_DESIRED_SPEED } else { d.idm.v0 };
+        Self {
+            idm: IdmParams {
+                v0: pick(spec.v0, v0_default),
+                a_max: pick(spec.a_max, d.idm.a_max),
+                headway: pick(spec.headway, d.idm.headway),
+                b_comf: pick(spec.b_comf, d.idm.b_comf),
+                s0: pick(spec.s0, d.idm.s0),
+                delta: pick(spec.delta, d.idm.delta),
+            },
+            mobil: MobilParams {
+                politeness: pick(spec.politeness, d.mobil.politeness),
+                b_safe: pick(spec.b_safe, d.mobil.b_safe),
+                a_thr: pick(spec.a_thr, d.mobil.a_thr),
+                min_rear_gap: pick(spec.min_rear_gap, d.mobil.min_rear_gap),
+                min_front_gap: pick(spec.min_front_gap, d.mobil.min_front_gap),
+                time_gap: pick(spec.time_gap, d.mobil.time_gap),
+            },
+            accel_noise_std: pick(spec.accel_noise_std, 0.0),
+        }
+    }
+}
+
+/// What is ahead of a vehicle: the bumper-to-bumper gap (m) and the obstacle's speed (m/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lead {
+    /// Bumper-to-bumper gap (m); may be <= 0 when overlapping.
+    pub gap: f64,
+    /// The leader's speed (m/s).
+    pub v: f64,
+}
+
+impl Lead {
+    /// The nearer of two optional leads (by gap).
+    pub fn nearer(a: Option<Lead>, b: Option<Lead>) -> Option<Lead> {
+        match (a, b) {
+            (Some(x), Some(y)) => Some(if y.gap < x.gap { y } else { x }),
+            (x, None) => x,
+            (None, y) => y,
+        }
+    }
+}
+
+/// The desired gap s* = s0 + v T + v Δv / (2 sqrt(a b)) (may be below s0 when approaching
+/// more slowly than the leader, as in the plain formula).
+pub fn idm_desired_gap(p: &IdmParams, v: f64, v_lead: f64) -> f64 {
+    p.s0 + v * p.headway + v * (v - v_lead) / (2.0 * (p.a_max * p.b_comf).sqrt())
+}
+
+/// The plain IDM acceleration a [1 - (v/v0)^δ - (s*/s)²], without clamping.
+pub fn idm_accel_raw(p: &IdmParams, v: f64, lead: Option<Lead>) -> f64 {
+    let free = 1.0 - (v / p.v0).powf(p.delta);
+    let inter = match lead {
+        Some(l) => {
+            let s_star = idm_desired_gap(p, v, l.v);
+            let s = l.gap.max(MIN_IDM_GAP);
+            (s_star / s) * (s_star / s)
+        }
+        None => 0.0,
+    };
+    p.a_max * (free - inter)
+}
+
+/// The IDM acceleration clamped to [`IDM_ACCEL_BOUNDS`].
+pub fn idm_accel(p: &IdmParams, v: f64, lead: Option<Lead>) -> f64 {
+    idm_accel_raw(p, v, lead).clamp(IDM_ACCEL_BOUNDS.0, IDM_ACCEL_BOUNDS.1)
+}
+
+/// The accelerations MOBIL weighs for one candidate lane change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MobilInputs {
+    /// Own acceleration staying in the lane.
+    pub a_self: f64,
+    /// Own acceleration after the change.
+    pub a_self_new: f64,
+    /// The new follower's acceleration now and after the change (None: no new follower).
+    pub new_follower: Option<(f64, f64)>,
+    /// The old follower's acceleration now and after the change (None: no old follower).
+    pub old_follower: Option<(f64, f64)>,
+    /// Gap behind to the new follower (m) and its speed, if any.
+    pub rear: Option<Lead>,
+    /// Gap ahead to the new leader (m), if any.
+    pub front_gap: Option<f64>,
+    /// Own speed (m/s).
+    pub v_self: f64,
+}
+
+/// MOBIL's verdict on one candidate: `Some(incentive)` when the change is safe, passes the gap
+/// filter and its incentive exceeds the threshold; `None` otherwise.
+pub fn mobil_decide(p: &MobilParams, m: &MobilInputs) -> Option<f64> {
+    // gap filter
+    if let Some(r) = m.rear {
+        if r.gap < p.min_rear_gap + p.time_gap * r.v {
+            return None;
+        }
+    }
+    if let Some(g) = m.front_gap {
+        if g < p.min_front_gap + p.time_gap * m.v_self {
+            return None;
+        }
+    }
+    // safety: the new follower must not brake harder than b_safe
+    if let Some((_, after)) = m.new_follower {
+        if after < -p.b_safe {
+            return None;
+        }
+    }
+    let gain_new = m.new_follower.map_or(0.0, |(now, after)| after - now);
+    let gain_old = m.old_follower.map_or(0.0, |(now, after)| after - now);
+    let incentive = m.a_self_new - m.a_self + p.politeness * (gain_new + gain_old);
+    (incentive > p.a_thr).then_some(incentive)
+}
+
+/// Pure-pursuit lane tracking parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackingParams {
+    /// Look-ahead time (s): look-ahead distance = clamp(v * time, min, max).
+    pub lookahead_time: f64,
+    /// Minimum look-ahead distance (m).
+    pub lookahead_min: f64,
+    /// Maximum look-ahead distance (m).
+    pub lookahead_max: f64,
+    /// Steering limit (rad).
+    pub max_steer: f64,
+}
+
+impl Default for TrackingParams {
+    fn default() -> Self {
+        Self {
+            lookahead_time: 1.2,
+            lookahead_min: 6.0,
+            lookahead_max: 25.0,
+            max_steer: 0.6,
+        }
+    }
+}
+
+impl TrackingParams {
+    /// Look-ahead distance at speed `v`.
+    pub fn lookahead(&self, v: f64) -> f64 {
+        (v * self.lookahead_time).clamp(self.lookahead_min, self.lookahead_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const REFERENCE: &str = include_str!("../../../../shared/reference/idm_reference.csv");
+
+    fn reference_rows() -> Vec<Vec<f64>> {
+        REFERENCE
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with("v,"))
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| {
+                l.split(',')
+                    .map(|x| x.trim().parse::<f64>().unwrap())
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn idm_matches_the_reference_csv() {
+        let p = IdmParams::default();
+        let rows = reference_rows();
+        assert!(rows.len() >= 13, "reference rows: {}", rows.len());
+        for r in rows {
+            let (v, v_lead, gap) = (r[0], r[1], r[2]);
+            let lead = Some(Lead { gap, v: v_lead });
+            let s_star = idm_desired_gap(&p, v, v_lead);
+            assert!(
+                (s_star - r[3]).abs() < 1e-6,
+                "s* v={v} vl={v_lead} gap={gap}: {s_star} vs {}",
+                r[3]
+            );
+            let raw = idm_accel_raw(&p, v, lead);
+            assert!(
+                (raw - r[4]).abs() < 1e-6,
+                "acc_idm v={v} vl={v_lead} gap={gap}: {raw} vs {}",
+                r[4]
+            );
+            let free = idm_accel_raw(&p, v, None);
+            assert!((free - r[5]).abs() < 1e-6, "free v={v}: {free} vs {}", r[5]);
+            let clipped = idm_accel(&p, v, lead);
+            assert!(
+                (clipped - r[8]).abs() < 1e-6,
+                "clipped v={v} vl={v_lead} gap={gap}: {clipped} vs {}",
+                r[8]
+            );
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn idm_is_bounded_and_monotone(v in 0.0f64..20.0, vl in 0.0f64..20.0, gap in 0.0f64..200.0, extra in 0.1f64..50.0) {
+            let p = IdmParams::default();
+            let a = idm_accel(&p, v, Some(Lead { gap, v: vl }));
+            prop_assert!((IDM_ACCEL_BOUNDS.0..=IDM_ACCEL_BOUNDS.1).contains(&a));
+            prop_assert!(a <= p.a_max + 1e-12);
+            // a larger gap never makes the vehicle brake harder
+            let a2 = idm_accel(&p, v, Some(Lead { gap: gap + extra, v: vl }));
+            prop_assert!(a2 >= a - 1e-12);
+            // a leader never helps compared with a free road
+            prop_assert!(a <= idm_accel(&p, v, None) + 1e-12);
+        }
+
+        #[test]
+        fn mobil_never_accepts_an_unsafe_change(a_self in -5.0f64..2.0, a_new in -5.0f64..2.0,
+            f_now in -5.0f64..2.0, f_after in -8.0f64..2.0, rear in 0.0f64..40.0, vf in 0.0f64..15.0) {
+            let p = MobilParams::default();
+            let m = MobilInputs { a_self, a_self_new: a_new, new_follower: Some((f_now, f_after)),
+                old_follower: None, rear: Some(Lead { gap: rear, v: vf }), front_gap: None, v_self: 8.0 };
+            if let Some(inc) = mobil_decide(&p, &m) {
+                prop_assert!(f_after >= -p.b_safe);
+                prop_assert!(inc > p.a_thr);
+                prop_assert!(rear >= p.min_rear_gap + p.time_gap * vf);
+            }
+        }
+    }
+
+    #[test]
+    fn mobil_accept_and_reject_cases() {
+        let p = MobilParams::default();
+        let base = MobilInputs {
+            a_self: -2.0,
+            a_self_new: 1.0,
+            new_follower: Some((0.5, -1.0)),
+            old_follower: Some((0.0, 0.5)),
+            rear: Some(Lead { gap: 10.0, v: 8.0 }),
+            front_gap: Some(20.0),
+            v_self: 8.0,
+        };
+        assert_eq!(mobil_decide(&p, &base), Some(3.0));
+        // the new follower would have to brake harder than b_safe
+        assert_eq!(
+            mobil_decide(
+                &p,
+                &MobilInputs {
+                    new_follower: Some((0.5, -4.5)),
+                    ..base
+                }
+            ),
+            None
+        );
+        // not enough incentive
+        assert_eq!(
+            mobil_decide(
+                &p,
+                &MobilInputs {
+                    a_self_new: -1.85,
+                    ..base
+                }
+            ),
+            None
+        );
+        // gap filter: 0.5 m + 0.5 s * 8 m/s = 4.5 m needed behind, 1 m + 4 m ahead
+        assert_eq!(
+            mobil_decide(
+                &p,
+                &MobilInputs {
+                    rear: Some(Lead { gap: 4.4, v: 8.0 }),
+                    ..base
+                }
+            ),
+            None
+        );
+        assert_eq!(
+            mobil_decide(
+                &p,
+                &MobilInputs {
+                    front_gap: Some(4.9),
+                    ..base
+                }
+            ),
+            None
+        );
+        assert!(
+            mobil_decide(
+                &p,
+                &MobilInputs {
+                    front_gap: Some(5.1),
+                    rear: Some(Lead { gap: 4.6, v: 8.0 }),
+                    ..base
+                }
+            )
+            .is_some()
+        );
+        // politeness makes the follower's loss count
+        let polite = MobilParams {
+            politeness: 1.0,
+            ..p
+        };
+        assert_eq!(mobil_decide(&polite, &base), Some(3.0 + (-1.5) + 0.5));
+    }
+}

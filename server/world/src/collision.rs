@@ -1,0 +1,102 @@
+//! Vehicle-vs-vehicle collision and distance with parry2d (f64).
+//!
+//! This is the one boundary between the world's `nalgebra` vectors and parry2d's glam types:
+//! nothing else in the crate touches parry types. Boxes are parry `Cuboid`s placed by a pose
+//! (centre and heading); an axis-aligned bounding-box test runs first.
+
+use parry2d_f64::math::{Pose, Vector};
+use parry2d_f64::query;
+use parry2d_f64::shape::Cuboid;
+
+use crate::geom::box_corners;
+use crate::world::Vehicle;
+
+fn pose(v: &Vehicle) -> Pose {
+    Pose::new(Vector::new(v.state.x, v.state.y), v.state.theta)
+}
+
+fn cuboid(v: &Vehicle) -> Cuboid {
+    Cuboid::new(Vector::new(v.length / 2.0, v.width / 2.0))
+}
+
+/// Conservative radius of a vehicle's box around its centre.
+fn radius(v: &Vehicle) -> f64 {
+    0.5 * (v.length * v.length + v.width * v.width).sqrt()
+}
+
+/// True if the two vehicles' boxes intersect (touching counts).
+pub fn collide(a: &Vehicle, b: &Vehicle) -> bool {
+    let dx = a.state.x - b.state.x;
+    let dy = a.state.y - b.state.y;
+    let r = radius(a) + radius(b);
+    if dx * dx + dy * dy > r * r {
+        return false;
+    }
+    let pos12 = pose(a).inv_mul(&pose(b));
+    query::details::intersection_test_cuboid_cuboid(&pos12, &cuboid(a), &cuboid(b))
+}
+
+/// Distance between the two vehicles' boxes (0 when touching or overlapping).
+pub fn distance(a: &Vehicle, b: &Vehicle) -> f64 {
+    match query::distance(&pose(a), &cuboid(a), &pose(b), &cuboid(b)) {
+        Ok(d) => d.distance,
+        // cuboid-cuboid is always supported; fall back to a corner bound rather than panic
+        Err(_) => {
+            let ca = box_corners(a.state.pos(), a.state.theta, a.length, a.width);
+            let cb = box_corners(b.state.pos(), b.state.theta, b.length, b.width);
+            ca.iter()
+                .flat_map(|p| cb.iter().map(move |q| (p - q).norm()))
+                .fold(f64::INFINITY, f64::min)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::behavior::BehaviorParams;
+    use crate::world::VehicleState;
+    use proptest::prelude::*;
+
+    fn veh(id: u32, x: f64, y: f64, theta: f64) -> Vehicle {
+        Vehicle::new(
+            id,
+            4.0,
+            1.8,
+            VehicleState {
+                x,
+                y,
+                theta,
+                v: 0.0,
+            },
+            BehaviorParams::default(),
+            0,
+            0,
+        )
+    }
+
+    #[test]
+    fn boxes_touch_overlap_and_separate() {
+        let a = veh(1, 0.0, 0.0, 0.0);
+        assert!(collide(&a, &veh(2, 3.9, 0.0, 0.0)));
+        assert!(!collide(&a, &veh(2, 4.1, 0.0, 0.0)));
+        assert!(!collide(&a, &veh(2, 0.0, 1.9, 0.0)));
+        // rotated by 90°: half length 2 along y now
+        assert!(collide(&a, &veh(2, 0.0, 2.8, std::f64::consts::FRAC_PI_2)));
+        assert!(!collide(&a, &veh(2, 0.0, 3.0, std::f64::consts::FRAC_PI_2)));
+        assert!((distance(&a, &veh(2, 6.0, 0.0, 0.0)) - 2.0).abs() < 1e-9);
+        assert_eq!(distance(&a, &veh(2, 1.0, 0.0, 0.0)), 0.0);
+    }
+
+    proptest! {
+        #[test]
+        fn collision_is_symmetric(x in -8.0f64..8.0, y in -4.0f64..4.0, t1 in -3.2f64..3.2, t2 in -3.2f64..3.2) {
+            let a = veh(1, 0.0, 0.0, t1);
+            let b = veh(2, x, y, t2);
+            prop_assert_eq!(collide(&a, &b), collide(&b, &a));
+            let (dab, dba) = (distance(&a, &b), distance(&b, &a));
+            prop_assert!((dab - dba).abs() < 1e-9);
+            prop_assert_eq!(collide(&a, &b), dab <= 1e-9);
+        }
+    }
+}

@@ -1,0 +1,302 @@
+//! Episodes: a world, a goal and limits, the evaluators, and the in-process loop
+//! snapshot -> planner -> action -> step -> evaluate.
+//!
+//! Evaluators, checked after every step in this order (the first that fires ends the episode):
+//! collision (ego box intersects another vehicle's, parry2d), drivable area (ego box not inside
+//! the road polygon), goal (ego box entirely inside the goal polygon), time limit (the tick
+//! reached `max_ticks`). Also recorded, without ending the episode: collisions among the other
+//! vehicles, the minimum gap to the ego's leader, and how many vehicles left at the exit.
+
+use rulesim_schemas::result::EvaluatorData;
+use rulesim_schemas::{EgoAction, MacroAction, Outcome};
+
+use crate::collision::collide;
+use crate::geom::Polygon;
+use crate::world::{StepError, World};
+
+/// Limits of an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EpisodeLimits {
+    /// The episode times out when the tick reaches this.
+    pub max_ticks: u64,
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// The tick after the step.
+    pub tick: u64,
+    /// The state digest after the step.
+    pub digest: u64,
+    /// Set when the step ended the episode.
+    pub outcome: Option<Outcome>,
+}
+
+/// Why an episode step was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EpisodeError {
+    /// The episode has already ended.
+    #[error("the episode already ended ({0})")]
+    Finished(Outcome),
+    /// The world refused the action.
+    #[error(transparent)]
+    Step(#[from] StepError),
+}
+
+/// A planner's failure to decide (ends the episode as aborted).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct PlanError(pub String);
+
+/// An in-process ego planner: decides the ego's action from the current world state.
+pub trait Planner {
+    /// A short name for results and recordings.
+    fn name(&self) -> String;
+    /// The action for the current tick. `seed` is this tick's planner seed
+    /// ([`planner_seed`]), for planners that sample.
+    fn decide(&mut self, world: &World, seed: u64) -> Result<EgoAction, PlanError>;
+}
+
+/// Keeps the current speed in the current lane (macro action `keep_0`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ConstantPlanner;
+
+impl Planner for ConstantPlanner {
+    fn name(&self) -> String {
+        "constant".into()
+    }
+    fn decide(&mut self, _: &World, _: u64) -> Result<EgoAction, PlanError> {
+        Ok(EgoAction::Macro(MacroAction::KeepAccel0))
+    }
+}
+
+/// Gap keeping with IDM at the ego's desired speed (macro action `gap_keeping`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct IdmPlanner;
+
+impl Planner for IdmPlanner {
+    fn name(&self) -> String {
+        "idm".into()
+    }
+    fn decide(&mut self, _: &World, _: u64) -> Result<EgoAction, PlanError> {
+        Ok(EgoAction::Macro(MacroAction::GapKeeping))
+    }
+}
+
+/// The ego driven like the other agents (`BehaviorMobilRuleBased` with the ego's parameters,
+/// desired speed 14 m/s), through raw controls: MOBIL picks a target corridor, which is then
+/// tracked (pure pursuit) until the lateral offset is small; the acceleration is IDM on the
+/// tracked corridor (and, while changing, also to the leader in the lane being left).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MobilPlanner {
+    changing_to: Option<crate::road::CorridorIdx>,
+}
+
+impl Planner for MobilPlanner {
+    fn name(&self) -> String {
+        "mobil".into()
+    }
+    fn decide(&mut self, w: &World, _: u64) -> Result<EgoAction, PlanError> {
+        let i = w.ego_index();
+        let current = w.ego_corridor();
+        if let Some(t) = self.changing_to {
+            let done = w.frame(i, t).d.abs() < crate::world::LANE_CHANGE_DONE_D;
+            // abort while still in the old lane if the target gap closed
+            if done || (current != t && !w.change_safe(i, t)) {
+                self.changing_to = None;
+            }
+        }
+        if self.changing_to.is_none() {
+            self.changing_to = w.mobil(i).filter(|c| *c != current);
+        }
+        let (accel, steer) = match self.changing_to {
+            Some(t) => (
+                w.idm_accel_on(i, t).min(w.idm_accel_leaving(i, current)),
+                w.pursuit(i, t),
+            ),
+            None => (w.idm_accel_on(i, current), w.pursuit(i, current)),
+        };
+        Ok(EgoAction::Raw { accel, steer })
+    }
+}
+
+/// The planner seed of a tick: a splitmix of the episode seed and the tick, so that every
+/// tick's planner stream is fixed by the episode seed alone.
+pub fn planner_seed(episode_seed: u64, tick: u64) -> u64 {
+    let mut d = crate::digest::Digest::new();
+    d.u64(episode_seed);
+    d.u64(tick);
+    d.finish()
+}
+
+/// One episode in progress.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    world: World,
+    goal: Polygon,
+    limits: EpisodeLimits,
+    seed: u64,
+    outcome: Option<Outcome>,
+    reason: Option<String>,
+    eval: EvaluatorData,
+    /// Pairs of other vehicles overlapping at the current tick, ascending.
+    touching: Vec<(u32, u32)>,
+    touching_scratch: Vec<(u32, u32)>,
+}
+
+impl Episode {
+    /// An episode over a world at its initial state.
+    pub fn new(world: World, goal: Polygon, limits: EpisodeLimits, seed: u64) -> Self {
+        let mut e = Self {
+            world,
+            goal,
+            limits,
+            seed,
+            outcome: None,
+            reason: None,
+            eval: EvaluatorData::default(),
+            touching: Vec::new(),
+            touching_scratch: Vec::new(),
+        };
+        e.update_others_collisions();
+        e.eval.others_collisions.clear();
+        e
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The goal region.
+    pub fn goal(&self) -> &Polygon {
+        &self.goal
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> EpisodeLimits {
+        self.limits
+    }
+
+    /// The episode seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The outcome, once the episode ended.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.outcome
+    }
+
+    /// Why the episode was aborted.
+    pub fn reason(&self) -> Option<&str> {
+        self.reason.as_deref()
+    }
+
+    /// Evaluator data so far.
+    pub fn evaluators(&self) -> &EvaluatorData {
+        &self.eval
+    }
+
+    /// Ends the episode as aborted with a reason (keeps an earlier outcome).
+    pub fn abort(&mut self, reason: impl Into<String>) {
+        if self.outcome.is_none() {
+            self.outcome = Some(Outcome::Aborted);
+            self.reason = Some(reason.into());
+        }
+    }
+
+    /// Applies the ego's action for one step and runs the evaluators.
+    pub fn step(&mut self, action: &EgoAction) -> Result<StepReport, EpisodeError> {
+        if let Some(o) = self.outcome {
+            return Err(EpisodeError::Finished(o));
+        }
+        self.world.step(action)?;
+        let tick = self.world.tick();
+        self.evaluate(tick);
+        Ok(StepReport {
+            tick,
+            digest: self.world.digest(),
+            outcome: self.outcome,
+        })
+    }
+
+    fn evaluate(&mut self, tick: u64) {
+        let w = &self.world;
+        let ei = w.ego_index();
+        let ego = &w.vehicles()[ei];
+        let corners = ego.corners();
+        if let Some((_, gap)) = w.leader_on(ei, w.ego_corridor()) {
+            self.eval.min_front_gap_m = Some(self.eval.min_front_gap_m.map_or(gap, |m| m.min(gap)));
+        }
+        self.eval.others_exited = w.exited();
+        let hit = w
+            .vehicles()
+            .iter()
+            .find(|o| o.id != ego.id && collide(ego, o))
+            .map(|o| o.id);
+        if let Some(id) = hit {
+            self.eval.collision = Some((id, tick));
+            self.outcome = Some(Outcome::Collision);
+        } else if !w.road().drivable.contains_convex(&corners) {
+            self.eval.off_road_tick = Some(tick);
+            self.outcome = Some(Outcome::OffRoad);
+        } else if self.goal.contains_convex(&corners) {
+            self.eval.goal_tick = Some(tick);
+            self.outcome = Some(Outcome::Goal);
+        } else if tick >= self.limits.max_ticks {
+            self.outcome = Some(Outcome::Timeout);
+        }
+        self.update_others_collisions();
+    }
+
+    fn update_others_collisions(&mut self) {
+        let w = &self.world;
+        let ego = w.ego_id();
+        let vs = w.vehicles();
+        self.touching_scratch.clear();
+        for (i, a) in vs.iter().enumerate() {
+            if a.id == ego {
+                continue;
+            }
+            for b in &vs[i + 1..] {
+                if b.id != ego && collide(a, b) {
+                    self.touching_scratch.push((a.id, b.id));
+                }
+            }
+        }
+        for &(a, b) in &self.touching_scratch {
+            if self.touching.binary_search(&(a, b)).is_err() {
+                self.eval.others_collisions.push((w.tick(), a, b));
+            }
+        }
+        std::mem::swap(&mut self.touching, &mut self.touching_scratch);
+    }
+
+    /// Runs the episode to its end with an in-process planner; `on_step` sees every applied
+    /// action and its report (for recordings). A planner error or a refused action aborts the
+    /// episode with the reason. `on_step` also sees the world after the step.
+    pub fn run(
+        &mut self,
+        planner: &mut dyn Planner,
+        on_step: &mut dyn FnMut(u64, &EgoAction, &StepReport, &World),
+    ) {
+        while self.outcome.is_none() {
+            let tick = self.world.tick();
+            let action = match planner.decide(&self.world, planner_seed(self.seed, tick)) {
+                Ok(a) => a,
+                Err(e) => {
+                    self.abort(format!(
+                        "planner '{}' failed at tick {tick}: {e}",
+                        planner.name()
+                    ));
+                    break;
+                }
+            };
+            match self.step(&action) {
+                Ok(report) => on_step(tick, &action, &report, &self.world),
+                Err(e) => self.abort(format!("tick {tick}: {e}")),
+            }
+        }
+    }
+}

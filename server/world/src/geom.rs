@@ -1,0 +1,475 @@
+//! Plane geometry on `nalgebra` vectors: polylines with arc length, Frenet projection, simple
+//! polygons (point and polygon containment), oriented boxes.
+
+use nalgebra::Vector2;
+
+/// A point or vector in the plane (metres).
+pub type Vec2 = Vector2<f64>;
+
+/// Frenet coordinates relative to a polyline: arc length `s` and signed lateral offset `d`
+/// (left of the driving direction positive).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Frenet {
+    /// Arc length along the polyline (m); below 0 or above the length when the point lies
+    /// before the first or after the last point (the end segments are extended).
+    pub s: f64,
+    /// Signed lateral offset (m), left positive.
+    pub d: f64,
+    /// Index of the segment the point projects onto.
+    pub seg: usize,
+}
+
+/// A polyline with precomputed cumulative arc length and unit segment directions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polyline {
+    pts: Vec<Vec2>,
+    cum: Vec<f64>,
+    dirs: Vec<Vec2>,
+}
+
+/// Why a polyline could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PolylineError {
+    /// Fewer than two points.
+    #[error("expected at least 2 points, found {0}")]
+    TooFewPoints(usize),
+    /// A coordinate is NaN or infinite.
+    #[error("point {0} is not finite")]
+    NotFinite(usize),
+    /// Two consecutive points coincide.
+    #[error("points {0} and {next} coincide (zero-length segment)", next = .0 + 1)]
+    ZeroLength(usize),
+}
+
+impl Polyline {
+    /// Builds a polyline from at least two distinct consecutive points.
+    pub fn new(pts: Vec<Vec2>) -> Result<Self, PolylineError> {
+        if pts.len() < 2 {
+            return Err(PolylineError::TooFewPoints(pts.len()));
+        }
+        if let Some(i) = pts
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(PolylineError::NotFinite(i));
+        }
+        let mut cum = Vec::with_capacity(pts.len());
+        let mut dirs = Vec::with_capacity(pts.len() - 1);
+        cum.push(0.0);
+        for (i, w) in pts.windows(2).enumerate() {
+            let v = w[1] - w[0];
+            let len = v.norm();
+            if len < 1e-9 {
+                return Err(PolylineError::ZeroLength(i));
+            }
+            dirs.push(v / len);
+            cum.push(cum[i] + len);
+        }
+        Ok(Self { pts, cum, dirs })
+    }
+
+    /// The points.
+    pub fn points(&self) -> &[Vec2] {
+        &self.pts
+    }
+
+    /// Arc length at each point.
+    pub fn cumulative(&self) -> &[f64] {
+        &self.cum
+    }
+
+    /// Total length.
+    pub fn length(&self) -> f64 {
+        self.cum[self.cum.len() - 1]
+    }
+
+    /// Projects a point: the nearest point of the polyline (end segments extended beyond the
+    /// ends), ties broken towards the lower segment index.
+    pub fn project(&self, p: Vec2) -> Frenet {
+        let last = self.dirs.len() - 1;
+        let mut best = Frenet::default();
+        let mut best_dist = f64::INFINITY;
+        for (i, dir) in self.dirs.iter().enumerate() {
+            let a = self.pts[i];
+            let rel = p - a;
+            let seg_len = self.cum[i + 1] - self.cum[i];
+            let mut t = rel.dot(dir);
+            if i > 0 {
+                t = t.max(0.0);
+            }
+            if i < last {
+                t = t.min(seg_len);
+            }
+            let foot = a + dir * t;
+            let off = p - foot;
+            let dist = off.norm_squared();
+            if dist < best_dist {
+                best_dist = dist;
+                best = Frenet {
+                    s: self.cum[i] + t,
+                    d: 0.0,
+                    seg: i,
+                };
+            }
+        }
+        // `d` is the signed distance to the foot point (left of the tangent positive).
+        let i = best.seg;
+        let (pt, dir) = self.point_dir_on_segment(i, best.s);
+        let off = p - pt;
+        let sign = if dir.x * off.y - dir.y * off.x >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        best.d = sign * off.norm();
+        best
+    }
+
+    fn point_dir_on_segment(&self, i: usize, s: f64) -> (Vec2, Vec2) {
+        let dir = self.dirs[i];
+        (self.pts[i] + dir * (s - self.cum[i]), dir)
+    }
+
+    /// Index of the segment holding arc length `s` (clamped to the ends).
+    pub fn segment_at(&self, s: f64) -> usize {
+        let n = self.dirs.len();
+        // cum is sorted; first index with cum > s, minus one
+        let idx = self.cum.partition_point(|&c| c <= s);
+        idx.saturating_sub(1).min(n - 1)
+    }
+
+    /// The point at arc length `s` (extended beyond the ends) and the unit tangent there.
+    pub fn point_at(&self, s: f64) -> (Vec2, Vec2) {
+        self.point_dir_on_segment(self.segment_at(s), s)
+    }
+
+    /// Converts Frenet coordinates back to a point.
+    pub fn to_cartesian(&self, s: f64, d: f64) -> Vec2 {
+        let (p, dir) = self.point_at(s);
+        p + Vec2::new(-dir.y, dir.x) * d
+    }
+
+    /// Heading (rad) of the tangent at `s`.
+    pub fn heading_at(&self, s: f64) -> f64 {
+        let (_, dir) = self.point_at(s);
+        dir.y.atan2(dir.x)
+    }
+}
+
+/// A simple polygon (no self-intersections), either orientation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    pts: Vec<Vec2>,
+    min: Vec2,
+    max: Vec2,
+}
+
+/// Why a polygon could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PolygonError {
+    /// Fewer than three points.
+    #[error("expected at least 3 points, found {0}")]
+    TooFewPoints(usize),
+    /// A coordinate is NaN or infinite.
+    #[error("point {0} is not finite")]
+    NotFinite(usize),
+    /// Zero area.
+    #[error("the polygon has zero area")]
+    Degenerate,
+    /// Two edges cross.
+    #[error("edges {0} and {1} cross: the polygon must be simple")]
+    SelfIntersecting(usize, usize),
+}
+
+impl Polygon {
+    /// Builds a simple polygon; rejects degenerate and self-intersecting ones.
+    pub fn new(pts: Vec<Vec2>) -> Result<Self, PolygonError> {
+        let n = pts.len();
+        if n < 3 {
+            return Err(PolygonError::TooFewPoints(n));
+        }
+        if let Some(i) = pts
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(PolygonError::NotFinite(i));
+        }
+        let poly = Self::new_unchecked(pts);
+        if poly.signed_area().abs() < 1e-12 {
+            return Err(PolygonError::Degenerate);
+        }
+        for i in 0..n {
+            for j in i + 2..n {
+                if i == 0 && j == n - 1 {
+                    continue; // adjacent through the closing edge
+                }
+                let (a, b) = poly.edge(i);
+                let (c, d) = poly.edge(j);
+                if segments_intersect(a, b, c, d) {
+                    return Err(PolygonError::SelfIntersecting(i, j));
+                }
+            }
+        }
+        Ok(poly)
+    }
+
+    /// Builds a polygon without the simplicity checks (for boxes built by the world itself).
+    pub fn new_unchecked(pts: Vec<Vec2>) -> Self {
+        let mut min = Vec2::new(f64::INFINITY, f64::INFINITY);
+        let mut max = Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for p in &pts {
+            min = min.inf(p);
+            max = max.sup(p);
+        }
+        Self { pts, min, max }
+    }
+
+    /// The vertices.
+    pub fn points(&self) -> &[Vec2] {
+        &self.pts
+    }
+
+    /// Axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        (self.min, self.max)
+    }
+
+    fn edge(&self, i: usize) -> (Vec2, Vec2) {
+        (self.pts[i], self.pts[(i + 1) % self.pts.len()])
+    }
+
+    /// Signed area (positive when counter-clockwise).
+    pub fn signed_area(&self) -> f64 {
+        let n = self.pts.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = self.edge(i);
+                a.x * b.y - b.x * a.y
+            })
+            .sum::<f64>()
+            / 2.0
+    }
+
+    /// Point containment (even-odd rule); points on the boundary count as inside.
+    pub fn contains_point(&self, p: Vec2) -> bool {
+        if p.x < self.min.x || p.x > self.max.x || p.y < self.min.y || p.y > self.max.y {
+            return false;
+        }
+        let n = self.pts.len();
+        let mut inside = false;
+        for i in 0..n {
+            let (a, b) = self.edge(i);
+            if point_on_segment(p, a, b) {
+                return true;
+            }
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+
+    /// True if the convex polygon `inner` (given by its corners) lies entirely inside this one:
+    /// every corner inside and no edge of this polygon properly crossing an edge of `inner`
+    /// (which also catches a reflex vertex poking into it).
+    pub fn contains_convex(&self, inner: &[Vec2]) -> bool {
+        if !inner.iter().all(|&p| self.contains_point(p)) {
+            return false;
+        }
+        let m = inner.len();
+        let n = self.pts.len();
+        for i in 0..n {
+            let (a, b) = self.edge(i);
+            for j in 0..m {
+                let c = inner[j];
+                let d = inner[(j + 1) % m];
+                if segments_cross_properly(a, b, c, d) {
+                    return false;
+                }
+            }
+            // a vertex of this polygon strictly inside `inner`
+            if strictly_inside_convex(a, inner) {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+fn orient(a: Vec2, b: Vec2, c: Vec2) -> f64 {
+    (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+}
+
+fn point_on_segment(p: Vec2, a: Vec2, b: Vec2) -> bool {
+    let o = orient(a, b, p);
+    let scale = (b - a).norm().max(1.0);
+    o.abs() <= 1e-12 * scale
+        && p.x >= a.x.min(b.x) - 1e-12
+        && p.x <= a.x.max(b.x) + 1e-12
+        && p.y >= a.y.min(b.y) - 1e-12
+        && p.y <= a.y.max(b.y) + 1e-12
+}
+
+/// True if the closed segments ab and cd share a point.
+pub fn segments_intersect(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
+    let o1 = orient(a, b, c);
+    let o2 = orient(a, b, d);
+    let o3 = orient(c, d, a);
+    let o4 = orient(c, d, b);
+    if ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0))
+        && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0))
+    {
+        return true;
+    }
+    point_on_segment(c, a, b)
+        || point_on_segment(d, a, b)
+        || point_on_segment(a, c, d)
+        || point_on_segment(b, c, d)
+}
+
+/// True if the segments cross at a single interior point of both.
+fn segments_cross_properly(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
+    let o1 = orient(a, b, c);
+    let o2 = orient(a, b, d);
+    let o3 = orient(c, d, a);
+    let o4 = orient(c, d, b);
+    ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0))
+        && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0))
+}
+
+fn strictly_inside_convex(p: Vec2, poly: &[Vec2]) -> bool {
+    let m = poly.len();
+    let mut sign = 0.0;
+    for j in 0..m {
+        let o = orient(poly[j], poly[(j + 1) % m], p);
+        if o.abs() < 1e-12 {
+            return false;
+        }
+        if sign == 0.0 {
+            sign = o.signum();
+        } else if o.signum() != sign {
+            return false;
+        }
+    }
+    true
+}
+
+/// The four corners (counter-clockwise) of a box of `length` x `width` centred at `c` with
+/// heading `theta`.
+pub fn box_corners(c: Vec2, theta: f64, length: f64, width: f64) -> [Vec2; 4] {
+    let (sn, cs) = theta.sin_cos();
+    let f = Vec2::new(cs, sn) * (length / 2.0);
+    let l = Vec2::new(-sn, cs) * (width / 2.0);
+    [c - f - l, c + f - l, c + f + l, c - f + l]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn bent() -> Polyline {
+        Polyline::new(vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 0.0),
+            Vec2::new(20.0, 5.0),
+            Vec2::new(30.0, 5.0),
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn rejects_bad_polylines() {
+        assert_eq!(
+            Polyline::new(vec![Vec2::zeros()]),
+            Err(PolylineError::TooFewPoints(1))
+        );
+        assert_eq!(
+            Polyline::new(vec![Vec2::zeros(), Vec2::zeros()]),
+            Err(PolylineError::ZeroLength(0))
+        );
+        assert_eq!(
+            Polyline::new(vec![Vec2::zeros(), Vec2::new(f64::NAN, 0.0)]),
+            Err(PolylineError::NotFinite(1))
+        );
+    }
+
+    #[test]
+    fn projects_left_positive_and_extends_ends() {
+        let l = Polyline::new(vec![Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0)]).unwrap();
+        let f = l.project(Vec2::new(3.0, 2.0));
+        assert!((f.s - 3.0).abs() < 1e-12 && (f.d - 2.0).abs() < 1e-12);
+        let f = l.project(Vec2::new(-4.0, -1.0));
+        assert!((f.s + 4.0).abs() < 1e-12 && (f.d + 1.0).abs() < 1e-12);
+        let f = l.project(Vec2::new(15.0, 0.5));
+        assert!((f.s - 15.0).abs() < 1e-12 && (f.d - 0.5).abs() < 1e-12);
+    }
+
+    proptest! {
+        #[test]
+        fn frenet_round_trip(s in -5.0f64..35.0, d in -2.0f64..2.0) {
+            let l = bent();
+            let p = l.to_cartesian(s, d);
+            let f = l.project(p);
+            let back = l.to_cartesian(f.s, f.d);
+            // the projection of a point is a point at the same place
+            prop_assert!((back - p).norm() < 1e-9, "p={p:?} back={back:?}");
+            // and, away from the bends (where several feet are equally near), the same (s, d)
+            let near_bend = [10.0, l.cumulative()[2]].iter().any(|b| (s - b).abs() < 2.5);
+            if !near_bend {
+                prop_assert!((f.s - s).abs() < 1e-9 && (f.d - d).abs() < 1e-9, "s={s} d={d} f={f:?}");
+            }
+        }
+
+        #[test]
+        fn boxes_contain_their_centre(x in -50.0f64..50.0, y in -50.0f64..50.0, th in -4.0f64..4.0) {
+            let c = Vec2::new(x, y);
+            let corners = box_corners(c, th, 4.0, 1.8);
+            let poly = Polygon::new(corners.to_vec()).unwrap();
+            prop_assert!(poly.contains_point(c));
+            prop_assert!((poly.signed_area() - 7.2).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn polygon_checks() {
+        let sq = |pts: &[(f64, f64)]| {
+            pts.iter()
+                .map(|&(x, y)| Vec2::new(x, y))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            Polygon::new(sq(&[(0.0, 0.0), (1.0, 1.0), (1.0, 0.0), (0.0, 1.0)])),
+            Err(PolygonError::SelfIntersecting(0, 2))
+        );
+        assert_eq!(
+            Polygon::new(sq(&[(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)])),
+            Err(PolygonError::Degenerate)
+        );
+        // an L-shaped (concave) road: a box across the reflex corner is not inside
+        let l = Polygon::new(sq(&[
+            (0.0, 0.0),
+            (10.0, 0.0),
+            (10.0, 2.0),
+            (2.0, 2.0),
+            (2.0, 10.0),
+            (0.0, 10.0),
+        ]))
+        .unwrap();
+        assert!(l.contains_point(Vec2::new(1.0, 1.0)));
+        assert!(!l.contains_point(Vec2::new(5.0, 5.0)));
+        let inside = box_corners(Vec2::new(5.0, 1.0), 0.0, 4.0, 1.8);
+        assert!(l.contains_convex(&inside));
+        // corners all inside but the reflex vertex (2,2) pokes through the box
+        let across = [
+            Vec2::new(1.5, 1.5),
+            Vec2::new(9.0, 1.5),
+            Vec2::new(1.5, 9.0),
+        ];
+        assert!(across.iter().all(|p| l.contains_point(*p)));
+        assert!(!l.contains_convex(&across));
+    }
+}

@@ -1,0 +1,565 @@
+//! The road: lanes with centerlines and widths, neighbours and successors, lane corridors
+//! (a lane and its chain of successors, one continuous reference line), Frenet projection,
+//! lane ends, the drivable-area polygon and the merge point.
+//!
+//! A **corridor** starts at every lane without a predecessor and follows successors (a lane
+//! has at most one). A lane reached by two corridors belongs primarily to the first (in map
+//! order). A corridor either ends at an **exit** (vehicles leave the map there) or at a
+//! **lane end** (vehicles must change lanes before it; behaviors brake for it).
+
+use std::ops::Range;
+
+use rulesim_schemas::map::MapFile;
+
+use crate::geom::{Frenet, Polygon, Polyline, Vec2};
+
+/// Index of a lane in [`Road::lanes`].
+pub type LaneIdx = u16;
+/// Index of a corridor in [`Road::corridors`].
+pub type CorridorIdx = u16;
+
+/// One lane.
+#[derive(Debug, Clone)]
+pub struct Lane {
+    /// The map's lane id.
+    pub id: String,
+    /// Centerline in driving direction.
+    pub centerline: Polyline,
+    /// Width at each centerline point.
+    pub widths: Vec<f64>,
+    /// Left neighbour.
+    pub left: Option<LaneIdx>,
+    /// Right neighbour.
+    pub right: Option<LaneIdx>,
+    /// Successor.
+    pub successor: Option<LaneIdx>,
+    /// Vehicles leave the map at this lane's end.
+    pub exit: bool,
+    /// The corridor this lane belongs to primarily.
+    pub corridor: CorridorIdx,
+    /// Arc length of this lane's start along its corridor.
+    pub corridor_offset: f64,
+}
+
+impl Lane {
+    /// Width at arc length `s` along the lane's centerline (clamped to the ends).
+    pub fn width_at(&self, s: f64) -> f64 {
+        interp_width(&self.centerline, &self.widths, s)
+    }
+}
+
+/// A chain of lanes with one reference line.
+#[derive(Debug, Clone)]
+pub struct Corridor {
+    /// Lanes in driving order.
+    pub lanes: Vec<LaneIdx>,
+    /// Concatenated centerline.
+    pub line: Polyline,
+    /// Width at each point of `line`.
+    pub widths: Vec<f64>,
+    /// Arc length at which each lane of `lanes` starts.
+    pub lane_starts: Vec<f64>,
+    /// True if the corridor ends at an exit; false if it ends at a lane end.
+    pub exit: bool,
+    /// Arc length of the merge point's projection, if the map has one.
+    pub merge_s: Option<f64>,
+    /// For a corridor ending at a lane end: the arc length after which the lane stays
+    /// narrower than [`MIN_USABLE_WIDTH`] (a vehicle cannot go on in it); `None` at an exit.
+    pub usable_end: Option<f64>,
+}
+
+/// A lane narrower than this cannot hold a vehicle (m): every vehicle of the bundled data is at
+/// most 1.8 m wide, plus 0.1 m each side.
+pub const MIN_USABLE_WIDTH: f64 = 2.0;
+
+/// The arc length after which a polyline's interpolated width stays below `min` (the end when
+/// it never drops below).
+fn usable_end(line: &Polyline, widths: &[f64], min: f64) -> f64 {
+    let cum = line.cumulative();
+    let last = widths.len() - 1;
+    if widths[last] >= min {
+        return line.length();
+    }
+    // walk back to the last point that is wide enough, then interpolate on the next segment
+    let mut i = last;
+    while i > 0 && widths[i] < min {
+        i -= 1;
+    }
+    if widths[i] < min {
+        return 0.0;
+    }
+    let (w0, w1) = (widths[i], widths[i + 1]);
+    cum[i] + (cum[i + 1] - cum[i]) * (w0 - min) / (w0 - w1)
+}
+
+impl Corridor {
+    /// Length of the reference line.
+    pub fn length(&self) -> f64 {
+        self.line.length()
+    }
+
+    /// Lane width at arc length `s` (clamped to the ends).
+    pub fn width_at(&self, s: f64) -> f64 {
+        interp_width(&self.line, &self.widths, s)
+    }
+
+    /// Projects a point onto the reference line.
+    pub fn project(&self, p: Vec2) -> Frenet {
+        self.line.project(p)
+    }
+
+    /// Where the corridor's lane ends for driving, for behaviors to brake at: the point after
+    /// which it is narrower than [`MIN_USABLE_WIDTH`]; `None` for an exit.
+    pub fn lane_end(&self) -> Option<f64> {
+        self.usable_end
+    }
+
+    /// The lane of this corridor at arc length `s` (clamped to its lanes).
+    pub fn lane_at_s(&self, s: f64) -> LaneIdx {
+        let i = self.lane_starts.partition_point(|&st| st <= s);
+        self.lanes[i.saturating_sub(1)]
+    }
+}
+
+fn interp_width(line: &Polyline, widths: &[f64], s: f64) -> f64 {
+    let cum = line.cumulative();
+    if s <= 0.0 {
+        return widths[0];
+    }
+    if s >= line.length() {
+        return widths[widths.len() - 1];
+    }
+    let i = line.segment_at(s);
+    let t = (s - cum[i]) / (cum[i + 1] - cum[i]);
+    widths[i] + (widths[i + 1] - widths[i]) * t
+}
+
+/// The road network of one map.
+#[derive(Debug, Clone)]
+pub struct Road {
+    /// Map name.
+    pub name: String,
+    /// Speed limit (m/s).
+    pub speed_limit: f64,
+    /// Lanes in map order.
+    pub lanes: Vec<Lane>,
+    /// Corridors in order of their first lane.
+    pub corridors: Vec<Corridor>,
+    /// The drivable area.
+    pub drivable: Polygon,
+    /// The merge point (end of the taper), if any.
+    pub merge_point: Option<Vec2>,
+}
+
+/// A map that does not describe a usable road. `span` is the byte range in the map file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct MapError {
+    /// What is wrong and what was expected.
+    pub message: String,
+    /// Where in the map file.
+    pub span: Option<Range<usize>>,
+}
+
+fn map_err(span: Range<usize>, message: String) -> MapError {
+    MapError {
+        message,
+        span: Some(span),
+    }
+}
+
+/// How far a successor's first point may be from its predecessor's last point.
+const JOIN_TOLERANCE_M: f64 = 0.05;
+
+impl Road {
+    /// Builds and validates the road of a parsed map file.
+    pub fn from_map(map: &MapFile) -> Result<Road, MapError> {
+        let n = map.lanes.len();
+        if n == 0 {
+            return Err(MapError {
+                message: "expected at least one [[lanes]] entry".into(),
+                span: None,
+            });
+        }
+        if n > usize::from(LaneIdx::MAX) {
+            return Err(map_err(
+                map.lanes[0].span(),
+                format!("too many lanes ({n})"),
+            ));
+        }
+        let speed = *map.speed_limit_mps.get_ref();
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(map_err(
+                map.speed_limit_mps.span(),
+                format!("speed_limit_mps: expected a finite number > 0, found {speed}"),
+            ));
+        }
+        let index_of = |id: &str| map.lanes.iter().position(|l| l.get_ref().id == id);
+        let mut lanes = Vec::with_capacity(n);
+        for (i, sp) in map.lanes.iter().enumerate() {
+            let l = sp.get_ref();
+            let span = sp.span();
+            if l.id.is_empty()
+                || !l
+                    .id
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+            {
+                return Err(map_err(
+                    span,
+                    format!("lane id '{}': expected [a-z0-9_]+", l.id),
+                ));
+            }
+            if index_of(&l.id) != Some(i) {
+                return Err(map_err(span, format!("lane id '{}' appears twice", l.id)));
+            }
+            let line = Polyline::new(l.centerline.iter().map(|p| Vec2::new(p[0], p[1])).collect())
+                .map_err(|e| map_err(span.clone(), format!("lane '{}': centerline: {e}", l.id)))?;
+            if l.widths.len() != l.centerline.len() {
+                return Err(map_err(
+                    span,
+                    format!(
+                        "lane '{}': expected one width per centerline point ({}), found {}",
+                        l.id,
+                        l.centerline.len(),
+                        l.widths.len()
+                    ),
+                ));
+            }
+            if let Some(w) = l.widths.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+                return Err(map_err(
+                    span,
+                    format!(
+                        "lane '{}': widths: expected finite numbers >= 0, found {w}",
+                        l.id
+                    ),
+                ));
+            }
+            let resolve = |what: &str, id: &Option<String>| -> Result<Option<LaneIdx>, MapError> {
+                match id {
+                    None => Ok(None),
+                    Some(id) => index_of(id).map(|j| Some(j as LaneIdx)).ok_or_else(|| {
+                        map_err(
+                            span.clone(),
+                            format!(
+                                "lane '{}': {what} '{id}' is not a lane of this map (known: {})",
+                                l.id,
+                                known(map)
+                            ),
+                        )
+                    }),
+                }
+            };
+            let left = resolve("left neighbour", &l.left)?;
+            let right = resolve("right neighbour", &l.right)?;
+            if l.successors.len() > 1 {
+                return Err(map_err(
+                    span,
+                    format!(
+                        "lane '{}': at most one successor is supported, found {}",
+                        l.id,
+                        l.successors.len()
+                    ),
+                ));
+            }
+            let successor = resolve("successor", &l.successors.first().cloned())?;
+            if successor.is_some() && l.exit {
+                return Err(map_err(
+                    span,
+                    format!("lane '{}': an exit lane cannot have a successor", l.id),
+                ));
+            }
+            lanes.push(Lane {
+                id: l.id.clone(),
+                centerline: line,
+                widths: l.widths.clone(),
+                left,
+                right,
+                successor,
+                exit: l.exit,
+                corridor: CorridorIdx::MAX,
+                corridor_offset: 0.0,
+            });
+        }
+        // successors must start where their predecessor ends
+        for (i, l) in lanes.iter().enumerate() {
+            if let Some(s) = l.successor {
+                let end = l.centerline.points()[l.centerline.points().len() - 1];
+                let start = lanes[usize::from(s)].centerline.points()[0];
+                if (end - start).norm() > JOIN_TOLERANCE_M {
+                    return Err(map_err(
+                        map.lanes[i].span(),
+                        format!(
+                            "lane '{}': its successor '{}' starts {:.3} m away from its end (at most {JOIN_TOLERANCE_M} m)",
+                            l.id,
+                            lanes[usize::from(s)].id,
+                            (end - start).norm()
+                        ),
+                    ));
+                }
+            }
+        }
+        let has_pred: Vec<bool> = (0..n)
+            .map(|j| lanes.iter().any(|l| l.successor == Some(j as LaneIdx)))
+            .collect();
+        let drivable = Polygon::new(
+            map.drivable_area
+                .get_ref()
+                .iter()
+                .map(|p| Vec2::new(p[0], p[1]))
+                .collect(),
+        )
+        .map_err(|e| map_err(map.drivable_area.span(), format!("drivable_area: {e}")))?;
+        let merge_point = map
+            .merge_point
+            .as_ref()
+            .map(|m| Vec2::new(m.get_ref()[0], m.get_ref()[1]));
+        if let (Some(m), Some(sp)) = (merge_point, &map.merge_point) {
+            if !(m.x.is_finite() && m.y.is_finite()) {
+                return Err(map_err(
+                    sp.span(),
+                    "merge_point: expected finite coordinates".into(),
+                ));
+            }
+        }
+        let mut corridors = Vec::new();
+        for root in 0..n {
+            if has_pred[root] {
+                continue;
+            }
+            let mut chain = vec![root as LaneIdx];
+            let mut cur = root;
+            while let Some(s) = lanes[cur].successor {
+                if chain.contains(&s) {
+                    return Err(map_err(
+                        map.lanes[cur].span(),
+                        format!("lane '{}': successors form a cycle", lanes[cur].id),
+                    ));
+                }
+                chain.push(s);
+                cur = usize::from(s);
+            }
+            let mut pts: Vec<Vec2> = Vec::new();
+            let mut widths: Vec<f64> = Vec::new();
+            let mut lane_starts = Vec::new();
+            let mut offset = 0.0;
+            for &li in &chain {
+                let lane = &lanes[usize::from(li)];
+                lane_starts.push(offset);
+                let skip = usize::from(!pts.is_empty());
+                pts.extend_from_slice(&lane.centerline.points()[skip..]);
+                widths.extend_from_slice(&lane.widths[skip..]);
+                offset += lane.centerline.length();
+            }
+            let line = Polyline::new(pts).map_err(|e| {
+                map_err(
+                    map.lanes[root].span(),
+                    format!("corridor from lane '{}': {e}", lanes[root].id),
+                )
+            })?;
+            let exit = lanes[usize::from(*chain.last().unwrap_or(&0))].exit;
+            let merge_s = merge_point.map(|m| line.project(m).s);
+            let ci = corridors.len() as CorridorIdx;
+            for (k, &li) in chain.iter().enumerate() {
+                let lane = &mut lanes[usize::from(li)];
+                if lane.corridor == CorridorIdx::MAX {
+                    lane.corridor = ci;
+                    lane.corridor_offset = lane_starts[k];
+                }
+            }
+            let usable_end = (!exit).then(|| usable_end(&line, &widths, MIN_USABLE_WIDTH));
+            corridors.push(Corridor {
+                lanes: chain,
+                line,
+                widths,
+                lane_starts,
+                exit,
+                merge_s,
+                usable_end,
+            });
+        }
+        if let Some(i) = lanes.iter().position(|l| l.corridor == CorridorIdx::MAX) {
+            return Err(map_err(
+                map.lanes[i].span(),
+                format!(
+                    "lane '{}' lies on a successor cycle and starts no corridor",
+                    lanes[i].id
+                ),
+            ));
+        }
+        for (i, l) in lanes.iter().enumerate() {
+            for p in l.centerline.points() {
+                if !drivable.contains_point(*p) {
+                    return Err(map_err(
+                        map.lanes[i].span(),
+                        format!(
+                            "lane '{}': centerline point ({}, {}) lies outside the drivable_area",
+                            l.id, p.x, p.y
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(Road {
+            name: map.name.clone(),
+            speed_limit: speed,
+            lanes,
+            corridors,
+            drivable,
+            merge_point,
+        })
+    }
+
+    /// The lane with a map id.
+    pub fn lane_by_id(&self, id: &str) -> Option<LaneIdx> {
+        self.lanes
+            .iter()
+            .position(|l| l.id == id)
+            .map(|i| i as LaneIdx)
+    }
+
+    /// The comma-separated list of lane ids, for messages.
+    pub fn lane_ids(&self) -> String {
+        self.lanes
+            .iter()
+            .map(|l| l.id.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// The lane a point lies in (inside its width, between its ends), preferring the lane
+    /// whose centre is nearest relative to its half width; `None` when on no lane.
+    pub fn lane_at(&self, p: Vec2) -> Option<(LaneIdx, Frenet)> {
+        let mut best: Option<(LaneIdx, Frenet, f64)> = None;
+        for (i, l) in self.lanes.iter().enumerate() {
+            let f = l.centerline.project(p);
+            if f.s < 0.0 || f.s > l.centerline.length() {
+                continue;
+            }
+            let half = l.width_at(f.s) / 2.0;
+            let margin = f.d.abs() - half;
+            if margin <= 0.0 && best.is_none_or(|b| margin < b.2) {
+                best = Some((i as LaneIdx, f, margin));
+            }
+        }
+        best.map(|(i, f, _)| (i, f))
+    }
+
+    /// The lane nearest to a point (the one it lies in, else the one whose edge is nearest,
+    /// with arc length clamped to the lane).
+    pub fn nearest_lane(&self, p: Vec2) -> LaneIdx {
+        if let Some((i, _)) = self.lane_at(p) {
+            return i;
+        }
+        let mut best = (0, f64::INFINITY);
+        for (i, l) in self.lanes.iter().enumerate() {
+            let f = l.centerline.project(p);
+            let s = f.s.clamp(0.0, l.centerline.length());
+            let q = l.centerline.to_cartesian(s, 0.0);
+            let dist = ((p - q).norm() - l.width_at(s) / 2.0).max(0.0);
+            if dist < best.1 {
+                best = (i as LaneIdx, dist);
+            }
+        }
+        best.0
+    }
+
+    /// The corridor a lane belongs to primarily.
+    pub fn corridor_of(&self, lane: LaneIdx) -> CorridorIdx {
+        self.lanes[usize::from(lane)].corridor
+    }
+}
+
+fn known(map: &MapFile) -> String {
+    map.lanes
+        .iter()
+        .map(|l| l.get_ref().id.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use rulesim_schemas::SourceText;
+
+    /// The bundled map's text.
+    pub(crate) const MERGE_MAP: &str = include_str!("../../../scenarios/maps/merging_mt.toml");
+
+    pub(crate) fn merge_road() -> Road {
+        let map = MapFile::parse(&SourceText::new("merging_mt.toml", MERGE_MAP)).unwrap();
+        Road::from_map(&map).unwrap()
+    }
+
+    #[test]
+    fn bundled_map_has_two_corridors() {
+        let r = merge_road();
+        assert_eq!(r.lanes.len(), 3);
+        assert_eq!(r.corridors.len(), 2);
+        let left = r.lane_by_id("left").unwrap();
+        let right = r.lane_by_id("right").unwrap();
+        let down = r.lane_by_id("down").unwrap();
+        assert_eq!(r.corridor_of(left), r.corridor_of(down));
+        assert_ne!(r.corridor_of(left), r.corridor_of(right));
+        let main = &r.corridors[usize::from(r.corridor_of(left))];
+        assert!(main.exit && (main.length() - 125.0).abs() < 1e-9);
+        let ramp = &r.corridors[usize::from(r.corridor_of(right))];
+        assert!(!ramp.exit);
+        // 3.15 m tapering to 0 between 35 m and 70 m: 2.0 m wide at 35 + 35 * (1.15 / 3.15)
+        let end = ramp.lane_end().unwrap();
+        let expect_x = 35.0 + 35.0 * (1.15 / 3.15);
+        let p = ramp.line.to_cartesian(end, 0.0);
+        assert!((p.x - expect_x).abs() < 1e-9, "usable end at x = {}", p.x);
+        assert!((ramp.width_at(end) - MIN_USABLE_WIDTH).abs() < 1e-9);
+        assert_eq!(main.lane_end(), None);
+        assert!((main.merge_s.unwrap() - 70.0).abs() < 1e-9);
+        assert_eq!(main.lane_at_s(80.0), down);
+        assert_eq!(main.lane_at_s(10.0), left);
+        // taper: full width, then zero at the end
+        assert!((ramp.width_at(10.0) - 3.15).abs() < 1e-9);
+        assert!(ramp.width_at(ramp.length()) < 1e-9);
+    }
+
+    #[test]
+    fn lane_membership() {
+        let r = merge_road();
+        let left = r.lane_by_id("left").unwrap();
+        let right = r.lane_by_id("right").unwrap();
+        let down = r.lane_by_id("down").unwrap();
+        assert_eq!(r.lane_at(Vec2::new(10.0, 0.3)).map(|x| x.0), Some(left));
+        assert_eq!(r.lane_at(Vec2::new(10.0, -3.0)).map(|x| x.0), Some(right));
+        assert_eq!(r.lane_at(Vec2::new(100.0, 0.0)).map(|x| x.0), Some(down));
+        assert_eq!(r.lane_at(Vec2::new(100.0, -3.0)), None);
+        assert_eq!(r.nearest_lane(Vec2::new(100.0, -3.0)), down);
+        assert!(r.drivable.contains_point(Vec2::new(20.0, -4.0)));
+        assert!(!r.drivable.contains_point(Vec2::new(90.0, -2.0)));
+    }
+
+    fn with(text: &str) -> Result<Road, MapError> {
+        let map = MapFile::parse(&SourceText::new("m.toml", text)).unwrap();
+        Road::from_map(&map)
+    }
+
+    #[test]
+    fn map_errors_are_precise() {
+        let e = with(&MERGE_MAP.replace("successors = [\"down\"]", "successors = [\"dwn\"]"))
+            .unwrap_err();
+        assert!(
+            e.message
+                .contains("successor 'dwn' is not a lane of this map (known: left, right, down)"),
+            "{}",
+            e.message
+        );
+        let e = with(&MERGE_MAP.replacen("widths = [2.8, 2.8]", "widths = [2.8]", 1)).unwrap_err();
+        assert!(
+            e.message.contains("one width per centerline point"),
+            "{}",
+            e.message
+        );
+        let e =
+            with(&MERGE_MAP.replacen("widths = [2.8, 2.8]", "widths = [2.8, nan]", 1)).unwrap_err();
+        assert!(e.message.contains("finite numbers >= 0"), "{}", e.message);
+        let e = with(&MERGE_MAP.replace("[125.0, 1.4]", "[125.0, -9.4]")).unwrap_err();
+        assert!(e.message.contains("drivable_area"), "{}", e.message);
+    }
+}

@@ -1,0 +1,736 @@
+//! The world: vehicles on the road, advanced in lock-step on integer ticks.
+//!
+//! One [`World::step`] is one world step (`SimParams::step_ms`, 0.2 s by default):
+//! 1. every vehicle's control (acceleration, steering, tracked corridor) is computed in
+//!    ascending id from the frozen state of the tick: the ego from its action, the others
+//!    from their behavior (IDM, MOBIL, pure pursuit);
+//! 2. every vehicle is integrated with the kinematic single-track model over
+//!    `SimParams::substeps` equal sub-steps (controls held; speed clamped at 0; midpoint
+//!    heading per sub-step);
+//! 3. the tick advances; other vehicles whose rear bumper passed an exit leave; agents whose
+//!    entry tick has come appear; the per-corridor Frenet frames are refreshed.
+//!
+//! Nothing here reads a clock, does I/O or iterates a hashed container.
+
+use std::sync::Arc;
+
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+use rulesim_schemas::{EgoAction, MacroAction, recording::SimParams};
+
+use crate::behavior::{BehaviorParams, Lead, MobilInputs, TrackingParams, idm_accel, mobil_decide};
+use crate::digest::Digest;
+use crate::geom::{Frenet, Vec2, box_corners};
+use crate::road::{CorridorIdx, LaneIdx, Road};
+
+/// Wheelbase of every vehicle (m).
+pub const WHEELBASE: f64 = 2.7;
+/// A vehicle occupies a corridor when it overlaps the lane laterally by more than this (m).
+pub const OCCUPY_OVERLAP: f64 = 0.3;
+/// A lane change is complete when the lateral offset to the target reference line is below
+/// this (m).
+pub const LANE_CHANGE_DONE_D: f64 = 0.2;
+/// Bounds applied to a raw control's acceleration (m/s²).
+pub const RAW_ACCEL_BOUNDS: (f64, f64) = (-10.0, 10.0);
+
+/// Agent ids as in the scenario file.
+pub type AgentId = u32;
+
+/// Pose and speed of a vehicle's box centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// x (m).
+    pub x: f64,
+    /// y (m).
+    pub y: f64,
+    /// Heading (rad), in (-π, π].
+    pub theta: f64,
+    /// Speed (m/s), >= 0.
+    pub v: f64,
+}
+
+impl VehicleState {
+    /// The position.
+    pub fn pos(&self) -> Vec2 {
+        Vec2::new(self.x, self.y)
+    }
+}
+
+/// One vehicle.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    /// Agent id.
+    pub id: AgentId,
+    /// Box length (m).
+    pub length: f64,
+    /// Box width (m).
+    pub width: f64,
+    /// Current state.
+    pub state: VehicleState,
+    /// Behavior parameters (the ego's are used by its gap-keeping action).
+    pub params: BehaviorParams,
+    /// The corridor being tracked.
+    pub corridor: CorridorIdx,
+    /// A lane change is under way (MOBIL waits until it completes).
+    pub changing: bool,
+    /// The tick at which the agent appears.
+    pub entry_tick: u64,
+    /// The acceleration applied in the last step (m/s²).
+    pub last_accel: f64,
+    /// The steering angle applied in the last step (rad).
+    pub last_steer: f64,
+    /// Seeded noise stream (only when `params.accel_noise_std > 0`).
+    rng: Option<ChaCha8Rng>,
+}
+
+impl Vehicle {
+    /// A vehicle at a state, tracking a corridor.
+    pub fn new(
+        id: AgentId,
+        length: f64,
+        width: f64,
+        state: VehicleState,
+        params: BehaviorParams,
+        corridor: CorridorIdx,
+        entry_tick: u64,
+    ) -> Self {
+        Self {
+            id,
+            length,
+            width,
+            state,
+            params,
+            corridor,
+            changing: false,
+            entry_tick,
+            last_accel: 0.0,
+            last_steer: 0.0,
+            rng: None,
+        }
+    }
+
+    /// The box corners (counter-clockwise).
+    pub fn corners(&self) -> [Vec2; 4] {
+        box_corners(self.state.pos(), self.state.theta, self.length, self.width)
+    }
+}
+
+/// A control held for one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Control {
+    accel: f64,
+    steer: f64,
+}
+
+/// Why a step could not be taken.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A raw control with a non-finite value.
+    #[error("invalid raw control: acceleration {accel} and steering {steer} must be finite")]
+    InvalidRawControl {
+        /// The acceleration given.
+        accel: f64,
+        /// The steering given.
+        steer: f64,
+    },
+}
+
+/// The world state.
+#[derive(Debug, Clone)]
+pub struct World {
+    road: Arc<Road>,
+    params: SimParams,
+    tracking: TrackingParams,
+    tick: u64,
+    ego: AgentId,
+    /// Active vehicles, ascending id.
+    vehicles: Vec<Vehicle>,
+    /// Not yet entered, ascending (entry_tick, id).
+    pending: Vec<Vehicle>,
+    /// Frenet coordinates of each active vehicle on each corridor: `frames[i * nc + c]`.
+    frames: Vec<Frenet>,
+    controls: Vec<Control>,
+    targets: Vec<(CorridorIdx, bool)>,
+    exited: u32,
+}
+
+impl World {
+    /// A world at tick 0 from vehicles (the ego among them), seeding each noisy agent's stream
+    /// from `seed` (stream = agent id).
+    pub fn new(
+        road: Arc<Road>,
+        params: SimParams,
+        ego: AgentId,
+        mut vehicles: Vec<Vehicle>,
+        seed: u64,
+    ) -> Self {
+        for v in &mut vehicles {
+            if v.params.accel_noise_std > 0.0 && v.id != ego {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(u64::from(v.id));
+                v.rng = Some(rng);
+            }
+        }
+        let (mut active, mut pending): (Vec<_>, Vec<_>) = vehicles
+            .into_iter()
+            .partition(|v| v.entry_tick == 0 || v.id == ego);
+        active.sort_by_key(|v| v.id);
+        pending.sort_by_key(|v| (v.entry_tick, v.id));
+        let mut w = Self {
+            road,
+            params,
+            tracking: TrackingParams::default(),
+            tick: 0,
+            ego,
+            vehicles: active,
+            pending,
+            frames: Vec::new(),
+            controls: Vec::new(),
+            targets: Vec::new(),
+            exited: 0,
+        };
+        w.refresh_frames();
+        w
+    }
+
+    /// The road.
+    pub fn road(&self) -> &Road {
+        &self.road
+    }
+
+    /// The shared road handle.
+    pub fn road_arc(&self) -> &Arc<Road> {
+        &self.road
+    }
+
+    /// World parameters.
+    pub fn params(&self) -> SimParams {
+        self.params
+    }
+
+    /// The current tick.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Simulated time at the current tick (s), computed from the tick (never accumulated).
+    pub fn time(&self) -> f64 {
+        self.tick as f64 * self.params.dt()
+    }
+
+    /// The ego's id.
+    pub fn ego_id(&self) -> AgentId {
+        self.ego
+    }
+
+    /// Active vehicles, ascending id.
+    pub fn vehicles(&self) -> &[Vehicle] {
+        &self.vehicles
+    }
+
+    /// Vehicles that have not entered yet.
+    pub fn pending(&self) -> &[Vehicle] {
+        &self.pending
+    }
+
+    /// How many other vehicles left at an exit so far.
+    pub fn exited(&self) -> u32 {
+        self.exited
+    }
+
+    /// Index of the ego in [`World::vehicles`].
+    pub fn ego_index(&self) -> usize {
+        self.index_of(self.ego)
+            .unwrap_or_else(|| unreachable!("the ego is never removed from the world"))
+    }
+
+    /// The ego vehicle.
+    pub fn ego(&self) -> &Vehicle {
+        &self.vehicles[self.ego_index()]
+    }
+
+    /// Index of an active agent.
+    pub fn index_of(&self, id: AgentId) -> Option<usize> {
+        self.vehicles.binary_search_by_key(&id, |v| v.id).ok()
+    }
+
+    /// Frenet coordinates of active vehicle `i` on corridor `c`.
+    pub fn frame(&self, i: usize, c: CorridorIdx) -> Frenet {
+        self.frames[i * self.road.corridors.len() + usize::from(c)]
+    }
+
+    /// The lane vehicle `i` is in (or nearest to).
+    pub fn lane_of(&self, i: usize) -> LaneIdx {
+        self.road.nearest_lane(self.vehicles[i].state.pos())
+    }
+
+    fn refresh_frames(&mut self) {
+        let nc = self.road.corridors.len();
+        self.frames.clear();
+        self.frames.reserve(self.vehicles.len() * nc);
+        for v in &self.vehicles {
+            for c in &self.road.corridors {
+                self.frames.push(c.project(v.state.pos()));
+            }
+        }
+    }
+
+    /// True if vehicle `j` occupies corridor `c` (overlaps its lane laterally by more than
+    /// [`OCCUPY_OVERLAP`] within the corridor's extent).
+    pub fn occupies(&self, j: usize, c: CorridorIdx) -> bool {
+        let f = self.frame(j, c);
+        let cor = &self.road.corridors[usize::from(c)];
+        let v = &self.vehicles[j];
+        if f.s < -v.length / 2.0 || f.s > cor.length() + v.length / 2.0 {
+            return false;
+        }
+        f.d.abs() < cor.width_at(f.s) / 2.0 + v.width / 2.0 - OCCUPY_OVERLAP
+    }
+
+    /// The nearest vehicle ahead of vehicle `i` on corridor `c` (by centre arc length, ties to
+    /// the lower id), and the bumper-to-bumper gap.
+    pub fn leader_on(&self, i: usize, c: CorridorIdx) -> Option<(usize, f64)> {
+        let si = self.frame(i, c).s;
+        let mut best: Option<(usize, f64)> = None;
+        for j in 0..self.vehicles.len() {
+            if j == i || !self.occupies(j, c) {
+                continue;
+            }
+            let sj = self.frame(j, c).s;
+            if sj > si || (sj == si && j > i) {
+                if best.is_none_or(|(_, bs)| sj < bs) {
+                    best = Some((j, sj));
+                }
+            }
+        }
+        best.map(|(j, sj)| {
+            let gap = sj - si - (self.vehicles[i].length + self.vehicles[j].length) / 2.0;
+            (j, gap)
+        })
+    }
+
+    /// The nearest vehicle behind vehicle `i` on corridor `c`, and the gap.
+    pub fn follower_on(&self, i: usize, c: CorridorIdx) -> Option<(usize, f64)> {
+        let si = self.frame(i, c).s;
+        let mut best: Option<(usize, f64)> = None;
+        for j in 0..self.vehicles.len() {
+            if j == i || !self.occupies(j, c) {
+                continue;
+            }
+            let sj = self.frame(j, c).s;
+            if sj < si || (sj == si && j < i) {
+                if best.is_none_or(|(_, bs)| sj > bs) {
+                    best = Some((j, sj));
+                }
+            }
+        }
+        best.map(|(j, sj)| {
+            let gap = si - sj - (self.vehicles[i].length + self.vehicles[j].length) / 2.0;
+            (j, gap)
+        })
+    }
+
+    /// What vehicle `i` sees ahead on corridor `c`: the leader or the lane end, whichever is
+    /// nearer. `exclude` ignores one vehicle (for "as if it were not there" MOBIL terms).
+    fn lead_on(&self, i: usize, c: CorridorIdx, exclude: Option<usize>) -> Option<Lead> {
+        let cor = &self.road.corridors[usize::from(c)];
+        let si = self.frame(i, c).s;
+        let front = si + self.vehicles[i].length / 2.0;
+        let end = cor.lane_end().map(|e| Lead {
+            gap: e - front,
+            v: 0.0,
+        });
+        let veh = match exclude {
+            None => self.leader_on(i, c),
+            Some(x) => self.leader_on_excluding(i, c, x),
+        }
+        .map(|(j, gap)| Lead {
+            gap,
+            v: self.vehicles[j].state.v,
+        });
+        Lead::nearer(veh, end)
+    }
+
+    fn leader_on_excluding(&self, i: usize, c: CorridorIdx, x: usize) -> Option<(usize, f64)> {
+        let si = self.frame(i, c).s;
+        let mut best: Option<(usize, f64)> = None;
+        for j in 0..self.vehicles.len() {
+            if j == i || j == x || !self.occupies(j, c) {
+                continue;
+            }
+            let sj = self.frame(j, c).s;
+            if (sj > si || (sj == si && j > i)) && best.is_none_or(|(_, bs)| sj < bs) {
+                best = Some((j, sj));
+            }
+        }
+        best.map(|(j, sj)| {
+            (
+                j,
+                sj - si - (self.vehicles[i].length + self.vehicles[j].length) / 2.0,
+            )
+        })
+    }
+
+    /// IDM acceleration of vehicle `i` on corridor `c` with an explicit lead.
+    fn idm_with(&self, i: usize, lead: Option<Lead>) -> f64 {
+        let v = &self.vehicles[i];
+        idm_accel(&v.params.idm, v.state.v, lead)
+    }
+
+    /// Remaining length before corridor `c`'s lane end for vehicle `i` (infinite at an exit).
+    fn remaining(&self, i: usize, c: CorridorIdx) -> f64 {
+        let cor = &self.road.corridors[usize::from(c)];
+        cor.lane_end()
+            .map_or(f64::INFINITY, |e| e - self.frame(i, c).s)
+    }
+
+    /// True while a lane change of vehicle `i` into corridor `tc` is still safe: the new
+    /// follower is at least `min_rear_gap` behind and would not have to brake harder than
+    /// `b_safe`, and the new leader is at least `min_front_gap` ahead (no time gaps: this is
+    /// the check to go on, not the one to start).
+    pub fn change_safe(&self, i: usize, tc: CorridorIdx) -> bool {
+        let veh = &self.vehicles[i];
+        let p = &veh.params.mobil;
+        if let Some((f, gap)) = self.follower_on(i, tc) {
+            if gap < p.min_rear_gap
+                || self.idm_with(
+                    f,
+                    Some(Lead {
+                        gap,
+                        v: veh.state.v,
+                    }),
+                ) < -p.b_safe
+            {
+                return false;
+            }
+        }
+        self.leader_on(i, tc)
+            .is_none_or(|(_, gap)| gap >= p.min_front_gap)
+    }
+
+    /// MOBIL for vehicle `i` (with its own behavior parameters): the corridor to change to, if
+    /// any. Neighbour lanes are those of the tracked corridor's lane at the vehicle's position.
+    pub fn mobil(&self, i: usize) -> Option<CorridorIdx> {
+        let veh = &self.vehicles[i];
+        let own = veh.corridor;
+        let own_cor = &self.road.corridors[usize::from(own)];
+        let lane = &self.road.lanes[usize::from(own_cor.lane_at_s(self.frame(i, own).s))];
+        let a_self = self.idm_with(i, self.lead_on(i, own, None));
+        let own_remaining = self.remaining(i, own);
+        let mut best: Option<(CorridorIdx, f64)> = None;
+        for target_lane in [lane.left, lane.right].into_iter().flatten() {
+            let tc = self.road.corridor_of(target_lane);
+            if tc == own {
+                continue;
+            }
+            // never move into a lane that ends sooner than the own one
+            if self.remaining(i, tc) < own_remaining {
+                continue;
+            }
+            let f = self.frame(i, tc);
+            let cor = &self.road.corridors[usize::from(tc)];
+            if f.s < 0.0 || f.s > cor.length() || cor.width_at(f.s) < veh.width {
+                continue;
+            }
+            let a_self_new = self.idm_with(i, self.lead_on(i, tc, None));
+            let front_gap = self.leader_on(i, tc).map(|(_, g)| g);
+            let follower = self.follower_on(i, tc);
+            let new_follower = follower.map(|(f, gap)| {
+                let now = self.idm_with(f, self.lead_on(f, tc, Some(i)));
+                let after = self.idm_with(
+                    f,
+                    Some(Lead {
+                        gap,
+                        v: veh.state.v,
+                    }),
+                );
+                (now, after)
+            });
+            let rear = follower.map(|(f, gap)| Lead {
+                gap,
+                v: self.vehicles[f].state.v,
+            });
+            let old_follower = self.follower_on(i, own).map(|(o, gap)| {
+                let now = self.idm_with(
+                    o,
+                    Some(Lead {
+                        gap,
+                        v: veh.state.v,
+                    }),
+                );
+                let after = self.idm_with(o, self.lead_on(o, own, Some(i)));
+                (now, after)
+            });
+            let inputs = MobilInputs {
+                a_self,
+                a_self_new,
+                new_follower,
+                old_follower,
+                rear,
+                front_gap,
+                v_self: veh.state.v,
+            };
+            if let Some(inc) = mobil_decide(&veh.params.mobil, &inputs) {
+                if best.is_none_or(|(_, b)| inc > b) {
+                    best = Some((tc, inc));
+                }
+            }
+        }
+        best.map(|(c, _)| c)
+    }
+
+    /// The IDM acceleration vehicle `i` (with its own parameters) would apply on corridor `c`,
+    /// to the nearer of the leader and the lane end.
+    pub fn idm_accel_on(&self, i: usize, c: CorridorIdx) -> f64 {
+        self.idm_with(i, self.lead_on(i, c, None))
+    }
+
+    /// The IDM acceleration of vehicle `i` towards the leader on corridor `c`, ignoring the
+    /// lane end: what a vehicle leaving that lane must still respect.
+    pub fn idm_accel_leaving(&self, i: usize, c: CorridorIdx) -> f64 {
+        let lead = self.leader_on(i, c).map(|(j, gap)| Lead {
+            gap,
+            v: self.vehicles[j].state.v,
+        });
+        self.idm_with(i, lead)
+    }
+
+    /// Pure-pursuit steering of vehicle `i` towards corridor `c`'s reference line.
+    pub fn pursuit(&self, i: usize, c: CorridorIdx) -> f64 {
+        let v = &self.vehicles[i];
+        let cor = &self.road.corridors[usize::from(c)];
+        let s = self.frame(i, c).s;
+        let ld = self.tracking.lookahead(v.state.v);
+        let target = cor.line.to_cartesian(s + ld, 0.0);
+        let to = target - v.state.pos();
+        let alpha = wrap_angle(to.y.atan2(to.x) - v.state.theta);
+        let dist = to.norm().max(1e-6);
+        let steer = (2.0 * WHEELBASE * alpha.sin() / dist).atan();
+        steer.clamp(-self.tracking.max_steer, self.tracking.max_steer)
+    }
+
+    /// The corridor the ego's current lane belongs to.
+    pub fn ego_corridor(&self) -> CorridorIdx {
+        self.road.corridor_of(self.lane_of(self.ego_index()))
+    }
+
+    fn ego_control(
+        &self,
+        i: usize,
+        action: &EgoAction,
+    ) -> Result<(Control, CorridorIdx), StepError> {
+        let lane_idx = self.lane_of(i);
+        let current = self.road.corridor_of(lane_idx);
+        let keep = |accel: f64| {
+            (
+                Control {
+                    accel,
+                    steer: self.pursuit(i, current),
+                },
+                current,
+            )
+        };
+        Ok(match *action {
+            EgoAction::Macro(m) => match m {
+                MacroAction::KeepAccel0 => keep(0.0),
+                MacroAction::KeepAccel1 => keep(1.0),
+                MacroAction::KeepDecel2 => keep(-2.0),
+                MacroAction::KeepDecel8 => keep(-8.0),
+                MacroAction::ChangeLeft | MacroAction::ChangeRight => {
+                    let lane = &self.road.lanes[usize::from(lane_idx)];
+                    let side = if m == MacroAction::ChangeLeft {
+                        lane.left
+                    } else {
+                        lane.right
+                    };
+                    match side {
+                        Some(l) => {
+                            let c = self.road.corridor_of(l);
+                            (
+                                Control {
+                                    accel: 0.0,
+                                    steer: self.pursuit(i, c),
+                                },
+                                c,
+                            )
+                        }
+                        // no lane on that side: keep the lane at constant velocity
+                        None => keep(0.0),
+                    }
+                }
+                MacroAction::GapKeeping => keep(self.idm_with(i, self.lead_on(i, current, None))),
+            },
+            EgoAction::Raw { accel, steer } => {
+                if !(accel.is_finite() && steer.is_finite()) {
+                    return Err(StepError::InvalidRawControl { accel, steer });
+                }
+                (
+                    Control {
+                        accel: accel.clamp(RAW_ACCEL_BOUNDS.0, RAW_ACCEL_BOUNDS.1),
+                        steer: steer.clamp(-self.tracking.max_steer, self.tracking.max_steer),
+                    },
+                    current,
+                )
+            }
+        })
+    }
+
+    fn other_control(&self, i: usize) -> (Control, CorridorIdx, bool) {
+        let veh = &self.vehicles[i];
+        let mut corridor = veh.corridor;
+        let mut changing = veh.changing;
+        if changing && self.frame(i, corridor).d.abs() < LANE_CHANGE_DONE_D {
+            changing = false;
+        }
+        let in_lane = self.road.corridor_of(self.lane_of(i));
+        if changing && in_lane != corridor && !self.change_safe(i, corridor) {
+            // still in the old lane and the target gap closed: abort the change
+            corridor = in_lane;
+            changing = false;
+        }
+        let from = corridor;
+        if !changing {
+            if let Some(c) = self.mobil(i) {
+                corridor = c;
+                changing = true;
+            }
+        }
+        let mut accel = self.idm_with(i, self.lead_on(i, corridor, None));
+        if changing {
+            // while changing lanes, also respect the vehicle ahead in the lane being left (the
+            // corridor just left, or the one of the lane the vehicle is still in), but not
+            // that lane's end: the vehicle is leaving it
+            let old = if from != corridor { from } else { in_lane };
+            if old != corridor {
+                accel = accel.min(self.idm_accel_leaving(i, old));
+            }
+        }
+        let steer = self.pursuit(i, corridor);
+        (Control { accel, steer }, corridor, changing)
+    }
+
+    /// Advances the world by one step with the ego's action.
+    pub fn step(&mut self, action: &EgoAction) -> Result<(), StepError> {
+        let n = self.vehicles.len();
+        let ego_i = self.ego_index();
+        self.controls.clear();
+        self.targets.clear();
+        for i in 0..n {
+            if i == ego_i {
+                let (c, cor) = self.ego_control(i, action)?;
+                self.controls.push(c);
+                self.targets.push((cor, false));
+            } else {
+                let (c, cor, ch) = self.other_control(i);
+                self.controls.push(c);
+                self.targets.push((cor, ch));
+            }
+        }
+        let h = self.params.dt() / f64::from(self.params.substeps.max(1));
+        for i in 0..n {
+            let mut ctl = self.controls[i];
+            let (cor, ch) = self.targets[i];
+            let v = &mut self.vehicles[i];
+            if let Some(rng) = &mut v.rng {
+                // uniform noise with the configured standard deviation
+                let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+                ctl.accel += (2.0 * u - 1.0) * 3f64.sqrt() * v.params.accel_noise_std;
+            }
+            v.corridor = cor;
+            v.changing = ch;
+            v.last_accel = ctl.accel;
+            v.last_steer = ctl.steer;
+            integrate(&mut v.state, ctl, h, self.params.substeps.max(1));
+        }
+        self.tick += 1;
+        self.refresh_frames();
+        self.remove_exited();
+        self.admit_pending();
+        Ok(())
+    }
+
+    fn remove_exited(&mut self) {
+        let nc = self.road.corridors.len();
+        let mut i = 0;
+        let mut removed = false;
+        while i < self.vehicles.len() {
+            let v = &self.vehicles[i];
+            let c = v.corridor;
+            let cor = &self.road.corridors[usize::from(c)];
+            let f = self.frames[i * nc + usize::from(c)];
+            if v.id != self.ego && cor.exit && f.s - v.length / 2.0 > cor.length() {
+                self.vehicles.remove(i);
+                self.exited += 1;
+                removed = true;
+            } else {
+                i += 1;
+            }
+        }
+        if removed {
+            self.refresh_frames();
+        }
+    }
+
+    fn admit_pending(&mut self) {
+        let mut admitted = false;
+        while self
+            .pending
+            .first()
+            .is_some_and(|p| p.entry_tick <= self.tick)
+        {
+            let v = self.pending.remove(0);
+            let at = self.vehicles.partition_point(|x| x.id < v.id);
+            self.vehicles.insert(at, v);
+            admitted = true;
+        }
+        if admitted {
+            self.refresh_frames();
+        }
+    }
+
+    /// A digest of the state over `f64::to_bits`: tick, and per active vehicle (ascending id)
+    /// its id, pose, speed, tracked corridor and lane-change flag, plus the pending count.
+    pub fn digest(&self) -> u64 {
+        let mut d = Digest::new();
+        d.u64(self.tick);
+        d.u64(self.vehicles.len() as u64);
+        for v in &self.vehicles {
+            d.u64(u64::from(v.id));
+            d.f64(v.state.x);
+            d.f64(v.state.y);
+            d.f64(v.state.theta);
+            d.f64(v.state.v);
+            d.u64(u64::from(v.corridor) << 1 | u64::from(v.changing));
+        }
+        d.u64(self.pending.len() as u64);
+        d.finish()
+    }
+}
+
+/// Integrates the kinematic single-track model over `n` sub-steps of `h` seconds.
+fn integrate(s: &mut VehicleState, ctl: Control, h: f64, n: u32) {
+    let tan_d = ctl.steer.tan();
+    for _ in 0..n {
+        let v_next = (s.v + ctl.accel * h).max(0.0);
+        let v_avg = 0.5 * (s.v + v_next);
+        let yaw_rate = v_avg * tan_d / WHEELBASE;
+        let theta_mid = s.theta + yaw_rate * h * 0.5;
+        let (sn, cs) = theta_mid.sin_cos();
+        s.x += v_avg * cs * h;
+        s.y += v_avg * sn * h;
+        s.theta = wrap_angle(s.theta + yaw_rate * h);
+        s.v = v_next;
+    }
+}
+
+/// Wraps an angle to (-π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let mut a = a % (2.0 * PI);
+    if a > PI {
+        a -= 2.0 * PI;
+    } else if a <= -PI {
+        a += 2.0 * PI;
+    }
+    a
+}

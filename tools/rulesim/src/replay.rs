@@ -1,0 +1,128 @@
+//! `rulesim replay`: re-simulates a recording without any planner and checks every digest.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use rulesim_schemas::recording::Recording;
+use rulesim_schemas::result::digest_hex;
+use rulesim_schemas::{ScenarioFile, SourceText};
+
+use crate::load::load_texts;
+use crate::out;
+
+/// What a successful replay found.
+#[derive(Debug, serde::Serialize)]
+pub struct ReplayReport {
+    pub recording: String,
+    pub scenario: String,
+    pub seed: u64,
+    pub ticks: u64,
+    pub outcome: Option<String>,
+    pub truncated: bool,
+    pub final_digest: String,
+}
+
+pub fn command(path: &Path, json: bool) -> Result<()> {
+    let _span = tracing::info_span!("replay", path = %path.display()).entered();
+    let report = replay(path)?;
+    if json {
+        out(&serde_json::to_string(&report)?)?;
+    } else {
+        out(&format!(
+            "{}: {} ticks reproduced{}{}, final digest {}",
+            report.recording,
+            report.ticks,
+            report
+                .outcome
+                .as_deref()
+                .map(|o| format!(", outcome {o}"))
+                .unwrap_or_default(),
+            if report.truncated {
+                " (recording truncated)"
+            } else {
+                ""
+            },
+            report.final_digest
+        ))?;
+    }
+    Ok(())
+}
+
+/// Replays a recording file.
+pub fn replay(path: &Path) -> Result<ReplayReport> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let rec = Recording::decode(&bytes)
+        .with_context(|| format!("{} is not a readable recording", path.display()))?;
+    let h = &rec.header;
+    let scenario_src = SourceText::new(
+        format!("{} (in {})", h.scenario_path, path.display()),
+        h.scenario_text.clone(),
+    );
+    let map_src = SourceText::new(
+        format!("{} (in {})", h.map_path, path.display()),
+        h.map_text.clone(),
+    );
+    let scenario = ScenarioFile::parse(&scenario_src)?;
+    let loaded = load_texts(scenario_src, map_src, scenario)?;
+    let mut episode = loaded.episode(h.seed, h.params)?;
+    let initial = episode.world().digest();
+    if initial != h.initial_digest {
+        bail!(
+            "replay diverged at tick 0 (initial state): recorded digest {}, re-simulated {}",
+            digest_hex(h.initial_digest),
+            digest_hex(initial)
+        );
+    }
+    for t in &rec.ticks {
+        if t.tick != episode.world().tick() {
+            bail!(
+                "recording is out of order: expected tick {}, found tick {}",
+                episode.world().tick(),
+                t.tick
+            );
+        }
+        let report = episode.step(&t.action).with_context(|| {
+            format!(
+                "replay failed at tick {}: the recorded action {} was refused",
+                t.tick, t.action
+            )
+        })?;
+        if report.digest != t.digest {
+            bail!(
+                "replay diverged at tick {} (action {}): recorded digest {}, re-simulated {}",
+                t.tick,
+                t.action,
+                digest_hex(t.digest),
+                digest_hex(report.digest)
+            );
+        }
+    }
+    let final_digest = episode.world().digest();
+    if let Some(end) = &rec.end {
+        if end.final_digest != final_digest {
+            bail!(
+                "replay diverged at the end: recorded final digest {}, re-simulated {}",
+                digest_hex(end.final_digest),
+                digest_hex(final_digest)
+            );
+        }
+        let replayed = episode.outcome();
+        // an aborted episode's outcome comes from outside the world (planner faults)
+        if end.outcome != rulesim_schemas::Outcome::Aborted && replayed != Some(end.outcome) {
+            bail!(
+                "replay diverged at the end: recorded outcome {}, re-simulated {:?}",
+                end.outcome,
+                replayed
+            );
+        }
+    }
+    Ok(ReplayReport {
+        recording: path.display().to_string(),
+        scenario: loaded.scenario.name.clone(),
+        seed: h.seed,
+        ticks: rec.ticks.len() as u64,
+        outcome: rec.end.as_ref().map(|e| e.outcome.to_string()),
+        truncated: rec.truncated,
+        final_digest: digest_hex(final_digest),
+    })
+}
