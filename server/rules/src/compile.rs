@@ -70,7 +70,9 @@ pub enum CompileError {
         limit: usize,
     },
     /// A residual formula or an expansion grew beyond [`CompileOptions::max_terms`].
-    #[error("a residual formula grew beyond {limit} terms (the term limit); simplify the rule or raise max_terms")]
+    #[error(
+        "a residual formula grew beyond {limit} terms (the term limit); simplify the rule or raise max_terms"
+    )]
     TermLimit {
         /// The limit that was exceeded.
         limit: usize,
@@ -724,11 +726,7 @@ impl Builder {
         bit: i32,
         base: usize,
     ) -> Result<(), CompileError> {
-        let low: u64 = if bit < 0 {
-            0
-        } else {
-            (1u64 << (bit + 1)) - 1
-        };
+        let low: u64 = if bit < 0 { 0 } else { (1u64 << (bit + 1)) - 1 };
         let splits = live.iter().any(|&i| {
             let g = ctx.pairs[i as usize].0;
             (g.pos | g.neg) & low != 0

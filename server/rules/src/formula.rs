@@ -252,7 +252,10 @@ mod tests {
             ("a | (b | c)", "a | (b | c)"),
             ("a xor b & c", "a xor b & c"),
             ("G true", "G1"),
-            ("in_direct_front#0 & !merged_ego", "in_direct_front#0 & !merged_ego"),
+            (
+                "in_direct_front#0 & !merged_ego",
+                "in_direct_front#0 & !merged_ego",
+            ),
         ] {
             let f = p(input);
             assert_eq!(f.to_string(), printed, "printing {input}");
@@ -262,7 +265,9 @@ mod tests {
 
     #[test]
     fn atoms_are_sorted_and_placeholders_counted() {
-        let f = p("(in_direct_front#0 & !merged_ego & (in_direct_front#0 | merged#0) U merged_ego) -> G(merged_ego & merged#0 -> !in_direct_front#0)");
+        let f = p(
+            "(in_direct_front#0 & !merged_ego & (in_direct_front#0 | merged#0) U merged_ego) -> G(merged_ego & merged#0 -> !in_direct_front#0)",
+        );
         let names: Vec<String> = f.atoms().iter().map(|a| a.to_string()).collect();
         assert_eq!(names, ["in_direct_front#0", "merged#0", "merged_ego"]);
         assert_eq!(f.placeholders(), 1);

@@ -201,7 +201,10 @@ impl RuleInstances {
     /// The sum of the final transits of all instances.
     pub fn final_transit(&self) -> f64 {
         let m = self.rule.monitor();
-        self.instances.iter().map(|i| m.final_transit(&i.state)).sum()
+        self.instances
+            .iter()
+            .map(|i| m.final_transit(&i.state))
+            .sum()
     }
 
     /// Total violations over the current instances.

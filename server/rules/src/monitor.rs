@@ -139,7 +139,10 @@ impl Monitor {
     /// # Panics
     /// If the automaton has 2^31 states or more (the compiler's limits keep it far below).
     pub fn new(dfa: &Dfa, weight: f64) -> Monitor {
-        assert!(dfa.num_states() < VIOLATION, "automaton too large for a monitor");
+        assert!(
+            dfa.num_states() < VIOLATION,
+            "automaton too large for a monitor"
+        );
         let init = dfa.initial();
         let table: Vec<u32> = dfa
             .transition_table()

@@ -163,7 +163,9 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
             'a'..='z' | '_' => {
                 let start = i;
                 while i < chars.len()
-                    && (chars[i].is_ascii_lowercase() || chars[i].is_ascii_digit() || chars[i] == '_')
+                    && (chars[i].is_ascii_lowercase()
+                        || chars[i].is_ascii_digit()
+                        || chars[i] == '_')
                 {
                     i += 1;
                 }
@@ -398,9 +400,15 @@ mod tests {
     #[test]
     fn precedence_and_associativity() {
         // `a & b U c` is `a & (b U c)`.
-        assert_eq!(p("a & b U c"), F::And(a("a"), Box::new(F::Until(a("b"), a("c")))));
+        assert_eq!(
+            p("a & b U c"),
+            F::And(a("a"), Box::new(F::Until(a("b"), a("c"))))
+        );
         // U is right-associative.
-        assert_eq!(p("a U b U c"), F::Until(a("a"), Box::new(F::Until(a("b"), a("c")))));
+        assert_eq!(
+            p("a U b U c"),
+            F::Until(a("a"), Box::new(F::Until(a("b"), a("c"))))
+        );
         // -> and <-> share a level and are right-associative.
         assert_eq!(
             p("a -> b <-> c"),
@@ -415,10 +423,16 @@ mod tests {
             )
         );
         // & is left-associative.
-        assert_eq!(p("a & b & c"), F::And(Box::new(F::And(a("a"), a("b"))), a("c")));
+        assert_eq!(
+            p("a & b & c"),
+            F::And(Box::new(F::And(a("a"), a("b"))), a("c"))
+        );
         // unary binds tighter than U.
         assert_eq!(p("!a U b"), F::Until(Box::new(F::Not(a("a"))), a("b")));
-        assert_eq!(p("G a U b"), F::Until(Box::new(F::Globally(a("a"))), a("b")));
+        assert_eq!(
+            p("G a U b"),
+            F::Until(Box::new(F::Globally(a("a"))), a("b"))
+        );
         // implication binds loosest.
         assert_eq!(
             p("a & b -> c | d"),
@@ -464,6 +478,9 @@ mod tests {
 
         let e = parse("a ) ").unwrap_err();
         assert_eq!(e.column, 3);
-        assert_eq!(e.to_string(), "column 3: expected a binary operator or end of formula, found ')'");
+        assert_eq!(
+            e.to_string(),
+            "column 3: expected a binary operator or end of formula, found ')'"
+        );
     }
 }

@@ -147,7 +147,10 @@ fn missing_label_is_an_error_naming_it() {
 #[test]
 fn g_not_a_and_b() {
     let r = rule("G(!(a & b))");
-    let out = run(&r, &[&["a"], &["a", "b"], &["b"], &["a", "b"], &["a", "b"], &[]]);
+    let out = run(
+        &r,
+        &[&["a"], &["a", "b"], &["b"], &["a", "b"], &["a", "b"], &[]],
+    );
     assert_eq!(out.penalties, [0.0, -1.0, 0.0, -1.0, -1.0, 0.0]);
     assert_eq!(r.final_transit(&out.state), 0.0);
 }
@@ -301,14 +304,16 @@ fn removed_agent_instances_are_dropped_without_penalty() {
     let r = Arc::new(rule("G behind#0"));
     let mut inst = RuleInstances::new(r);
     inst.sync_agents(&[1, 2]);
-    let all_behind = |name: &str, agent: Option<u32>| (name == "behind" && agent.is_some()).then_some(true);
+    let all_behind =
+        |name: &str, agent: Option<u32>| (name == "behind" && agent.is_some()).then_some(true);
     assert_eq!(inst.step(&all_behind).unwrap(), 0.0);
     let s = inst.sync_agents(&[1]);
     assert_eq!((s.created, s.dropped), (0, 1));
     assert_eq!(inst.len(), 1);
     assert_eq!(inst.instances()[0].tuple(), &[1]);
     // Agent 2 has no labels any more: that is fine, its instance is gone.
-    let only_1 = |name: &str, agent: Option<u32>| (name == "behind" && agent == Some(1)).then_some(true);
+    let only_1 =
+        |name: &str, agent: Option<u32>| (name == "behind" && agent == Some(1)).then_some(true);
     assert_eq!(inst.step(&only_1).unwrap(), 0.0);
     assert_eq!(inst.final_transit(), 0.0);
     assert_eq!(inst.total_violations(), 0);
@@ -319,9 +324,7 @@ fn sync_keeps_states_of_remaining_agents_and_starts_new_ones_fresh() {
     let r = Arc::new(rule("G label#0"));
     let mut inst = RuleInstances::new(r.clone());
     inst.sync_agents(&[3, 5]);
-    let bad_for_3 = |name: &str, agent: Option<u32>| {
-        (name == "label").then_some(agent != Some(3))
-    };
+    let bad_for_3 = |name: &str, agent: Option<u32>| (name == "label").then_some(agent != Some(3));
     assert_eq!(inst.step(&bad_for_3).unwrap(), -1.0);
     let s = inst.sync_agents(&[1, 3, 5, 9]);
     assert_eq!((s.created, s.dropped), (2, 0));
@@ -333,7 +336,8 @@ fn sync_keeps_states_of_remaining_agents_and_starts_new_ones_fresh() {
     assert_eq!(v, [(1, 0), (3, 1), (5, 0), (9, 0)]);
     // A missing label of a present agent is an error naming atom and agent; nothing moves.
     let before = inst.states();
-    let no_9 = |name: &str, agent: Option<u32>| (name == "label" && agent != Some(9)).then_some(true);
+    let no_9 =
+        |name: &str, agent: Option<u32>| (name == "label" && agent != Some(9)).then_some(true);
     let e = inst.step(&no_9).unwrap_err();
     assert_eq!(
         e,

@@ -29,8 +29,7 @@ fn formula() -> impl Strategy<Value = Formula> {
             (inner.clone(), inner.clone()).prop_map(move |(x, y)| Formula::Until(b(x), b(y))),
             (inner.clone(), inner.clone()).prop_map(move |(x, y)| Formula::Release(b(x), b(y))),
             (inner.clone(), inner.clone()).prop_map(move |(x, y)| Formula::WeakUntil(b(x), b(y))),
-            (inner.clone(), inner)
-                .prop_map(move |(x, y)| Formula::StrongRelease(b(x), b(y))),
+            (inner.clone(), inner).prop_map(move |(x, y)| Formula::StrongRelease(b(x), b(y))),
         ]
     })
 }
@@ -99,7 +98,11 @@ fn end_check(f: &Formula, neg: bool) -> bool {
             let equiv = matches!(f, Equiv(..)) != neg;
             let (px, nx) = (end_check(x, false), end_check(x, true));
             let (py, ny) = (end_check(y, false), end_check(y, true));
-            if equiv { (px && py) || (nx && ny) } else { (px && ny) || (nx && py) }
+            if equiv {
+                (px && py) || (nx && ny)
+            } else {
+                (px && ny) || (nx && py)
+            }
         }
         Next(_) => !neg,
         StrongNext(_) => neg,
@@ -109,7 +112,11 @@ fn end_check(f: &Formula, neg: bool) -> bool {
 }
 
 fn semantics(f: &Formula, t: &[u8]) -> bool {
-    if t.is_empty() { end_check(f, false) } else { eval(f, t, 0) }
+    if t.is_empty() {
+        end_check(f, false)
+    } else {
+        eval(f, t, 0)
+    }
 }
 
 /// DFA letter of a trace step (DFA atoms are a sorted subset of ATOMS).

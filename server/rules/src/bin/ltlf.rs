@@ -14,7 +14,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "ltlf", version, about = "LTLf -> DFA compiler and rule monitor (Spot syntax)")]
+#[command(
+    name = "ltlf",
+    version,
+    about = "LTLf -> DFA compiler and rule monitor (Spot syntax)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -105,7 +109,9 @@ fn letter_label(d: &Dfa, l: u64) -> String {
 }
 
 fn dfa_dot(d: &Dfa) -> String {
-    let mut s = String::from("digraph dfa {\n  rankdir=LR;\n  node [shape=circle];\n  start [shape=point];\n  start -> 0;\n");
+    let mut s = String::from(
+        "digraph dfa {\n  rankdir=LR;\n  node [shape=circle];\n  start [shape=point];\n  start -> 0;\n",
+    );
     for q in 0..d.num_states() {
         let shape = if d.accepts_end(q) {
             "doublecircle"
@@ -142,11 +148,11 @@ fn dfa_dot(d: &Dfa) -> String {
 }
 
 fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
-    let value: serde_json::Value = serde_json::from_str(line)
-        .map_err(|e| anyhow!("line {lineno}: malformed trace: {e}"))?;
-    let steps = value.as_array().ok_or_else(|| {
-        anyhow!("line {lineno}: malformed trace: expected a JSON array of steps")
-    })?;
+    let value: serde_json::Value =
+        serde_json::from_str(line).map_err(|e| anyhow!("line {lineno}: malformed trace: {e}"))?;
+    let steps = value
+        .as_array()
+        .ok_or_else(|| anyhow!("line {lineno}: malformed trace: expected a JSON array of steps"))?;
     let mon = rule.monitor();
     let mut state = mon.initial_state();
     let mut penalties = Vec::with_capacity(steps.len());
