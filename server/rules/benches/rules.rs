@@ -33,7 +33,7 @@ fn step(c: &mut Criterion) {
             black_box(m.step(&mut s, black_box(l)))
         })
     });
-    let letters: Vec<u64> = (0..1024u64).map(|i| (i * 2654435761 >> 7) & 7).collect();
+    let letters: Vec<u64> = (0..1024u64).map(|i| ((i * 2654435761) >> 7) & 7).collect();
     c.bench_function("monitor 1024 steps (zipper)", |b| {
         b.iter(|| {
             let mut s = m.initial_state();

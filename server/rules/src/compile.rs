@@ -424,10 +424,10 @@ impl Builder {
 
     /// End check of an element: its value on the empty suffix.
     fn elem_end(&self, id: NodeId) -> bool {
-        match self.nodes[id as usize] {
-            Node::End | Node::X(_) | Node::G(_) | Node::R(..) | Node::W(..) | Node::True => true,
-            _ => false,
-        }
+        matches!(
+            self.nodes[id as usize],
+            Node::End | Node::X(_) | Node::G(_) | Node::R(..) | Node::W(..) | Node::True
+        )
     }
 
     fn dnf_end(&self, d: &Dnf) -> bool {
@@ -458,12 +458,11 @@ impl Builder {
                 continue;
             }
             for &e in &c {
-                if let Node::Lit(a, true) = self.nodes[e as usize] {
-                    if let Some(&ne) = self.index.get(&Node::Lit(a, false)) {
-                        if c.binary_search(&ne).is_ok() {
-                            continue 'cubes;
-                        }
-                    }
+                if let Node::Lit(a, true) = self.nodes[e as usize]
+                    && let Some(&ne) = self.index.get(&Node::Lit(a, false))
+                    && c.binary_search(&ne).is_ok()
+                {
+                    continue 'cubes;
                 }
             }
             out.push(c);
@@ -536,7 +535,7 @@ impl Builder {
     /// weaker next.
     fn norm_pairs(&self, mut pairs: Pairs) -> Result<Pairs, CompileError> {
         pairs.retain(|(_, n)| !n.is_empty());
-        pairs.sort_by(|a, b| a.0.cmp(&b.0));
+        pairs.sort_by_key(|p| p.0);
         let mut merged: Pairs = Vec::with_capacity(pairs.len());
         for (g, n) in pairs {
             match merged.last_mut() {

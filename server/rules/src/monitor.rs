@@ -119,6 +119,13 @@ pub struct MonitorState {
     pub violations: u32,
 }
 
+impl MonitorState {
+    /// The initial automaton state with `violations` already counted (for tests and replay).
+    pub fn with_violations(self, violations: u32) -> MonitorState {
+        MonitorState { violations, ..self }
+    }
+}
+
 const VIOLATION: u32 = 1 << 31;
 const TARGET: u32 = VIOLATION - 1;
 
@@ -419,12 +426,5 @@ mod tests {
         ));
         let e = Rule::parse("zip", "G (", -1.0, &o).unwrap_err();
         assert!(e.to_string().starts_with("rule `zip`: column 4"), "{e}");
-    }
-}
-
-impl MonitorState {
-    /// The initial automaton state with `violations` already counted (for tests and replay).
-    pub fn with_violations(self, violations: u32) -> MonitorState {
-        MonitorState { violations, ..self }
     }
 }

@@ -273,8 +273,7 @@ proptest! {
     fn instances_track_agent_sets(sets in prop::collection::vec(prop::collection::btree_set(0u32..6, 0..5), 1..6)) {
         let rule = Arc::new(Rule::parse("r", "G(a#0 -> b#1)", -1.0, &CompileOptions::default()).unwrap());
         let mut inst = RuleInstances::new(rule);
-        let mut tick = 0u32;
-        for set in sets {
+        for (tick, set) in (1u32..).zip(sets) {
             let before: Vec<(Vec<u32>, u32)> = inst.instances().iter().map(|i| (i.tuple().to_vec(), i.state().q)).collect();
             let ids: Vec<u32> = set.iter().copied().collect();
             inst.sync_agents(&ids);
@@ -287,8 +286,7 @@ proptest! {
                     prop_assert_eq!(i.state().q, *q, "kept state");
                 }
             }
-            tick += 1;
-            let v = move |_: &str, agent: Option<u32>| agent.map(|a| (a + tick) % 2 == 0);
+            let v = move |_: &str, agent: Option<u32>| agent.map(|a| (a + tick).is_multiple_of(2));
             inst.step(&v).unwrap();
         }
     }

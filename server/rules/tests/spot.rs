@@ -2,6 +2,8 @@
 //! formula set in tests/spot/formulas.txt plus 200 seeded random formulas. Skipped, with a
 //! message, where python3 or the Spot module is absent.
 
+#![allow(clippy::print_stderr)]
+
 use std::process::Command;
 
 #[test]
