@@ -23,6 +23,25 @@
 //! 5. The reachable DFA is minimised with Moore's partition refinement, renumbered in BFS order
 //!    from the initial state (so the result is canonical), and each state is labelled dead (no
 //!    accepting state reachable) and accepting-at-end.
+//!
+//! # Soundness
+//!
+//! For every element `e` and non-empty suffix `σ·w`, `e` holds on `σ·w` iff some pair
+//! `(g, n)` of its expansion has `σ ⊨ g` and `n` holds on `w`, where "holds on the empty
+//! suffix" is the end check. Each expansion is the LTLf unfolding law of its operator (e.g.
+//! `G φ` on `σ·w` iff `φ` on `σ·w` and (`w` empty or `G φ` on `w`), and the end check of `G`
+//! is true), so by induction on the trace length the DFA accepts a non-empty trace iff it
+//! satisfies the formula. The canonicalisation steps are boolean identities that also preserve
+//! the end check, so they never change a state's language, and minimisation only merges states
+//! with equal languages. Literals only reach the end check guarded by `end`/`more` (from `X`
+//! and `X[!]`), except at the top level of the formula, which is exactly DESIGN.md's end check
+//! on the formula itself for the empty trace. The property tests check all of this against a
+//! direct recursive evaluation of the semantics, and `tests/spot_crosscheck.py` against Spot.
+//!
+//! # Determinism
+//!
+//! Hash maps are used for interning and memoisation lookups only, never iterated: state
+//! numbers come from the BFS order of the exploration and of the renumbering.
 
 use crate::formula::{Atom, Formula};
 use std::collections::HashMap;
@@ -949,6 +968,21 @@ mod tests {
         };
         let e = Dfa::compile(&Formula::parse("a & b").unwrap(), &atoms).unwrap_err();
         assert_eq!(e, CompileError::TooManyAtoms { count: 2, limit: 1 });
+    }
+
+    #[test]
+    fn exponential_formula_hits_the_state_limit_instead_of_exhausting_memory() {
+        // F(a & X^16 b) needs more than 2^16 states.
+        let f = Formula::parse(&format!("F(a & {}b)", "X ".repeat(16))).unwrap();
+        let e = Dfa::compile(&f, &CompileOptions::default()).unwrap_err();
+        assert_eq!(e, CompileError::StateLimit { limit: 10_000 });
+        // ... while a smaller instance compiles and stays exact.
+        let f = Formula::parse(&format!("F(a & {}b)", "X ".repeat(4))).unwrap();
+        let d = Dfa::compile(&f, &CompileOptions::default()).unwrap();
+        assert!(d.accepts(&[1, 0, 0, 0, 2]));
+        assert!(!d.accepts(&[1, 0, 0, 2, 0]));
+        assert!(d.accepts(&[1, 0, 0, 2]), "weak X: position 4 does not exist");
+        assert!(d.accepts(&[1, 0, 0, 0]), "weak X at the end");
     }
 
     #[test]

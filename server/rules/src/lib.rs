@@ -33,4 +33,4 @@ pub use compile::{CompileError, CompileOptions, Dfa};
 pub use formula::{Atom, Formula};
 pub use instances::{Instance, RuleInstances, SyncSummary};
 pub use monitor::{Monitor, MonitorError, MonitorState, Rule, RuleError, Valuation};
-pub use parse::ParseError;
+pub use parse::{MAX_NESTING, MAX_TOKENS, ParseError};

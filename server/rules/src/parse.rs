@@ -81,6 +81,11 @@ impl Tok {
 
 const OPERAND: &str = "an operand (atom, constant, unary operator or '(')";
 
+/// Longest accepted formula, in tokens (keeps every recursion over the tree shallow).
+pub const MAX_TOKENS: usize = 4096;
+/// Deepest accepted nesting of parentheses, unary operators and right-associative chains.
+pub const MAX_NESTING: usize = 256;
+
 fn err(column: usize, expected: impl Into<String>, found: impl Into<String>) -> ParseError {
     ParseError {
         column,
@@ -210,6 +215,13 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
             }
         }
     }
+    if out.len() > MAX_TOKENS {
+        return Err(err(
+            out[MAX_TOKENS].1,
+            format!("a formula of at most {MAX_TOKENS} tokens"),
+            format!("{} tokens", out.len()),
+        ));
+    }
     out.push((Tok::End, chars.len() + 1));
     Ok(out)
 }
@@ -217,9 +229,23 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
 struct Parser {
     toks: Vec<(Tok, usize)>,
     pos: usize,
+    depth: usize,
 }
 
 impl Parser {
+    /// Enters one nesting level; errors past [`MAX_NESTING`].
+    fn enter(&mut self) -> Result<(), ParseError> {
+        self.depth += 1;
+        if self.depth > MAX_NESTING {
+            return Err(err(
+                self.col(),
+                format!("at most {MAX_NESTING} levels of nesting"),
+                "deeper nesting",
+            ));
+        }
+        Ok(())
+    }
+
     fn peek(&self) -> &Tok {
         &self.toks[self.pos].0
     }
@@ -237,13 +263,17 @@ impl Parser {
     fn imp(&mut self) -> Result<Formula, ParseError> {
         let lhs = self.or()?;
         match self.peek() {
-            Tok::Implies => {
+            Tok::Implies | Tok::Equiv => {
+                let equiv = *self.peek() == Tok::Equiv;
                 self.bump();
-                Ok(Formula::Implies(Box::new(lhs), Box::new(self.imp()?)))
-            }
-            Tok::Equiv => {
-                self.bump();
-                Ok(Formula::Equiv(Box::new(lhs), Box::new(self.imp()?)))
+                self.enter()?;
+                let rhs = self.imp()?;
+                self.depth -= 1;
+                Ok(if equiv {
+                    Formula::Equiv(Box::new(lhs), Box::new(rhs))
+                } else {
+                    Formula::Implies(Box::new(lhs), Box::new(rhs))
+                })
             }
             _ => Ok(lhs),
         }
@@ -286,7 +316,9 @@ impl Parser {
             _ => return Ok(lhs),
         };
         self.bump();
+        self.enter()?;
         let rhs = self.bin()?;
+        self.depth -= 1;
         Ok(ctor(Box::new(lhs), Box::new(rhs)))
     }
 
@@ -300,7 +332,10 @@ impl Parser {
             _ => return self.primary(),
         };
         self.bump();
-        Ok(ctor(Box::new(self.unary()?)))
+        self.enter()?;
+        let operand = self.unary()?;
+        self.depth -= 1;
+        Ok(ctor(Box::new(operand)))
     }
 
     fn primary(&mut self) -> Result<Formula, ParseError> {
@@ -309,7 +344,9 @@ impl Parser {
             Tok::Const(b) => Ok(Formula::Const(b)),
             Tok::Atom(a) => Ok(Formula::Atom(a)),
             Tok::LParen => {
+                self.enter()?;
                 let inner = self.imp()?;
+                self.depth -= 1;
                 if *self.peek() == Tok::RParen {
                     self.bump();
                     Ok(inner)
@@ -329,7 +366,11 @@ impl Parser {
 /// Parses `text`; see the module documentation for the grammar.
 pub(crate) fn parse(text: &str) -> Result<Formula, ParseError> {
     let toks = lex(text)?;
-    let mut p = Parser { toks, pos: 0 };
+    let mut p = Parser {
+        toks,
+        pos: 0,
+        depth: 0,
+    };
     let f = p.imp()?;
     if *p.peek() != Tok::End {
         return Err(err(
@@ -475,6 +516,17 @@ mod tests {
 
         let e = parse("2").unwrap_err();
         assert_eq!(e.column, 1);
+
+        let deep = format!("{}a{}", "(".repeat(300), ")".repeat(300));
+        let e = parse(&deep).unwrap_err();
+        assert!(e.expected.contains("nesting"), "{e}");
+        assert!(parse(&format!("{}a{}", "(".repeat(200), ")".repeat(200))).is_ok());
+        let e = parse(&"!".repeat(1000)).unwrap_err();
+        assert!(e.expected.contains("nesting"), "{e}");
+        let long = vec!["a"; 3000].join(" & ");
+        let e = parse(&long).unwrap_err();
+        assert!(e.expected.contains("tokens"), "{e}");
+        assert!(parse(&vec!["a"; 2000].join(" & ")).is_ok());
 
         let e = parse("a ) ").unwrap_err();
         assert_eq!(e.column, 3);

@@ -13,7 +13,7 @@ fn formula() -> impl Strategy<Value = Formula> {
         8 => (0..ATOMS.len()).prop_map(|i| Formula::atom(ATOMS[i])),
         1 => any::<bool>().prop_map(Formula::Const),
     ];
-    leaf.prop_recursive(4, 24, 2, |inner| {
+    leaf.prop_recursive(5, 32, 2, |inner| {
         let b = |x: Formula| Box::new(x);
         prop_oneof![
             inner.clone().prop_map(move |x| Formula::Not(b(x))),
@@ -151,7 +151,7 @@ fn steps_of_letters(d: &Dfa) -> Vec<u8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
 
     #[test]
     fn dfa_verdict_equals_direct_semantics(f in formula(), traces in prop::collection::vec(trace(7), 8)) {
@@ -289,5 +289,58 @@ proptest! {
             let v = move |_: &str, agent: Option<u32>| agent.map(|a| (a + tick).is_multiple_of(2));
             inst.step(&v).unwrap();
         }
+    }
+}
+
+/// Prints `f` fully parenthesised with a random spelling for every operator.
+fn spell(f: &Formula, pick: &mut impl FnMut(usize) -> usize) -> String {
+    use Formula::*;
+    let mut one = |opts: &[&'static str]| opts[pick(opts.len())];
+    match f {
+        Const(true) => one(&["true", "1"]).to_string(),
+        Const(false) => one(&["false", "0"]).to_string(),
+        Atom(a) => a.to_string(),
+        Not(x) => format!("{}({})", one(&["!", "~", "! "]), spell(x, pick)),
+        Next(x) => format!("{}({})", one(&["X", "X "]), spell(x, pick)),
+        StrongNext(x) => format!("X[!]({})", spell(x, pick)),
+        Finally(x) => format!("{}({})", one(&["F", "<>", "F "]), spell(x, pick)),
+        Globally(x) => format!("{}({})", one(&["G", "[]", "G "]), spell(x, pick)),
+        And(x, y)
+        | Or(x, y)
+        | Xor(x, y)
+        | Implies(x, y)
+        | Equiv(x, y)
+        | Until(x, y)
+        | Release(x, y)
+        | WeakUntil(x, y)
+        | StrongRelease(x, y) => {
+            let op = match f {
+                And(..) => one(&["&", "&&", "/\\"]),
+                Or(..) => one(&["|", "||", "\\/"]),
+                Xor(..) => one(&["xor", "^"]),
+                Implies(..) => one(&["->", "=>"]),
+                Equiv(..) => one(&["<->", "<=>"]),
+                Until(..) => "U",
+                Release(..) => "R",
+                WeakUntil(..) => "W",
+                _ => "M",
+            };
+            let l = spell(x, pick);
+            let r = spell(y, pick);
+            format!("({l}){op}({r})")
+        }
+    }
+}
+
+proptest! {
+    #[test]
+    fn every_spelling_parses_to_the_same_formula(f in formula(), seed in any::<u64>()) {
+        let mut s = seed;
+        let mut pick = |n: usize| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 33) % n as u64) as usize
+        };
+        let text = spell(&f, &mut pick);
+        prop_assert_eq!(Formula::parse(&text).unwrap(), f, "{}", text);
     }
 }

@@ -206,8 +206,11 @@ fn run(cli: Cli) -> Result<()> {
             traces,
             weight,
         } => {
+            if !weight.is_finite() || weight > 0.0 {
+                bail!("--weight must be a finite number <= 0, got {weight}");
+            }
             let f = parse_formula(&formula)?;
-            let rule = Rule::new("formula", f, weight, &options)?;
+            let rule = Rule::new("ltlf", f, weight, &options)?;
             let text = std::fs::read_to_string(&traces)
                 .with_context(|| format!("cannot read traces file {}", traces.display()))?;
             let mut out = String::new();
