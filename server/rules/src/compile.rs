@@ -981,7 +981,10 @@ mod tests {
         let d = Dfa::compile(&f, &CompileOptions::default()).unwrap();
         assert!(d.accepts(&[1, 0, 0, 0, 2]));
         assert!(!d.accepts(&[1, 0, 0, 2, 0]));
-        assert!(d.accepts(&[1, 0, 0, 2]), "weak X: position 4 does not exist");
+        assert!(
+            d.accepts(&[1, 0, 0, 2]),
+            "weak X: position 4 does not exist"
+        );
         assert!(d.accepts(&[1, 0, 0, 0]), "weak X at the end");
     }
 

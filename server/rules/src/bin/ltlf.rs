@@ -90,22 +90,40 @@ fn dfa_json(d: &Dfa) -> String {
     )
 }
 
-fn letter_label(d: &Dfa, l: u64) -> String {
-    if d.num_atoms() == 0 {
-        return "1".into();
-    }
-    d.atoms()
-        .iter()
-        .enumerate()
-        .map(|(i, a)| {
-            if l >> i & 1 == 1 {
-                a.to_string()
-            } else {
-                format!("!{a}")
+/// A compact boolean expression for a set of letters (`member[l]` for every letter), by
+/// Shannon expansion on the atoms from the highest bit down.
+fn letters_label(d: &Dfa, member: &[bool]) -> String {
+    fn rec(d: &Dfa, m: &[bool], bit: usize) -> String {
+        if m.iter().all(|&x| x) {
+            return "1".into();
+        }
+        if !m.iter().any(|&x| x) {
+            return "0".into();
+        }
+        let half = m.len() / 2;
+        let (lo, hi) = m.split_at(half);
+        if lo == hi {
+            return rec(d, lo, bit - 1);
+        }
+        let a = d.atoms()[bit - 1].to_string();
+        let part = |lit: String, sub: String| -> Option<String> {
+            match sub.as_str() {
+                "0" => None,
+                "1" => Some(lit),
+                _ if sub.contains('|') => Some(format!("{lit} & ({sub})")),
+                _ => Some(format!("{lit} & {sub}")),
             }
-        })
-        .collect::<Vec<_>>()
-        .join(" & ")
+        };
+        let parts: Vec<String> = [
+            part(a.clone(), rec(d, hi, bit - 1)),
+            part(format!("!{a}"), rec(d, lo, bit - 1)),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        parts.join(" | ")
+    }
+    rec(d, member, d.num_atoms() as usize)
 }
 
 fn dfa_dot(d: &Dfa) -> String {
@@ -127,19 +145,14 @@ fn dfa_dot(d: &Dfa) -> String {
     }
     for q in 0..d.num_states() {
         // Group letters by target, targets in ascending order.
-        let mut by_target: std::collections::BTreeMap<u32, Vec<u64>> = Default::default();
+        let mut by_target: std::collections::BTreeMap<u32, Vec<bool>> = Default::default();
         for l in 0..d.num_letters() {
-            by_target.entry(d.step(q, l)).or_default().push(l);
+            by_target
+                .entry(d.step(q, l))
+                .or_insert_with(|| vec![false; d.num_letters() as usize])[l as usize] = true;
         }
-        for (t, ls) in by_target {
-            let label = if ls.len() as u64 == d.num_letters() {
-                "1".to_string()
-            } else {
-                ls.iter()
-                    .map(|&l| letter_label(d, l))
-                    .collect::<Vec<_>>()
-                    .join("\n")
-            };
+        for (t, member) in by_target {
+            let label = letters_label(d, &member);
             let _ = writeln!(s, "  {q} -> {t} [label={}];", json_str(&label));
         }
     }
