@@ -303,7 +303,7 @@ fn check_start(id: u32, s: &StartSpec) -> Option<String> {
 
 fn check_behavior(id: u32, b: &BehaviorSpec) -> Option<String> {
     let fields = [
-        ("v0", b.v0, false),
+        ("v0", b.v0, true),
         ("a_max", b.a_max, true),
         ("headway", b.headway, false),
         ("b_comf", b.b_comf, true),

@@ -1,1 +1,74 @@
-fn main() {}
+//! Criterion benchmarks of the world's hot paths: one world step on dense merges with 5, 20
+//! and 50 vehicles, an episode step (world step + evaluators + digest), Frenet projection and
+//! the parry2d collision check.
+
+use std::hint::black_box;
+
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use rulesim_schemas::{EgoAction, MacroAction};
+use rulesim_world::collision::collide;
+use rulesim_world::geom::Vec2;
+use rulesim_world::synthetic::{dense_merge, merge_road};
+
+fn world_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("world_step");
+    g.throughput(Throughput::Elements(1));
+    let action = EgoAction::Macro(MacroAction::GapKeeping);
+    for n in [5usize, 20, 50] {
+        let start = dense_merge(n, 7).world().clone();
+        // time steps from states spread over the first 5 s of the merge
+        let mut states = Vec::new();
+        let mut w = start.clone();
+        for _ in 0..25 {
+            states.push(w.clone());
+            w.step(&action).unwrap();
+        }
+        let mut k = 0;
+        g.bench_function(format!("{n}_vehicles"), |b| {
+            b.iter_batched_ref(
+                || {
+                    k = (k + 1) % states.len();
+                    states[k].clone()
+                },
+                |w| w.step(black_box(&action)).unwrap(),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+fn episode_step(c: &mut Criterion) {
+    let action = EgoAction::Macro(MacroAction::GapKeeping);
+    let start = dense_merge(20, 7);
+    c.bench_function("episode_step/20_vehicles", |b| {
+        b.iter_batched_ref(|| start.clone(), |e| e.step(black_box(&action)).unwrap(), BatchSize::SmallInput)
+    });
+}
+
+fn frenet(c: &mut Criterion) {
+    let road = merge_road(70.0, 35.0, 55.0);
+    let cor = &road.corridors[0];
+    let mut x = 0.0;
+    c.bench_function("frenet_project", |b| {
+        b.iter(|| {
+            x = (x + 7.3) % 125.0;
+            black_box(cor.project(black_box(Vec2::new(x, -0.7))))
+        })
+    });
+}
+
+fn collision(c: &mut Criterion) {
+    let e = dense_merge(2, 1);
+    let vs = e.world().vehicles();
+    let (a, mut b) = (vs[0].clone(), vs[1].clone());
+    b.state.x = a.state.x + 3.0;
+    b.state.y = a.state.y + 1.0;
+    b.state.theta = 0.3;
+    c.bench_function("collision_check/near", |bch| bch.iter(|| collide(black_box(&a), black_box(&b))));
+    let far = vs[1].clone();
+    c.bench_function("collision_check/far", |bch| bch.iter(|| collide(black_box(&a), black_box(&far))));
+}
+
+criterion_group!(benches, world_step, episode_step, frenet, collision);
+criterion_main!(benches);

@@ -442,7 +442,7 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(
-            Polygon::new(sq(&[(0.0, 0.0), (1.0, 1.0), (1.0, 0.0), (0.0, 1.0)])),
+            Polygon::new(sq(&[(0.0, 0.0), (2.0, 2.0), (2.0, 0.0), (0.0, 1.0)])),
             Err(PolygonError::SelfIntersecting(0, 2))
         );
         assert_eq!(

@@ -149,6 +149,8 @@ pub struct World {
     pending: Vec<Vehicle>,
     /// Frenet coordinates of each active vehicle on each corridor: `frames[i * nc + c]`.
     frames: Vec<Frenet>,
+    /// Whether each active vehicle occupies each corridor, same layout as `frames`.
+    occ: Vec<bool>,
     controls: Vec<Control>,
     targets: Vec<(CorridorIdx, bool)>,
     exited: u32,
@@ -185,6 +187,7 @@ impl World {
             vehicles: active,
             pending,
             frames: Vec::new(),
+            occ: Vec::new(),
             controls: Vec::new(),
             targets: Vec::new(),
             exited: 0,
@@ -267,24 +270,24 @@ impl World {
     fn refresh_frames(&mut self) {
         let nc = self.road.corridors.len();
         self.frames.clear();
-        self.frames.reserve(self.vehicles.len() * nc);
+        self.occ.clear();
         for v in &self.vehicles {
-            for c in &self.road.corridors {
-                self.frames.push(c.project(v.state.pos()));
+            for cor in &self.road.corridors {
+                let f = cor.project(v.state.pos());
+                let within = f.s >= -v.length / 2.0 && f.s <= cor.length() + v.length / 2.0;
+                let occupies =
+                    within && f.d.abs() < cor.width_at(f.s) / 2.0 + v.width / 2.0 - OCCUPY_OVERLAP;
+                self.frames.push(f);
+                self.occ.push(occupies);
             }
         }
+        debug_assert_eq!(self.frames.len(), self.vehicles.len() * nc);
     }
 
     /// True if vehicle `j` occupies corridor `c` (overlaps its lane laterally by more than
     /// [`OCCUPY_OVERLAP`] within the corridor's extent).
     pub fn occupies(&self, j: usize, c: CorridorIdx) -> bool {
-        let f = self.frame(j, c);
-        let cor = &self.road.corridors[usize::from(c)];
-        let v = &self.vehicles[j];
-        if f.s < -v.length / 2.0 || f.s > cor.length() + v.length / 2.0 {
-            return false;
-        }
-        f.d.abs() < cor.width_at(f.s) / 2.0 + v.width / 2.0 - OCCUPY_OVERLAP
+        self.occ[j * self.road.corridors.len() + usize::from(c)]
     }
 
     /// The nearest vehicle ahead of vehicle `i` on corridor `c` (by centre arc length, ties to

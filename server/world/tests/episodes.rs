@@ -1,0 +1,227 @@
+//! Integration tests of the world model on the bundled map and hand-made scenarios.
+
+use std::path::{Path, PathBuf};
+
+use rulesim_schemas::map::MapFile;
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::{EgoAction, MacroAction, Outcome, ScenarioFile, SourceText};
+use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
+use rulesim_world::scenario::{ErrorSource, ScenarioError};
+use rulesim_world::{Episode, Planner, build_episode};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn map() -> MapFile {
+    let p = root().join("scenarios/maps/merging_mt.toml");
+    MapFile::parse(&SourceText::new("merging_mt.toml", std::fs::read_to_string(p).unwrap())).unwrap()
+}
+
+fn scenario_text(name: &str) -> String {
+    std::fs::read_to_string(root().join("scenarios/hand").join(name)).unwrap()
+}
+
+fn build(text: &str, seed: u64) -> Result<Episode, ScenarioError> {
+    let sc = ScenarioFile::parse(&SourceText::new("s.toml", text)).unwrap();
+    build_episode(&map(), &sc, seed, SimParams::default())
+}
+
+fn hand_scenarios() -> Vec<(String, String)> {
+    let mut v: Vec<_> = std::fs::read_dir(root().join("scenarios/hand"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read_to_string(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+fn digests(mut e: Episode, planner: &mut dyn Planner) -> Vec<u64> {
+    let mut d = vec![e.world().digest()];
+    e.run(planner, &mut |_, _, r, _| d.push(r.digest));
+    d
+}
+
+#[test]
+fn the_bundled_set_has_about_ten_valid_scenarios() {
+    let all = hand_scenarios();
+    assert!(all.len() >= 10, "{} scenarios", all.len());
+    for (name, text) in all {
+        build(&text, 0).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+}
+
+#[test]
+fn same_scenario_and_seed_give_the_same_digests() {
+    for (name, text) in hand_scenarios() {
+        let a = digests(build(&text, 5).unwrap(), &mut MobilPlanner::default());
+        let b = digests(build(&text, 5).unwrap(), &mut MobilPlanner::default());
+        assert_eq!(a, b, "{name}");
+        assert!(a.len() > 10, "{name}: only {} ticks", a.len());
+    }
+}
+
+#[test]
+fn the_seed_matters_only_where_drivers_are_noisy() {
+    let noisy = scenario_text("hand_10_noisy_drivers.toml");
+    let a = digests(build(&noisy, 1).unwrap(), &mut IdmPlanner);
+    let b = digests(build(&noisy, 2).unwrap(), &mut IdmPlanner);
+    assert_eq!(a[0], b[0], "the initial state does not depend on the seed");
+    assert_ne!(a, b, "noisy drivers follow the seed");
+    let plain = scenario_text("hand_03_zipper.toml");
+    assert_eq!(digests(build(&plain, 1).unwrap(), &mut IdmPlanner), digests(build(&plain, 2).unwrap(), &mut IdmPlanner));
+}
+
+/// Across the bundled set, with the ego driven like the others: every other vehicle that
+/// started on the ending lane either changed into the continuing lane or is still waiting
+/// before the lane end, none passed the lane end, and the others never collide.
+#[test]
+fn others_merge_before_the_lane_end_without_collisions() {
+    let mut merged = 0;
+    let mut on_ramp = 0;
+    let mut total_collisions = 0;
+    for (name, text) in hand_scenarios() {
+        let mut e = build(&text, 0).unwrap();
+        let road = e.world().road_arc().clone();
+        let ramp = road.corridor_of(road.lane_by_id("right").unwrap());
+        let main = road.corridor_of(road.lane_by_id("left").unwrap());
+        let lane_end = road.corridors[usize::from(ramp)].lane_end().unwrap();
+        let starters: Vec<u32> = e.world().vehicles().iter().chain(e.world().pending()).filter(|v| v.corridor == ramp && v.id != e.world().ego_id()).map(|v| v.id).collect();
+        let mut changed = std::collections::BTreeSet::new();
+        let mut planner = MobilPlanner::default();
+        e.run(&mut planner, &mut |_, _, _, w| {
+            for (i, v) in w.vehicles().iter().enumerate() {
+                if !starters.contains(&v.id) {
+                    continue;
+                }
+                if v.corridor == main {
+                    changed.insert(v.id);
+                } else {
+                    let front = w.frame(i, ramp).s + v.length / 2.0;
+                    assert!(front <= lane_end + 0.05, "{name}: vehicle {} passed the lane end ({front} > {lane_end})", v.id);
+                }
+            }
+        });
+        merged += changed.len();
+        on_ramp += starters.len();
+        total_collisions += e.evaluators().others_collisions.len();
+    }
+    // a few may still wait at the lane end when the episode ends (the ego reached its goal)
+    assert!(on_ramp >= 20, "only {on_ramp} vehicles start on the ending lane");
+    assert!(merged * 10 >= on_ramp * 8, "only {merged} of {on_ramp} merged");
+    assert_eq!(total_collisions, 0, "collisions among the other vehicles");
+}
+
+#[test]
+fn a_vehicle_brakes_for_the_end_of_its_lane_when_it_cannot_merge() {
+    // the left lane is blocked by a standing queue; the right-lane vehicle must stop in time
+    let mut text = String::from(
+        r#"format = "rulesim-scenario"
+version = 1
+name = "blocked"
+map = "m.toml"
+ego = 10
+[goal]
+polygon = [[107.0, -6.0], [119.0, -6.0], [119.0, 6.0], [107.0, 6.0]]
+[[agents]]
+id = 2
+length = 4.0
+width = 1.8
+start = { lane = "right", s = 5.0, v = 10.0 }
+"#,
+    );
+    for k in 0..12 {
+        text.push_str(&format!("[[agents]]\nid = {}\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"left\", s = {}.0, v = 0.0 }}\nbehavior = {{ v0 = 0.01 }}\n", 10 + k, 3 + 5 * k));
+    }
+    let mut e = build(&text, 0).unwrap();
+    let road = e.world().road_arc().clone();
+    let ramp = road.corridor_of(road.lane_by_id("right").unwrap());
+    let lane_end = road.corridors[usize::from(ramp)].lane_end().unwrap();
+    let mut last = (0.0, 0.0);
+    // the ego is the first vehicle of the standing queue and keeps standing
+    let mut hold = ConstantPlanner;
+    e.run(&mut hold, &mut |_, _, _, w| {
+        let i = w.index_of(2).unwrap();
+        let v = &w.vehicles()[i];
+        assert_eq!(v.corridor, ramp, "it cannot merge into the standing queue");
+        let front = w.frame(i, ramp).s + v.length / 2.0;
+        assert!(front <= lane_end, "front bumper at {front} beyond the lane end {lane_end}");
+        last = (front, v.state.v);
+    });
+    assert_eq!(e.outcome(), Some(Outcome::Timeout));
+    assert!(last.1 < 0.3, "still moving at {} m/s", last.1);
+    assert!(lane_end - last.0 < 3.0, "stopped {} m before the lane end", lane_end - last.0);
+}
+
+#[test]
+fn outcomes_goal_collision_off_road_timeout() {
+    let free = scenario_text("hand_09_side_by_side.toml");
+    let mut e = build(&free, 0).unwrap();
+    e.run(&mut IdmPlanner, &mut |_, _, _, _| {});
+    assert_eq!(e.outcome(), Some(Outcome::Goal));
+    assert!(e.evaluators().goal_tick.is_some());
+
+    let slow = scenario_text("hand_06_slow_leader.toml");
+    let mut e = build(&slow, 0).unwrap();
+    e.run(&mut ConstantPlanner, &mut |_, _, _, _| {});
+    assert_eq!(e.outcome(), Some(Outcome::Collision));
+    assert_eq!(e.evaluators().collision.map(|c| c.0), Some(2));
+
+    let ramp = scenario_text("hand_01_single_merge.toml");
+    let mut e = build(&ramp, 0).unwrap();
+    e.run(&mut ConstantPlanner, &mut |_, _, _, _| {});
+    assert_eq!(e.outcome(), Some(Outcome::OffRoad), "keeping the ending lane leaves the road");
+
+    let mut e = build(&ramp, 0).unwrap();
+    e.run(&mut IdmPlanner, &mut |_, _, _, _| {});
+    assert_eq!(e.outcome(), Some(Outcome::Timeout), "gap keeping waits at the lane end");
+    assert_eq!(e.world().tick(), 150);
+    assert!((e.world().time() - 30.0).abs() < 1e-9);
+}
+
+#[test]
+fn agents_enter_at_their_tick_and_leave_at_the_exit() {
+    let text = scenario_text("hand_05_late_entries.toml");
+    let mut e = build(&text, 0).unwrap();
+    assert_eq!(e.world().vehicles().len(), 2);
+    assert_eq!(e.world().pending().len(), 4);
+    let mut counts = Vec::new();
+    e.run(&mut MobilPlanner::default(), &mut |tick, _, _, w| counts.push((tick + 1, w.vehicles().len() + w.exited() as usize)));
+    assert!(counts.iter().any(|&(t, n)| t == 10 && n == 3), "{counts:?}");
+    assert!(counts.iter().any(|&(t, n)| t == 40 && n == 6), "{counts:?}");
+    assert!(e.evaluators().others_exited >= 1, "vehicle 2 reaches the exit within the episode");
+}
+
+#[test]
+fn a_finished_episode_refuses_more_steps_and_bad_raw_controls_are_errors() {
+    let text = scenario_text("hand_09_side_by_side.toml");
+    let mut e = build(&text, 0).unwrap();
+    let bad = EgoAction::Raw { accel: f64::NAN, steer: 0.0 };
+    assert!(e.step(&bad).is_err());
+    assert_eq!(e.world().tick(), 0, "a refused action does not advance the world");
+    e.run(&mut IdmPlanner, &mut |_, _, _, _| {});
+    assert!(e.step(&EgoAction::Macro(MacroAction::KeepAccel0)).is_err());
+}
+
+fn err_of(text: &str) -> ScenarioError {
+    build(text, 0).err().expect("expected an error")
+}
+
+#[test]
+fn scenario_errors_name_the_agent_and_what_was_expected() {
+    let base = scenario_text("hand_09_side_by_side.toml");
+    let e = err_of(&base.replace("lane = \"right\"", "lane = \"rigth\""));
+    assert_eq!(e.file, ErrorSource::Scenario);
+    assert!(e.message.contains("start.lane 'rigth' is not a lane of the map (known: left, right, down)"), "{e}");
+    assert!(e.span.is_some());
+    let e = err_of(&base.replace("lane = \"right\", s = 20.0", "lane = \"left\", s = 22.0"));
+    assert!(e.message.contains("overlaps agent 1"), "{e}");
+    let e = err_of(&base.replace("lane = \"right\", s = 20.0", "lane = \"right\", s = 95.0"));
+    assert!(e.message.contains("outside lane 'right'"), "{e}");
+    let e = err_of(&base.replace("lane = \"right\", s = 20.0", "lane = \"right\", s = 20.0, d = -1.2"));
+    assert!(e.message.contains("does not lie on the drivable area"), "{e}");
+    let e = err_of(&base.replace("id = 1\n", "id = 1\nentry_tick = 3\n"));
+    assert!(e.message.contains("must enter at tick 0"), "{e}");
+}
