@@ -179,16 +179,16 @@ impl ScenarioFile {
                 ),
             );
         }
-        if let Some(t) = &sc.time_limit_s {
-            if !(t.get_ref().is_finite() && *t.get_ref() > 0.0) {
-                return err(
-                    t.span(),
-                    format!(
-                        "time_limit_s: expected a finite number > 0, found {}",
-                        t.get_ref()
-                    ),
-                );
-            }
+        if let Some(t) = &sc.time_limit_s
+            && !(t.get_ref().is_finite() && *t.get_ref() > 0.0)
+        {
+            return err(
+                t.span(),
+                format!(
+                    "time_limit_s: expected a finite number > 0, found {}",
+                    t.get_ref()
+                ),
+            );
         }
         let goal = sc.goal.get_ref();
         if goal.polygon.len() < 3 {

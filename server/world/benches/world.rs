@@ -42,7 +42,11 @@ fn episode_step(c: &mut Criterion) {
     let action = EgoAction::Macro(MacroAction::GapKeeping);
     let start = dense_merge(20, 7);
     c.bench_function("episode_step/20_vehicles", |b| {
-        b.iter_batched_ref(|| start.clone(), |e| e.step(black_box(&action)).unwrap(), BatchSize::SmallInput)
+        b.iter_batched_ref(
+            || start.clone(),
+            |e| e.step(black_box(&action)).unwrap(),
+            BatchSize::SmallInput,
+        )
     });
 }
 
@@ -65,9 +69,13 @@ fn collision(c: &mut Criterion) {
     b.state.x = a.state.x + 3.0;
     b.state.y = a.state.y + 1.0;
     b.state.theta = 0.3;
-    c.bench_function("collision_check/near", |bch| bch.iter(|| collide(black_box(&a), black_box(&b))));
+    c.bench_function("collision_check/near", |bch| {
+        bch.iter(|| collide(black_box(&a), black_box(&b)))
+    });
     let far = vs[1].clone();
-    c.bench_function("collision_check/far", |bch| bch.iter(|| collide(black_box(&a), black_box(&far))));
+    c.bench_function("collision_check/far", |bch| {
+        bch.iter(|| collide(black_box(&a), black_box(&far)))
+    });
 }
 
 criterion_group!(benches, world_step, episode_step, frenet, collision);

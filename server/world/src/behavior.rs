@@ -183,21 +183,21 @@ pub struct MobilInputs {
 /// filter and its incentive exceeds the threshold; `None` otherwise.
 pub fn mobil_decide(p: &MobilParams, m: &MobilInputs) -> Option<f64> {
     // gap filter
-    if let Some(r) = m.rear {
-        if r.gap < p.min_rear_gap + p.time_gap * r.v {
-            return None;
-        }
+    if let Some(r) = m.rear
+        && r.gap < p.min_rear_gap + p.time_gap * r.v
+    {
+        return None;
     }
-    if let Some(g) = m.front_gap {
-        if g < p.min_front_gap + p.time_gap * m.v_self {
-            return None;
-        }
+    if let Some(g) = m.front_gap
+        && g < p.min_front_gap + p.time_gap * m.v_self
+    {
+        return None;
     }
     // safety: the new follower must not brake harder than b_safe
-    if let Some((_, after)) = m.new_follower {
-        if after < -p.b_safe {
-            return None;
-        }
+    if let Some((_, after)) = m.new_follower
+        && after < -p.b_safe
+    {
+        return None;
     }
     let gain_new = m.new_follower.map_or(0.0, |(now, after)| after - now);
     let gain_old = m.old_follower.map_or(0.0, |(now, after)| after - now);

@@ -314,13 +314,13 @@ impl Road {
             .merge_point
             .as_ref()
             .map(|m| Vec2::new(m.get_ref()[0], m.get_ref()[1]));
-        if let (Some(m), Some(sp)) = (merge_point, &map.merge_point) {
-            if !(m.x.is_finite() && m.y.is_finite()) {
-                return Err(map_err(
-                    sp.span(),
-                    "merge_point: expected finite coordinates".into(),
-                ));
-            }
+        if let (Some(m), Some(sp)) = (merge_point, &map.merge_point)
+            && !(m.x.is_finite() && m.y.is_finite())
+        {
+            return Err(map_err(
+                sp.span(),
+                "merge_point: expected finite coordinates".into(),
+            ));
         }
         let mut corridors = Vec::new();
         for root in 0..n {

@@ -73,16 +73,16 @@ pub fn build_episode_on(
         vehicles.push(place(&road, a.get_ref(), a.span(), a.get_ref().id == ego)?);
     }
     let ego_spec = sc.agents.iter().find(|a| a.get_ref().id == ego);
-    if let Some(a) = ego_spec {
-        if a.get_ref().entry_tick != 0 {
-            return Err(sc_err(
-                a.span(),
-                format!(
-                    "agent {ego} is the ego and must enter at tick 0, not {}",
-                    a.get_ref().entry_tick
-                ),
-            ));
-        }
+    if let Some(a) = ego_spec
+        && a.get_ref().entry_tick != 0
+    {
+        return Err(sc_err(
+            a.span(),
+            format!(
+                "agent {ego} is the ego and must enter at tick 0, not {}",
+                a.get_ref().entry_tick
+            ),
+        ));
     }
     // no two agents may overlap when they appear together
     for (i, a) in vehicles.iter().enumerate() {

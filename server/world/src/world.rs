@@ -291,24 +291,34 @@ impl World {
     }
 
     /// The nearest vehicle ahead of vehicle `i` on corridor `c` (by centre arc length, ties to
-    /// the lower id), and the bumper-to-bumper gap.
+    /// the lower index), and the bumper-to-bumper gap.
     pub fn leader_on(&self, i: usize, c: CorridorIdx) -> Option<(usize, f64)> {
+        self.leader_excluding(i, c, None)
+    }
+
+    /// [`World::leader_on`] as if vehicle `exclude` were not there.
+    fn leader_excluding(
+        &self,
+        i: usize,
+        c: CorridorIdx,
+        exclude: Option<usize>,
+    ) -> Option<(usize, f64)> {
         let si = self.frame(i, c).s;
         let mut best: Option<(usize, f64)> = None;
         for j in 0..self.vehicles.len() {
-            if j == i || !self.occupies(j, c) {
+            if j == i || Some(j) == exclude || !self.occupies(j, c) {
                 continue;
             }
             let sj = self.frame(j, c).s;
-            if sj > si || (sj == si && j > i) {
-                if best.is_none_or(|(_, bs)| sj < bs) {
-                    best = Some((j, sj));
-                }
+            if (sj > si || (sj == si && j > i)) && best.is_none_or(|(_, bs)| sj < bs) {
+                best = Some((j, sj));
             }
         }
         best.map(|(j, sj)| {
-            let gap = sj - si - (self.vehicles[i].length + self.vehicles[j].length) / 2.0;
-            (j, gap)
+            (
+                j,
+                sj - si - (self.vehicles[i].length + self.vehicles[j].length) / 2.0,
+            )
         })
     }
 
@@ -321,10 +331,8 @@ impl World {
                 continue;
             }
             let sj = self.frame(j, c).s;
-            if sj < si || (sj == si && j < i) {
-                if best.is_none_or(|(_, bs)| sj > bs) {
-                    best = Some((j, sj));
-                }
+            if (sj < si || (sj == si && j < i)) && best.is_none_or(|(_, bs)| sj > bs) {
+                best = Some((j, sj));
             }
         }
         best.map(|(j, sj)| {
@@ -343,35 +351,11 @@ impl World {
             gap: e - front,
             v: 0.0,
         });
-        let veh = match exclude {
-            None => self.leader_on(i, c),
-            Some(x) => self.leader_on_excluding(i, c, x),
-        }
-        .map(|(j, gap)| Lead {
+        let veh = self.leader_excluding(i, c, exclude).map(|(j, gap)| Lead {
             gap,
             v: self.vehicles[j].state.v,
         });
         Lead::nearer(veh, end)
-    }
-
-    fn leader_on_excluding(&self, i: usize, c: CorridorIdx, x: usize) -> Option<(usize, f64)> {
-        let si = self.frame(i, c).s;
-        let mut best: Option<(usize, f64)> = None;
-        for j in 0..self.vehicles.len() {
-            if j == i || j == x || !self.occupies(j, c) {
-                continue;
-            }
-            let sj = self.frame(j, c).s;
-            if (sj > si || (sj == si && j > i)) && best.is_none_or(|(_, bs)| sj < bs) {
-                best = Some((j, sj));
-            }
-        }
-        best.map(|(j, sj)| {
-            (
-                j,
-                sj - si - (self.vehicles[i].length + self.vehicles[j].length) / 2.0,
-            )
-        })
     }
 
     /// IDM acceleration of vehicle `i` on corridor `c` with an explicit lead.
@@ -394,18 +378,17 @@ impl World {
     pub fn change_safe(&self, i: usize, tc: CorridorIdx) -> bool {
         let veh = &self.vehicles[i];
         let p = &veh.params.mobil;
-        if let Some((f, gap)) = self.follower_on(i, tc) {
-            if gap < p.min_rear_gap
+        if let Some((f, gap)) = self.follower_on(i, tc)
+            && (gap < p.min_rear_gap
                 || self.idm_with(
                     f,
                     Some(Lead {
                         gap,
                         v: veh.state.v,
                     }),
-                ) < -p.b_safe
-            {
-                return false;
-            }
+                ) < -p.b_safe)
+        {
+            return false;
         }
         self.leader_on(i, tc)
             .is_none_or(|(_, gap)| gap >= p.min_front_gap)
@@ -473,10 +456,10 @@ impl World {
                 front_gap,
                 v_self: veh.state.v,
             };
-            if let Some(inc) = mobil_decide(&veh.params.mobil, &inputs) {
-                if best.is_none_or(|(_, b)| inc > b) {
-                    best = Some((tc, inc));
-                }
+            if let Some(inc) = mobil_decide(&veh.params.mobil, &inputs)
+                && best.is_none_or(|(_, b)| inc > b)
+            {
+                best = Some((tc, inc));
             }
         }
         best.map(|(c, _)| c)
@@ -592,11 +575,9 @@ impl World {
             changing = false;
         }
         let from = corridor;
-        if !changing {
-            if let Some(c) = self.mobil(i) {
-                corridor = c;
-                changing = true;
-            }
+        if !changing && let Some(c) = self.mobil(i) {
+            corridor = c;
+            changing = true;
         }
         let mut accel = self.idm_with(i, self.lead_on(i, corridor, None));
         if changing {

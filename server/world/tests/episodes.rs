@@ -15,7 +15,11 @@ fn root() -> PathBuf {
 
 fn map() -> MapFile {
     let p = root().join("scenarios/maps/merging_mt.toml");
-    MapFile::parse(&SourceText::new("merging_mt.toml", std::fs::read_to_string(p).unwrap())).unwrap()
+    MapFile::parse(&SourceText::new(
+        "merging_mt.toml",
+        std::fs::read_to_string(p).unwrap(),
+    ))
+    .unwrap()
 }
 
 fn scenario_text(name: &str) -> String {
@@ -32,7 +36,12 @@ fn hand_scenarios() -> Vec<(String, String)> {
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read_to_string(&p).unwrap()))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().to_string(),
+                std::fs::read_to_string(&p).unwrap(),
+            )
+        })
         .collect();
     v.sort();
     v
@@ -71,7 +80,10 @@ fn the_seed_matters_only_where_drivers_are_noisy() {
     assert_eq!(a[0], b[0], "the initial state does not depend on the seed");
     assert_ne!(a, b, "noisy drivers follow the seed");
     let plain = scenario_text("hand_03_zipper.toml");
-    assert_eq!(digests(build(&plain, 1).unwrap(), &mut IdmPlanner), digests(build(&plain, 2).unwrap(), &mut IdmPlanner));
+    assert_eq!(
+        digests(build(&plain, 1).unwrap(), &mut IdmPlanner),
+        digests(build(&plain, 2).unwrap(), &mut IdmPlanner)
+    );
 }
 
 /// Across the bundled set, with the ego driven like the others: every other vehicle that
@@ -88,7 +100,14 @@ fn others_merge_before_the_lane_end_without_collisions() {
         let ramp = road.corridor_of(road.lane_by_id("right").unwrap());
         let main = road.corridor_of(road.lane_by_id("left").unwrap());
         let lane_end = road.corridors[usize::from(ramp)].lane_end().unwrap();
-        let starters: Vec<u32> = e.world().vehicles().iter().chain(e.world().pending()).filter(|v| v.corridor == ramp && v.id != e.world().ego_id()).map(|v| v.id).collect();
+        let starters: Vec<u32> = e
+            .world()
+            .vehicles()
+            .iter()
+            .chain(e.world().pending())
+            .filter(|v| v.corridor == ramp && v.id != e.world().ego_id())
+            .map(|v| v.id)
+            .collect();
         let mut changed = std::collections::BTreeSet::new();
         let mut planner = MobilPlanner::default();
         e.run(&mut planner, &mut |_, _, _, w| {
@@ -100,7 +119,11 @@ fn others_merge_before_the_lane_end_without_collisions() {
                     changed.insert(v.id);
                 } else {
                     let front = w.frame(i, ramp).s + v.length / 2.0;
-                    assert!(front <= lane_end + 0.05, "{name}: vehicle {} passed the lane end ({front} > {lane_end})", v.id);
+                    assert!(
+                        front <= lane_end + 0.05,
+                        "{name}: vehicle {} passed the lane end ({front} > {lane_end})",
+                        v.id
+                    );
                 }
             }
         });
@@ -109,8 +132,14 @@ fn others_merge_before_the_lane_end_without_collisions() {
         total_collisions += e.evaluators().others_collisions.len();
     }
     // a few may still wait at the lane end when the episode ends (the ego reached its goal)
-    assert!(on_ramp >= 20, "only {on_ramp} vehicles start on the ending lane");
-    assert!(merged * 10 >= on_ramp * 8, "only {merged} of {on_ramp} merged");
+    assert!(
+        on_ramp >= 20,
+        "only {on_ramp} vehicles start on the ending lane"
+    );
+    assert!(
+        merged * 10 >= on_ramp * 8,
+        "only {merged} of {on_ramp} merged"
+    );
     assert_eq!(total_collisions, 0, "collisions among the other vehicles");
 }
 
@@ -147,12 +176,19 @@ start = { lane = "right", s = 5.0, v = 10.0 }
         let v = &w.vehicles()[i];
         assert_eq!(v.corridor, ramp, "it cannot merge into the standing queue");
         let front = w.frame(i, ramp).s + v.length / 2.0;
-        assert!(front <= lane_end, "front bumper at {front} beyond the lane end {lane_end}");
+        assert!(
+            front <= lane_end,
+            "front bumper at {front} beyond the lane end {lane_end}"
+        );
         last = (front, v.state.v);
     });
     assert_eq!(e.outcome(), Some(Outcome::Timeout));
     assert!(last.1 < 0.3, "still moving at {} m/s", last.1);
-    assert!(lane_end - last.0 < 3.0, "stopped {} m before the lane end", lane_end - last.0);
+    assert!(
+        lane_end - last.0 < 3.0,
+        "stopped {} m before the lane end",
+        lane_end - last.0
+    );
 }
 
 #[test]
@@ -172,11 +208,19 @@ fn outcomes_goal_collision_off_road_timeout() {
     let ramp = scenario_text("hand_01_single_merge.toml");
     let mut e = build(&ramp, 0).unwrap();
     e.run(&mut ConstantPlanner, &mut |_, _, _, _| {});
-    assert_eq!(e.outcome(), Some(Outcome::OffRoad), "keeping the ending lane leaves the road");
+    assert_eq!(
+        e.outcome(),
+        Some(Outcome::OffRoad),
+        "keeping the ending lane leaves the road"
+    );
 
     let mut e = build(&ramp, 0).unwrap();
     e.run(&mut IdmPlanner, &mut |_, _, _, _| {});
-    assert_eq!(e.outcome(), Some(Outcome::Timeout), "gap keeping waits at the lane end");
+    assert_eq!(
+        e.outcome(),
+        Some(Outcome::Timeout),
+        "gap keeping waits at the lane end"
+    );
     assert_eq!(e.world().tick(), 150);
     assert!((e.world().time() - 30.0).abs() < 1e-9);
 }
@@ -188,25 +232,37 @@ fn agents_enter_at_their_tick_and_leave_at_the_exit() {
     assert_eq!(e.world().vehicles().len(), 2);
     assert_eq!(e.world().pending().len(), 4);
     let mut counts = Vec::new();
-    e.run(&mut MobilPlanner::default(), &mut |tick, _, _, w| counts.push((tick + 1, w.vehicles().len() + w.exited() as usize)));
+    e.run(&mut MobilPlanner::default(), &mut |tick, _, _, w| {
+        counts.push((tick + 1, w.vehicles().len() + w.exited() as usize))
+    });
     assert!(counts.iter().any(|&(t, n)| t == 10 && n == 3), "{counts:?}");
     assert!(counts.iter().any(|&(t, n)| t == 40 && n == 6), "{counts:?}");
-    assert!(e.evaluators().others_exited >= 1, "vehicle 2 reaches the exit within the episode");
+    assert!(
+        e.evaluators().others_exited >= 1,
+        "vehicle 2 reaches the exit within the episode"
+    );
 }
 
 #[test]
 fn a_finished_episode_refuses_more_steps_and_bad_raw_controls_are_errors() {
     let text = scenario_text("hand_09_side_by_side.toml");
     let mut e = build(&text, 0).unwrap();
-    let bad = EgoAction::Raw { accel: f64::NAN, steer: 0.0 };
+    let bad = EgoAction::Raw {
+        accel: f64::NAN,
+        steer: 0.0,
+    };
     assert!(e.step(&bad).is_err());
-    assert_eq!(e.world().tick(), 0, "a refused action does not advance the world");
+    assert_eq!(
+        e.world().tick(),
+        0,
+        "a refused action does not advance the world"
+    );
     e.run(&mut IdmPlanner, &mut |_, _, _, _| {});
     assert!(e.step(&EgoAction::Macro(MacroAction::KeepAccel0)).is_err());
 }
 
 fn err_of(text: &str) -> ScenarioError {
-    build(text, 0).err().expect("expected an error")
+    build(text, 0).expect_err("expected an error")
 }
 
 #[test]
@@ -214,14 +270,24 @@ fn scenario_errors_name_the_agent_and_what_was_expected() {
     let base = scenario_text("hand_09_side_by_side.toml");
     let e = err_of(&base.replace("lane = \"right\"", "lane = \"rigth\""));
     assert_eq!(e.file, ErrorSource::Scenario);
-    assert!(e.message.contains("start.lane 'rigth' is not a lane of the map (known: left, right, down)"), "{e}");
+    assert!(
+        e.message
+            .contains("start.lane 'rigth' is not a lane of the map (known: left, right, down)"),
+        "{e}"
+    );
     assert!(e.span.is_some());
     let e = err_of(&base.replace("lane = \"right\", s = 20.0", "lane = \"left\", s = 22.0"));
     assert!(e.message.contains("overlaps agent 1"), "{e}");
     let e = err_of(&base.replace("lane = \"right\", s = 20.0", "lane = \"right\", s = 95.0"));
     assert!(e.message.contains("outside lane 'right'"), "{e}");
-    let e = err_of(&base.replace("lane = \"right\", s = 20.0", "lane = \"right\", s = 20.0, d = -1.2"));
-    assert!(e.message.contains("does not lie on the drivable area"), "{e}");
+    let e = err_of(&base.replace(
+        "lane = \"right\", s = 20.0",
+        "lane = \"right\", s = 20.0, d = -1.2",
+    ));
+    assert!(
+        e.message.contains("does not lie on the drivable area"),
+        "{e}"
+    );
     let e = err_of(&base.replace("id = 1\n", "id = 1\nentry_tick = 3\n"));
     assert!(e.message.contains("must enter at tick 0"), "{e}");
 }

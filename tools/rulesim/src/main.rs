@@ -35,7 +35,7 @@ struct Cli {
 enum Command {
     /// Run one episode of a scenario.
     Run {
-        /// The scenario file.
+        /// The scenario file, or a folder: then every `*.toml` in it runs in turn.
         #[arg(long)]
         scenario: PathBuf,
         /// Episode seed.
@@ -44,7 +44,7 @@ enum Command {
         /// The ego's planner.
         #[arg(long, value_enum, default_value_t = PlannerKind::Idm)]
         planner: PlannerKind,
-        /// Write a recording here.
+        /// Write a recording here (a folder when --scenario is a folder).
         #[arg(long)]
         record: Option<PathBuf>,
         /// Write every vehicle's state at every tick as CSV here.

@@ -30,6 +30,9 @@ pub fn command(
     trace_csv: Option<&Path>,
     json: bool,
 ) -> Result<()> {
+    if scenario.is_dir() {
+        return command_dir(scenario, seed, kind, record, json);
+    }
     let _span = tracing::info_span!("run", scenario = %scenario.display(), seed).entered();
     let loaded = load_scenario(scenario)?;
     let mut p = planner(kind);
@@ -42,6 +45,55 @@ pub fn command(
         out(&serde_json::to_string(&result)?)?;
     } else {
         out(&summary(&result))?;
+    }
+    Ok(())
+}
+
+/// Runs every `*.toml` scenario of a folder (sorted by file name); with `--record DIR` each
+/// recording goes to `DIR/<scenario file stem>.rsrec`. Prints one result per scenario and,
+/// without `--json`, a closing tally.
+fn command_dir(
+    dir: &Path,
+    seed: u64,
+    kind: PlannerKind,
+    record: Option<&Path>,
+    json: bool,
+) -> Result<()> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        anyhow::bail!("{} holds no *.toml scenario files", dir.display());
+    }
+    let mut tally: std::collections::BTreeMap<Outcome, usize> = Default::default();
+    let mut others_collisions = 0;
+    for f in &files {
+        let _span = tracing::info_span!("run", scenario = %f.display(), seed).entered();
+        let loaded = load_scenario(f)?;
+        let rec = record.map(|d| {
+            d.join(f.file_stem().unwrap_or_default())
+                .with_extension("rsrec")
+        });
+        let mut p = planner(kind);
+        let r = run_episode(&loaded, seed, p.as_mut(), rec.as_deref(), None)?;
+        *tally.entry(r.outcome).or_default() += 1;
+        others_collisions += r.evaluators.others_collisions.len();
+        out(&if json {
+            serde_json::to_string(&r)?
+        } else {
+            summary(&r)
+        })?;
+    }
+    if !json {
+        let parts: Vec<String> = tally.iter().map(|(o, n)| format!("{n} {o}")).collect();
+        out(&format!(
+            "{} scenarios: {}; {others_collisions} collisions among the other vehicles",
+            files.len(),
+            parts.join(", ")
+        ))?;
     }
     Ok(())
 }
@@ -82,14 +134,14 @@ pub fn run_episode(
         if let Some(csv) = trace.as_deref_mut() {
             trace_rows(world, csv);
         }
-        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref()) {
-            if let Err(e) = w.write(&Frame::Tick(TickRecord {
+        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref())
+            && let Err(e) = w.write(&Frame::Tick(TickRecord {
                 tick,
                 action: *action,
                 digest: report.digest,
-            })) {
-                write_error = Some(e);
-            }
+            }))
+        {
+            write_error = Some(e);
         }
     });
     if let Some(e) = write_error {
