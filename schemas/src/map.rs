@@ -23,7 +23,7 @@
 use serde::{Deserialize, Serialize};
 use serde_spanned::Spanned;
 
-use crate::source::{FormatError, SourceText};
+use crate::source::{FormatError, SourceText, check_header};
 
 /// The format tag every map file carries.
 pub const MAP_FORMAT: &str = "rulesim-map";
@@ -80,26 +80,7 @@ impl MapFile {
     pub fn parse(src: &SourceText) -> Result<MapFile, FormatError> {
         let map: MapFile =
             toml::from_str(&src.text).map_err(|e| FormatError::from_toml(src, &e))?;
-        if map.format.get_ref() != MAP_FORMAT {
-            return Err(FormatError::at_span(
-                src,
-                Some(map.format.span()),
-                format!(
-                    "expected format = \"{MAP_FORMAT}\", found \"{}\"",
-                    map.format.get_ref()
-                ),
-            ));
-        }
-        if *map.version.get_ref() != MAP_VERSION {
-            return Err(FormatError::at_span(
-                src,
-                Some(map.version.span()),
-                format!(
-                    "unsupported map version {}, this build reads version {MAP_VERSION}",
-                    map.version.get_ref()
-                ),
-            ));
-        }
+        check_header(src, &map.format, &map.version, MAP_FORMAT, MAP_VERSION)?;
         Ok(map)
     }
 }
@@ -134,7 +115,10 @@ exit = true
         let t = OK.replace("version = 1", "version = 7");
         let e = MapFile::parse(&SourceText::new("m.toml", t)).unwrap_err();
         assert_eq!(e.at.unwrap().line, 3);
-        assert!(e.message.contains("unsupported map version 7"), "{e}");
+        assert!(
+            e.message.contains("unsupported rulesim-map version 7"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -29,7 +29,7 @@
 use serde::{Deserialize, Serialize};
 use serde_spanned::Spanned;
 
-use crate::source::{FormatError, SourceText};
+use crate::source::{FormatError, SourceText, check_header};
 
 /// The format tag every scenario file carries.
 pub const SCENARIO_FORMAT: &str = "rulesim-scenario";
@@ -161,24 +161,13 @@ impl ScenarioFile {
         let sc: ScenarioFile =
             toml::from_str(&src.text).map_err(|e| FormatError::from_toml(src, &e))?;
         let err = |span, msg: String| Err(FormatError::at_span(src, Some(span), msg));
-        if sc.format.get_ref() != SCENARIO_FORMAT {
-            return err(
-                sc.format.span(),
-                format!(
-                    "expected format = \"{SCENARIO_FORMAT}\", found \"{}\"",
-                    sc.format.get_ref()
-                ),
-            );
-        }
-        if *sc.version.get_ref() != SCENARIO_VERSION {
-            return err(
-                sc.version.span(),
-                format!(
-                    "unsupported scenario version {}, this build reads version {SCENARIO_VERSION}",
-                    sc.version.get_ref()
-                ),
-            );
-        }
+        check_header(
+            src,
+            &sc.format,
+            &sc.version,
+            SCENARIO_FORMAT,
+            SCENARIO_VERSION,
+        )?;
         if let Some(t) = &sc.time_limit_s
             && !(t.get_ref().is_finite() && *t.get_ref() > 0.0)
         {

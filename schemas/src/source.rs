@@ -97,6 +97,37 @@ impl FormatError {
     }
 }
 
+/// Checks a file's `format` tag and `version` against what this build reads.
+pub fn check_header(
+    src: &SourceText,
+    format: &serde_spanned::Spanned<String>,
+    version: &serde_spanned::Spanned<u32>,
+    expected_format: &str,
+    expected_version: u32,
+) -> Result<(), FormatError> {
+    if format.get_ref() != expected_format {
+        return Err(FormatError::at_span(
+            src,
+            Some(format.span()),
+            format!(
+                "expected format = \"{expected_format}\", found \"{}\"",
+                format.get_ref()
+            ),
+        ));
+    }
+    if *version.get_ref() != expected_version {
+        return Err(FormatError::at_span(
+            src,
+            Some(version.span()),
+            format!(
+                "unsupported {expected_format} version {}, this build reads version {expected_version}",
+                version.get_ref()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

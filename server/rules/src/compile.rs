@@ -44,6 +44,7 @@
 //! numbers come from the BFS order of the exploration and of the renumbering.
 
 use crate::formula::{Atom, Formula};
+// HashMap: interning and memo lookups only, never iterated (see "Determinism" above).
 use std::collections::HashMap;
 use std::rc::Rc;
 use thiserror::Error;

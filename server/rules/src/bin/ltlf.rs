@@ -207,8 +207,10 @@ fn run(cli: Cli) -> Result<()> {
     let options = CompileOptions::default();
     let out = match cli.cmd {
         Cmd::Dfa { formula, format } => {
+            let _span = tracing::info_span!("dfa", %formula).entered();
             let f = parse_formula(&formula)?;
             let d = Dfa::compile(&f, &options).context("cannot compile formula")?;
+            tracing::info!(states = d.num_states(), atoms = d.atoms().len(), "compiled");
             match format {
                 Format::Json => dfa_json(&d) + "\n",
                 Format::Dot => dfa_dot(&d),
@@ -219,6 +221,8 @@ fn run(cli: Cli) -> Result<()> {
             traces,
             weight,
         } => {
+            let _span =
+                tracing::info_span!("monitor", %formula, traces = %traces.display()).entered();
             if !weight.is_finite() || weight > 0.0 {
                 bail!("--weight must be a finite number <= 0, got {weight}");
             }
@@ -226,17 +230,20 @@ fn run(cli: Cli) -> Result<()> {
             let rule = Rule::new("ltlf", f, weight, &options)?;
             let text = std::fs::read_to_string(&traces)
                 .with_context(|| format!("cannot read traces file {}", traces.display()))?;
-            let mut out = String::new();
+            // one output line per trace, written as it is computed: the lines before a bad
+            // trace are kept when it stops the run
+            let stdout = std::io::stdout();
+            let mut lock = stdout.lock();
             for (i, line) in text.lines().enumerate() {
                 if line.trim().is_empty() {
                     continue;
                 }
                 let l = monitor_line(&rule, line, i + 1)
                     .with_context(|| format!("in {}", traces.display()))?;
-                out.push_str(&l);
-                out.push('\n');
+                writeln!(lock, "{l}")?;
+                lock.flush()?;
             }
-            out
+            String::new()
         }
     };
     let stdout = std::io::stdout();
@@ -247,6 +254,13 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("RULESIM_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .init();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
