@@ -40,12 +40,12 @@
 //!
 //! # Determinism
 //!
-//! Hash maps are used for interning and memoisation lookups only, never iterated: state
+//! Interning and memoisation use ordered maps (`BTreeMap`), looked up only, never iterated: state
 //! numbers come from the BFS order of the exploration and of the renumbering.
 
 use crate::formula::{Atom, Formula};
-// HashMap: interning and memo lookups only, never iterated (see "Determinism" above).
-use std::collections::HashMap;
+// BTreeMap everywhere: ordered maps, so no iteration order can ever depend on hashing.
+use std::collections::BTreeMap;
 use std::rc::Rc;
 use thiserror::Error;
 
@@ -236,7 +236,7 @@ const TOP: Guard = Guard { pos: 0, neg: 0 };
 
 type Pairs = Vec<(Guard, Dnf)>;
 
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 enum Node {
     True,
     False,
@@ -259,10 +259,10 @@ struct Builder {
     n_atoms: u32,
     opts: CompileOptions,
     nodes: Vec<Node>,
-    index: HashMap<Node, NodeId>,
-    dnf_memo: HashMap<NodeId, Rc<Dnf>>,
-    exp_memo: HashMap<NodeId, Rc<Pairs>>,
-    cube_memo: HashMap<Cube, Rc<Pairs>>,
+    index: BTreeMap<Node, NodeId>,
+    dnf_memo: BTreeMap<NodeId, Rc<Dnf>>,
+    exp_memo: BTreeMap<NodeId, Rc<Pairs>>,
+    cube_memo: BTreeMap<Cube, Rc<Pairs>>,
     end_id: NodeId,
     more_id: NodeId,
 }
@@ -291,10 +291,10 @@ impl Builder {
             n_atoms,
             opts,
             nodes: Vec::new(),
-            index: HashMap::new(),
-            dnf_memo: HashMap::new(),
-            exp_memo: HashMap::new(),
-            cube_memo: HashMap::new(),
+            index: BTreeMap::new(),
+            dnf_memo: BTreeMap::new(),
+            exp_memo: BTreeMap::new(),
+            cube_memo: BTreeMap::new(),
             end_id: 0,
             more_id: 0,
         };
@@ -712,14 +712,14 @@ impl Builder {
         let letters = 1usize << self.n_atoms;
         let init = (*self.dnf(root)?).clone();
         let mut states: Vec<Dnf> = vec![init.clone()];
-        let mut index: HashMap<Dnf, u32> = HashMap::new();
+        let mut index: BTreeMap<Dnf, u32> = BTreeMap::new();
         index.insert(init, 0);
         let mut trans: Vec<u32> = Vec::new();
         let mut s = 0;
         while s < states.len() {
             let pairs = self.exp_dnf(&states[s].clone())?;
             let mut row = vec![0u32; letters];
-            let mut memo: HashMap<Vec<u32>, u32> = HashMap::new();
+            let mut memo: BTreeMap<Vec<u32>, u32> = BTreeMap::new();
             let all: Vec<u32> = (0..pairs.len() as u32).collect();
             let mut ctx = Fill {
                 pairs: &pairs,
@@ -799,9 +799,9 @@ impl Builder {
 struct Fill<'a> {
     pairs: &'a Pairs,
     row: &'a mut Vec<u32>,
-    memo: &'a mut HashMap<Vec<u32>, u32>,
+    memo: &'a mut BTreeMap<Vec<u32>, u32>,
     states: &'a mut Vec<Dnf>,
-    index: &'a mut HashMap<Dnf, u32>,
+    index: &'a mut BTreeMap<Dnf, u32>,
 }
 
 /// Moore partition refinement, BFS renumbering from state 0, dead states and safety.
@@ -812,7 +812,7 @@ fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
     let mut class: Vec<u32> = accepting.iter().map(|&a| a as u32).collect();
     let mut count = usize::MAX;
     loop {
-        let mut ids: HashMap<Vec<u32>, u32> = HashMap::new();
+        let mut ids: BTreeMap<Vec<u32>, u32> = BTreeMap::new();
         let mut next = vec![0u32; n];
         let mut sig = Vec::with_capacity(letters + 1);
         for q in 0..n {
