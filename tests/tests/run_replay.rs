@@ -184,6 +184,22 @@ fn bad_inputs_give_one_line_errors_with_file_line_and_column() {
         assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        "scenarios/hand",
+        "--trace-csv",
+        "x.csv",
+    ]);
+    assert!(
+        !o.status.success(),
+        "a folder run cannot honour --trace-csv"
+    );
+    assert!(
+        stderr(&o).contains("give it a scenario file"),
+        "{}",
+        stderr(&o)
+    );
     let o = rulesim(&["run", "--scenario", "does/not/exist.toml"]);
     assert!(!o.status.success());
     assert!(

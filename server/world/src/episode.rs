@@ -147,7 +147,7 @@ pub struct Episode {
 impl Episode {
     /// An episode over a world at its initial state.
     pub fn new(world: World, goal: Polygon, limits: EpisodeLimits, seed: u64) -> Self {
-        let mut e = Self {
+        Self {
             world,
             goal,
             limits,
@@ -157,10 +157,7 @@ impl Episode {
             eval: EvaluatorData::default(),
             touching: Vec::new(),
             touching_scratch: Vec::new(),
-        };
-        e.update_others_collisions();
-        e.eval.others_collisions.clear();
-        e
+        }
     }
 
     /// The world.

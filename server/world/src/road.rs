@@ -37,8 +37,6 @@ pub struct Lane {
     pub exit: bool,
     /// The corridor this lane belongs to primarily.
     pub corridor: CorridorIdx,
-    /// Arc length of this lane's start along its corridor.
-    pub corridor_offset: f64,
 }
 
 impl Lane {
@@ -278,7 +276,6 @@ impl Road {
                 successor,
                 exit: l.exit,
                 corridor: CorridorIdx::MAX,
-                corridor_offset: 0.0,
             });
         }
         // successors must start where their predecessor ends
@@ -360,11 +357,10 @@ impl Road {
             let exit = lanes[usize::from(*chain.last().unwrap_or(&0))].exit;
             let merge_s = merge_point.map(|m| line.project(m).s);
             let ci = corridors.len() as CorridorIdx;
-            for (k, &li) in chain.iter().enumerate() {
+            for &li in &chain {
                 let lane = &mut lanes[usize::from(li)];
                 if lane.corridor == CorridorIdx::MAX {
                     lane.corridor = ci;
-                    lane.corridor_offset = lane_starts[k];
                 }
             }
             let usable_end = (!exit).then(|| usable_end(&line, &widths, MIN_USABLE_WIDTH));

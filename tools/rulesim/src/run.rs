@@ -31,6 +31,12 @@ pub fn command(
     json: bool,
 ) -> Result<()> {
     if scenario.is_dir() {
+        if trace_csv.is_some() {
+            anyhow::bail!(
+                "--trace-csv writes one episode's states: give it a scenario file, not the folder {}",
+                scenario.display()
+            );
+        }
         return command_dir(scenario, seed, kind, record, json);
     }
     let _span = tracing::info_span!("run", scenario = %scenario.display(), seed).entered();
