@@ -3,7 +3,7 @@
 //! Owns: the map file and scenario file formats (TOML, versioned, with source spans so that
 //! validation errors can name file, line and column), the ego action vocabulary, the binary
 //! recording format (framed bincode, readable up to the last complete frame), and the episode
-//! result type. Parsing and encoding live here because they *are* the format; there is no
+//! result type, the rule set file format and the action script format. Parsing and encoding live here because they *are* the format; there is no
 //! simulation logic here.
 //!
 //! May depend on: no project crate (external: serde, serde_spanned, toml, bincode, thiserror).
@@ -12,12 +12,16 @@ pub mod action;
 pub mod map;
 pub mod recording;
 pub mod result;
+pub mod ruleset;
 pub mod scenario;
+pub mod script;
 pub mod source;
 
 pub use action::{EgoAction, MacroAction};
 pub use map::{LaneSpec, MapFile};
 pub use recording::{Recording, RecordingError, RecordingHeader, TickRecord};
-pub use result::{EpisodeResult, Outcome};
+pub use result::{EpisodeResult, Outcome, ViolationEvent};
+pub use ruleset::{LabelParams, RuleSetFile, RuleSpec};
 pub use scenario::{AgentSpec, BehaviorSpec, GoalSpec, ScenarioFile, StartSpec};
+pub use script::ActionScript;
 pub use source::{FormatError, LineCol, SourceText};

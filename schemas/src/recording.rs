@@ -4,7 +4,11 @@
 //! each a little-endian `u32` payload length followed by a bincode-2 (`standard` config, serde)
 //! encoding of a [`Frame`]. The first frame is a [`Frame::Header`] (the scenario and map
 //! *source texts*, so a recording replays without the original files), then one
-//! [`Frame::Tick`] per world step, then, for a finished episode, one [`Frame::End`].
+//! [`Frame::Tick`] per world step (each followed by a [`Frame::Violations`] when rules were
+//! violated at that step), then, for a finished episode, the final-transit violations and one
+//! [`Frame::End`].
+//!
+//! Version 2 added the rule set to the header and the violation frames.
 //!
 //! Frames are appended as the episode runs, so a recording cut short by a crash is still
 //! readable up to its last complete frame ([`Recording::truncated`] tells).
@@ -12,12 +16,12 @@
 use serde::{Deserialize, Serialize};
 
 use crate::action::EgoAction;
-use crate::result::Outcome;
+use crate::result::{Outcome, ViolationEvent};
 
 /// The file magic.
 pub const MAGIC: &[u8; 8] = b"RSIMREC\0";
 /// The recording format version this build writes and reads.
-pub const RECORDING_VERSION: u32 = 1;
+pub const RECORDING_VERSION: u32 = 2;
 
 /// World parameters that change trajectories; recorded so replay uses the same ones.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -65,6 +69,17 @@ pub struct RecordingHeader {
     pub planner: String,
     /// Digest of the initial state (tick 0).
     pub initial_digest: u64,
+    /// The rule set the LTL evaluators used, if any (so replay re-checks the violations).
+    pub rules: Option<RulesSource>,
+}
+
+/// A rule set file as recorded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RulesSource {
+    /// The path as given (or `<bundled merge rules>`).
+    pub path: String,
+    /// The file's full text.
+    pub text: String,
 }
 
 /// One world step: the action applied at `tick` and the digest of the state at `tick + 1`.
@@ -100,6 +115,9 @@ pub enum Frame {
     Tick(TickRecord),
     /// The last frame of a finished episode.
     End(EndRecord),
+    /// Rule violations found at the step just recorded (or, before the end frame, by the
+    /// final transits).
+    Violations(Vec<ViolationEvent>),
 }
 
 /// A recording read back.
@@ -111,6 +129,8 @@ pub struct Recording {
     pub ticks: Vec<TickRecord>,
     /// The end frame, if the episode finished.
     pub end: Option<EndRecord>,
+    /// The violation timeline, in order.
+    pub violations: Vec<ViolationEvent>,
     /// True if the file ended inside a frame (a crash while writing).
     pub truncated: bool,
 }
@@ -178,6 +198,24 @@ impl Recording {
         v.extend(encode_frame(&Frame::Header(self.header.clone())));
         for t in &self.ticks {
             v.extend(encode_frame(&Frame::Tick(*t)));
+            let at: Vec<ViolationEvent> = self
+                .violations
+                .iter()
+                .filter(|e| !e.at_end && e.tick == t.tick + 1)
+                .cloned()
+                .collect();
+            if !at.is_empty() {
+                v.extend(encode_frame(&Frame::Violations(at)));
+            }
+        }
+        let finals: Vec<ViolationEvent> = self
+            .violations
+            .iter()
+            .filter(|e| e.at_end)
+            .cloned()
+            .collect();
+        if !finals.is_empty() {
+            v.extend(encode_frame(&Frame::Violations(finals)));
         }
         if let Some(e) = &self.end {
             v.extend(encode_frame(&Frame::End(e.clone())));
@@ -202,6 +240,7 @@ impl Recording {
         let mut header = None;
         let mut ticks = Vec::new();
         let mut end = None;
+        let mut violations = Vec::new();
         let mut truncated = false;
         while pos < bytes.len() {
             if bytes.len() - pos < 4 {
@@ -246,6 +285,7 @@ impl Recording {
                 _ if header.is_none() => return Err(order("the first frame must be the header")),
                 Frame::Tick(t) => ticks.push(t),
                 Frame::End(e) => end = Some(e),
+                Frame::Violations(v) => violations.extend(v),
             }
             pos = start + len;
             index += 1;
@@ -255,6 +295,7 @@ impl Recording {
             header,
             ticks,
             end,
+            violations,
             truncated,
         })
     }
@@ -278,6 +319,10 @@ mod tests {
                 params: SimParams::default(),
                 planner: "idm".into(),
                 initial_digest: 7,
+                rules: Some(RulesSource {
+                    path: "r.toml".into(),
+                    text: "format = \"rulesim-rules\"".into(),
+                }),
             },
             ticks: (0..n as u64)
                 .map(|t| TickRecord {
@@ -299,6 +344,21 @@ mod tests {
                 steps: n as u64,
                 final_digest: 99,
             }),
+            violations: (0..n as u64)
+                .filter(|t| t % 3 == 1)
+                .map(|t| ViolationEvent {
+                    rule: "sd".into(),
+                    tick: t + 1,
+                    agents: vec![t as u32],
+                    at_end: false,
+                })
+                .chain(std::iter::once(ViolationEvent {
+                    rule: "zipper".into(),
+                    tick: n as u64,
+                    agents: vec![1],
+                    at_end: true,
+                }))
+                .collect(),
             truncated: false,
         }
     }

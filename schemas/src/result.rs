@@ -1,6 +1,7 @@
 //! The result of one episode, as printed by `rulesim run --json` and stored in batch results.
 
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt;
 
 /// How an episode ended.
@@ -85,6 +86,34 @@ pub struct EpisodeResult {
     pub recording: Option<String>,
     /// Evaluator details.
     pub evaluators: EvaluatorData,
+    /// Name of the rule set the LTL evaluators used (`None`: no rules).
+    #[serde(default)]
+    pub rule_set: Option<String>,
+    /// Violations per rule over the episode, final transits included: rule name -> count.
+    #[serde(default)]
+    pub violations: BTreeMap<String, u32>,
+    /// Per rule: the tick of the first violation (`None` if it was never violated).
+    #[serde(default)]
+    pub violation_first_tick: BTreeMap<String, Option<u64>>,
+    /// Every violation, in the order they happened.
+    #[serde(default)]
+    pub violation_events: Vec<ViolationEvent>,
+}
+
+/// One violation of one rule instance.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ViolationEvent {
+    /// The rule's name.
+    pub rule: String,
+    /// The tick of the state whose labels completed the violation (for a final transit: the
+    /// episode's last tick).
+    pub tick: u64,
+    /// The other agents bound to the rule's placeholders `#0..`, in order (empty for a rule
+    /// about the ego alone).
+    pub agents: Vec<u32>,
+    /// True for a violation found by the final transit at the episode's end (the trace read
+    /// since the last reset does not satisfy the rule), false for a dead automaton state.
+    pub at_end: bool,
 }
 
 /// Formats a digest the way results and tools print it.
