@@ -126,6 +126,10 @@ impl RuleInstances {
     /// agents that left are dropped without any penalty. Call between steps, never inside a
     /// planning tree.
     pub fn sync_agents(&mut self, agent_ids: &[u32]) -> SyncSummary {
+        // steady state: the same (sorted) agents as before, nothing to allocate
+        if agent_ids == self.agents.as_slice() {
+            return SyncSummary::default();
+        }
         let mut ids = agent_ids.to_vec();
         ids.sort_unstable();
         ids.dedup();

@@ -1,14 +1,59 @@
 //! Criterion benchmarks of the world's hot paths: one world step on dense merges with 5, 20
 //! and 50 vehicles, an episode step (world step + evaluators + digest), Frenet projection and
-//! the parry2d collision check.
+//! the parry2d collision check, and the labels plus all monitors of the bundled merge rules for
+//! one step (goal: under 2 µs with 20 vehicles).
 
 use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use rulesim_schemas::{EgoAction, MacroAction};
+use rulesim_world::RuleBook;
 use rulesim_world::collision::collide;
 use rulesim_world::geom::Vec2;
+use rulesim_world::labels::LabelFrame;
 use rulesim_world::synthetic::{dense_merge, merge_road};
+
+const MERGE_RULES: &str = include_str!("../../../scenarios/rules/merge.toml");
+
+fn labels_and_monitors(c: &mut Criterion) {
+    let book = std::sync::Arc::new(
+        RuleBook::load(&rulesim_schemas::SourceText::new("merge.toml", MERGE_RULES)).unwrap(),
+    );
+    let action = EgoAction::Macro(MacroAction::GapKeeping);
+    let mut g = c.benchmark_group("rules_step");
+    for n in [5usize, 20, 50] {
+        // states spread over the first 5 s of a dense merge, with evaluators that have read
+        // every state before (instances exist, as in the steady state of an episode)
+        let mut e = dense_merge(n, 7).with_rules(book.clone()).unwrap();
+        let mut states = Vec::new();
+        for _ in 0..25 {
+            let mut l = e.ltl().unwrap().clone();
+            l.step(e.world());
+            states.push((e.world().clone(), l));
+            e.step(&action).unwrap();
+        }
+        let mut k = 0;
+        g.bench_function(format!("labels_and_monitors/{n}_vehicles"), |b| {
+            b.iter_batched_ref(
+                || {
+                    k = (k + 1) % states.len();
+                    states[k].clone()
+                },
+                |(w, l)| l.step(black_box(w)),
+                BatchSize::SmallInput,
+            )
+        });
+        let mut frame = LabelFrame::new();
+        let needs = book.needs();
+        g.bench_function(format!("labels_only/{n}_vehicles"), |b| {
+            b.iter(|| {
+                k = (k + 1) % states.len();
+                frame.compute(black_box(&states[k].0), needs);
+            })
+        });
+    }
+    g.finish();
+}
 
 fn world_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("world_step");
@@ -78,5 +123,12 @@ fn collision(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, world_step, episode_step, frenet, collision);
+criterion_group!(
+    benches,
+    labels_and_monitors,
+    world_step,
+    episode_step,
+    frenet,
+    collision
+);
 criterion_main!(benches);

@@ -10,8 +10,11 @@
 use rulesim_schemas::result::EvaluatorData;
 use rulesim_schemas::{EgoAction, MacroAction, Outcome};
 
+use std::sync::Arc;
+
 use crate::collision::collide;
 use crate::geom::Polygon;
+use crate::ltl::{LtlEvaluators, RoadMismatch, RuleBook};
 use crate::world::{StepError, World};
 
 /// Limits of an episode.
@@ -30,6 +33,9 @@ pub struct StepReport {
     pub digest: u64,
     /// Set when the step ended the episode.
     pub outcome: Option<Outcome>,
+    /// Rule violations this step added (the last ones of [`LtlEvaluators::events`]); for the
+    /// last step they include the final transits.
+    pub violations: usize,
 }
 
 /// Why an episode step was refused.
@@ -80,6 +86,43 @@ impl Planner for IdmPlanner {
     }
     fn decide(&mut self, _: &World, _: u64) -> Result<EgoAction, PlanError> {
         Ok(EgoAction::Macro(MacroAction::GapKeeping))
+    }
+}
+
+/// Plays a fixed list of actions, one per tick from tick 0 (`--planner script:PATH`); fails
+/// when the list runs out.
+#[derive(Debug, Clone)]
+pub struct ScriptPlanner {
+    name: String,
+    actions: Vec<EgoAction>,
+}
+
+impl ScriptPlanner {
+    /// A script planner; `name` is shown in results (e.g. `script:path`).
+    pub fn new(name: impl Into<String>, actions: Vec<EgoAction>) -> Self {
+        Self {
+            name: name.into(),
+            actions,
+        }
+    }
+}
+
+impl Planner for ScriptPlanner {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+    fn decide(&mut self, w: &World, _: u64) -> Result<EgoAction, PlanError> {
+        let t = w.tick();
+        usize::try_from(t)
+            .ok()
+            .and_then(|i| self.actions.get(i))
+            .copied()
+            .ok_or_else(|| {
+                PlanError(format!(
+                    "the script has {} actions and ran out at tick {t}",
+                    self.actions.len()
+                ))
+            })
     }
 }
 
@@ -142,6 +185,7 @@ pub struct Episode {
     /// Pairs of other vehicles overlapping at the current tick, ascending.
     touching: Vec<(u32, u32)>,
     touching_scratch: Vec<(u32, u32)>,
+    ltl: Option<LtlEvaluators>,
 }
 
 impl Episode {
@@ -157,7 +201,21 @@ impl Episode {
             eval: EvaluatorData::default(),
             touching: Vec::new(),
             touching_scratch: Vec::new(),
+            ltl: None,
         }
+    }
+
+    /// Adds LTL evaluators for a rule book (before the first step). Fails when the road
+    /// lacks a label the rules read.
+    pub fn with_rules(mut self, book: Arc<RuleBook>) -> Result<Self, RoadMismatch> {
+        book.check_road(self.world.road())?;
+        self.ltl = Some(LtlEvaluators::new(book));
+        Ok(self)
+    }
+
+    /// The LTL evaluators, when the episode has rules.
+    pub fn ltl(&self) -> Option<&LtlEvaluators> {
+        self.ltl.as_ref()
     }
 
     /// The world.
@@ -195,11 +253,16 @@ impl Episode {
         &self.eval
     }
 
-    /// Ends the episode as aborted with a reason (keeps an earlier outcome).
+    /// Ends the episode as aborted with a reason (keeps an earlier outcome). The LTL
+    /// evaluators make their final transits at the current tick, as for any end.
     pub fn abort(&mut self, reason: impl Into<String>) {
         if self.outcome.is_none() {
             self.outcome = Some(Outcome::Aborted);
             self.reason = Some(reason.into());
+            let tick = self.world.tick();
+            if let Some(l) = &mut self.ltl {
+                l.finish(tick);
+            }
         }
     }
 
@@ -211,10 +274,18 @@ impl Episode {
         self.world.step(action)?;
         let tick = self.world.tick();
         self.evaluate(tick);
+        let mut violations = 0;
+        if let Some(l) = &mut self.ltl {
+            violations = l.step(&self.world);
+            if self.outcome.is_some() {
+                violations += l.finish(tick);
+            }
+        }
         Ok(StepReport {
             tick,
             digest: self.world.digest(),
             outcome: self.outcome,
+            violations,
         })
     }
 
@@ -272,11 +343,12 @@ impl Episode {
 
     /// Runs the episode to its end with an in-process planner; `on_step` sees every applied
     /// action and its report (for recordings). A planner error or a refused action aborts the
-    /// episode with the reason. `on_step` also sees the world after the step.
+    /// episode with the reason. `on_step` also sees the episode after the step (its world and
+    /// its LTL evaluators).
     pub fn run(
         &mut self,
         planner: &mut dyn Planner,
-        on_step: &mut dyn FnMut(u64, &EgoAction, &StepReport, &World),
+        on_step: &mut dyn FnMut(u64, &EgoAction, &StepReport, &Episode),
     ) {
         while self.outcome.is_none() {
             let tick = self.world.tick();
@@ -291,7 +363,7 @@ impl Episode {
                 }
             };
             match self.step(&action) {
-                Ok(report) => on_step(tick, &action, &report, &self.world),
+                Ok(report) => on_step(tick, &action, &report, self),
                 Err(e) => self.abort(format!("tick {tick}: {e}")),
             }
         }

@@ -460,6 +460,17 @@ impl Road {
         best.0
     }
 
+    /// The corridor that continues through the merge point, and the merge point's arc length
+    /// on it: the first corridor (by index) whose reference line passes the merge point
+    /// strictly inside (not at its end), i.e. the continuing lane. `None` without a merge
+    /// point.
+    pub fn merge_corridor(&self) -> Option<(CorridorIdx, f64)> {
+        self.corridors.iter().enumerate().find_map(|(i, c)| {
+            let s = c.merge_s?;
+            (s > 0.0 && s < c.length() - 1e-6).then_some((i as CorridorIdx, s))
+        })
+    }
+
     /// The corridor a lane belongs to primarily.
     pub fn corridor_of(&self, lane: LaneIdx) -> CorridorIdx {
         self.lanes[usize::from(lane)].corridor

@@ -151,6 +151,10 @@ pub struct World {
     frames: Vec<Frenet>,
     /// Whether each active vehicle occupies each corridor, same layout as `frames`.
     occ: Vec<bool>,
+    /// The lane each active vehicle is in (or nearest to), cached with `frames`.
+    lanes: Vec<LaneIdx>,
+    /// The corridor of the ego's lane before the last step (for the `lane_change` label).
+    prev_ego_corridor: CorridorIdx,
     controls: Vec<Control>,
     targets: Vec<(CorridorIdx, bool)>,
     exited: u32,
@@ -188,11 +192,14 @@ impl World {
             pending,
             frames: Vec::new(),
             occ: Vec::new(),
+            lanes: Vec::new(),
+            prev_ego_corridor: 0,
             controls: Vec::new(),
             targets: Vec::new(),
             exited: 0,
         };
         w.refresh_frames();
+        w.prev_ego_corridor = w.ego_corridor();
         w
     }
 
@@ -264,14 +271,21 @@ impl World {
 
     /// The lane vehicle `i` is in (or nearest to).
     pub fn lane_of(&self, i: usize) -> LaneIdx {
-        self.road.nearest_lane(self.vehicles[i].state.pos())
+        self.lanes[i]
+    }
+
+    /// The corridor of the ego's lane before the last step (at tick 0: the current one).
+    pub fn prev_ego_corridor(&self) -> CorridorIdx {
+        self.prev_ego_corridor
     }
 
     fn refresh_frames(&mut self) {
         let nc = self.road.corridors.len();
         self.frames.clear();
         self.occ.clear();
+        self.lanes.clear();
         for v in &self.vehicles {
+            self.lanes.push(self.road.nearest_lane(v.state.pos()));
             for cor in &self.road.corridors {
                 let f = cor.project(v.state.pos());
                 let within = f.s >= -v.length / 2.0 && f.s <= cor.length() + v.length / 2.0;
@@ -597,6 +611,7 @@ impl World {
     pub fn step(&mut self, action: &EgoAction) -> Result<(), StepError> {
         let n = self.vehicles.len();
         let ego_i = self.ego_index();
+        self.prev_ego_corridor = self.ego_corridor();
         self.controls.clear();
         self.targets.clear();
         for i in 0..n {

@@ -110,7 +110,8 @@ fn others_merge_before_the_lane_end_without_collisions() {
             .collect();
         let mut changed = std::collections::BTreeSet::new();
         let mut planner = MobilPlanner::default();
-        e.run(&mut planner, &mut |_, _, _, w| {
+        e.run(&mut planner, &mut |_, _, _, ep| {
+            let w = ep.world();
             for (i, v) in w.vehicles().iter().enumerate() {
                 if !starters.contains(&v.id) {
                     continue;
@@ -171,7 +172,8 @@ start = { lane = "right", s = 5.0, v = 10.0 }
     let mut last = (0.0, 0.0);
     // the ego is the first vehicle of the standing queue and keeps standing
     let mut hold = ConstantPlanner;
-    e.run(&mut hold, &mut |_, _, _, w| {
+    e.run(&mut hold, &mut |_, _, _, ep| {
+        let w = ep.world();
         let i = w.index_of(2).unwrap();
         let v = &w.vehicles()[i];
         assert_eq!(v.corridor, ramp, "it cannot merge into the standing queue");
@@ -232,7 +234,8 @@ fn agents_enter_at_their_tick_and_leave_at_the_exit() {
     assert_eq!(e.world().vehicles().len(), 2);
     assert_eq!(e.world().pending().len(), 4);
     let mut counts = Vec::new();
-    e.run(&mut MobilPlanner::default(), &mut |tick, _, _, w| {
+    e.run(&mut MobilPlanner::default(), &mut |tick, _, _, ep| {
+        let w = ep.world();
         counts.push((tick + 1, w.vehicles().len() + w.exited() as usize))
     });
     assert!(counts.iter().any(|&(t, n)| t == 10 && n == 3), "{counts:?}");

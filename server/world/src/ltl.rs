@@ -1,0 +1,452 @@
+//! Rule sets bound to the world's labels, and the LTL evaluators of an episode.
+//!
+//! A [`RuleBook`] is a rule set file compiled: every rule's automaton (`rulesim-rules`) and,
+//! for every atom of it, which [`Label`] it reads and for which placeholder. The same book
+//! serves the episode's evaluators ([`LtlEvaluators`]) and planners (which build letters with
+//! [`RuleBook::letter`] and keep their own monitor states).
+//!
+//! Evaluation order per world step: after the step (and after vehicles entered or left), the
+//! instances are synchronised with the current other agents (new ones start fresh, those of
+//! agents that left are dropped and nothing is counted for them), then every instance reads
+//! the labels of the new state. The initial state (tick 0) is not read: trace positions are
+//! the states after each step, as in the reference evaluator. At the end of the episode every
+//! remaining instance makes its final transit.
+
+use std::sync::Arc;
+
+use rulesim_rules::{CompileOptions, Formula, Rule, RuleInstances};
+use rulesim_schemas::{FormatError, LabelParams, RuleSetFile, SourceText, ViolationEvent};
+
+use crate::labels::{Label, LabelFrame, LabelNeeds};
+use crate::road::Road;
+use crate::world::AgentId;
+
+/// Why a rule set could not be loaded.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum RuleSetError {
+    /// The file is not a valid rule set file.
+    #[error(transparent)]
+    Format(#[from] FormatError),
+    /// A rule's formula does not parse, compile or use the labels correctly.
+    #[error("{at}: rule '{rule}': {message}")]
+    Rule {
+        /// `file:line:col` of the problem.
+        at: String,
+        /// The rule's name.
+        rule: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Why a rule set cannot be used on a road.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "rule '{rule}' uses the label '{label}', but map '{map}' has no merge point (add merge_point to the map)"
+)]
+pub struct RoadMismatch {
+    /// The rule.
+    pub rule: String,
+    /// The label.
+    pub label: String,
+    /// The map's name.
+    pub map: String,
+}
+
+/// One rule bound to labels.
+#[derive(Debug, Clone)]
+pub struct BoundRule {
+    /// The compiled rule.
+    pub rule: Arc<Rule>,
+    /// Rank for planners (1 = most important), if the file gives one.
+    pub priority: Option<u32>,
+    /// Label parameters of this rule.
+    pub params: LabelParams,
+    /// Per automaton atom (letter bit order): the label and the placeholder it reads.
+    atoms: Vec<(Label, Option<u32>)>,
+}
+
+impl BoundRule {
+    /// The rule's name.
+    pub fn name(&self) -> &str {
+        self.rule.name()
+    }
+
+    /// The labels the rule reads, per letter bit.
+    pub fn atoms(&self) -> &[(Label, Option<u32>)] {
+        &self.atoms
+    }
+}
+
+/// A compiled rule set.
+#[derive(Debug, Clone)]
+pub struct RuleBook {
+    name: String,
+    source: SourceText,
+    rules: Vec<BoundRule>,
+    needs: LabelNeeds,
+}
+
+/// Byte offset → "file:line:col" for a position inside a rule's formula (character index
+/// `col0`), falling back to the rule's entry.
+fn formula_at(src: &SourceText, spec: &rulesim_schemas::RuleSpec, col0: usize) -> String {
+    match spec.formula_offset {
+        Some(off) => {
+            let byte = spec
+                .formula
+                .char_indices()
+                .nth(col0)
+                .map_or(spec.formula.len(), |(b, _)| b);
+            format!("{}:{}", src.name, src.line_col(off + byte))
+        }
+        None => src.locate(Some(&spec.span)),
+    }
+}
+
+/// Character index of the first whole-word occurrence of `word` in `text`.
+fn find_word(text: &str, word: &str) -> usize {
+    let bytes = text.as_bytes();
+    let is_word = |b: u8| b.is_ascii_alphanumeric() || b == b'_';
+    let mut from = 0;
+    while let Some(i) = text[from..].find(word).map(|i| i + from) {
+        let before = i == 0 || !is_word(bytes[i - 1]);
+        let j = i + word.len();
+        let after = j >= bytes.len() || !is_word(bytes[j]);
+        if before && after {
+            return text[..i].chars().count();
+        }
+        from = i + 1;
+    }
+    0
+}
+
+impl RuleBook {
+    /// Parses, checks and compiles a rule set file.
+    pub fn load(src: &SourceText) -> Result<RuleBook, RuleSetError> {
+        let file = RuleSetFile::parse(src)?;
+        Self::from_file(&file, src)
+    }
+
+    /// Compiles a parsed rule set file (`src` is its text, for positions).
+    pub fn from_file(file: &RuleSetFile, src: &SourceText) -> Result<RuleBook, RuleSetError> {
+        let options = CompileOptions::default();
+        let mut rules = Vec::with_capacity(file.rules.len());
+        let mut needs = LabelNeeds::default();
+        for spec in &file.rules {
+            let rule_err = |col0: usize, message: String| RuleSetError::Rule {
+                at: formula_at(src, spec, col0),
+                rule: spec.name.clone(),
+                message,
+            };
+            let formula = Formula::parse(&spec.formula).map_err(|e| {
+                rule_err(
+                    e.column.saturating_sub(1),
+                    format!("expected {}, found {}", e.expected, e.found),
+                )
+            })?;
+            for atom in formula.atoms() {
+                let at = find_word(&spec.formula, &atom.name);
+                let Some(label) = Label::from_name(&atom.name) else {
+                    return Err(rule_err(
+                        at,
+                        format!(
+                            "unknown label '{}'; known labels: {}",
+                            atom.name,
+                            Label::known_list()
+                        ),
+                    ));
+                };
+                match (label.per_agent(), atom.placeholder) {
+                    (true, None) => {
+                        return Err(rule_err(
+                            at,
+                            format!(
+                                "label '{}' is about another agent: write {}#0 (or #1, ...)",
+                                atom.name, atom.name
+                            ),
+                        ));
+                    }
+                    (false, Some(k)) => {
+                        return Err(rule_err(
+                            at,
+                            format!(
+                                "label '{}' is about the ego and takes no agent: write {} instead of {}#{k}",
+                                atom.name, atom.name, atom.name
+                            ),
+                        ));
+                    }
+                    _ => {}
+                }
+                needs.distance |= label == Label::Near;
+                needs.collide |= label == Label::Collide;
+            }
+            let rule = Rule::new(&spec.name, formula, spec.weight, &options)
+                .map_err(|e| rule_err(0, e.to_string()))?;
+            let atoms = rule
+                .atoms()
+                .iter()
+                .map(|a| {
+                    let l = Label::from_name(&a.name).expect("checked above");
+                    (l, a.placeholder)
+                })
+                .collect();
+            rules.push(BoundRule {
+                rule: Arc::new(rule),
+                priority: spec.priority,
+                params: spec.labels,
+                atoms,
+            });
+        }
+        Ok(RuleBook {
+            name: file.name.clone(),
+            source: src.clone(),
+            rules,
+            needs,
+        })
+    }
+
+    /// The rule set's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The file it was loaded from (name and text, for recordings).
+    pub fn source(&self) -> &SourceText {
+        &self.source
+    }
+
+    /// The rules, in file order.
+    pub fn rules(&self) -> &[BoundRule] {
+        &self.rules
+    }
+
+    /// Which expensive label quantities the rules need.
+    pub fn needs(&self) -> LabelNeeds {
+        self.needs
+    }
+
+    /// Checks that the road provides every label the rules read (`merged` needs a merge
+    /// point).
+    pub fn check_road(&self, road: &Road) -> Result<(), RoadMismatch> {
+        if road.merge_corridor().is_some() {
+            return Ok(());
+        }
+        for r in &self.rules {
+            if let Some((l, _)) = r
+                .atoms
+                .iter()
+                .find(|(l, _)| matches!(l, Label::Merged | Label::MergedEgo))
+            {
+                return Err(RoadMismatch {
+                    rule: r.name().to_string(),
+                    label: l.name().to_string(),
+                    map: road.name.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The letter of rule `r`'s instance for agent tuple `tuple` on a label frame (bit `i` =
+    /// the rule's atom `i`). Agents not in the frame read as false; the rule book was checked
+    /// against the road, so every label has a value.
+    #[inline]
+    pub fn letter(&self, r: usize, frame: &LabelFrame, tuple: &[AgentId]) -> u64 {
+        let rule = &self.rules[r];
+        let mut letter = 0u64;
+        for (bit, &(label, ph)) in rule.atoms.iter().enumerate() {
+            let on = match ph {
+                None => frame.ego(label, &rule.params).unwrap_or(false),
+                Some(k) => frame
+                    .agent(tuple[k as usize])
+                    .is_some_and(|a| a.get(label, &rule.params)),
+            };
+            letter |= u64::from(on) << bit;
+        }
+        letter
+    }
+}
+
+/// Violations of one rule over an episode.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RuleTally {
+    /// Number of violations (final transits included).
+    pub count: u32,
+    /// Tick of the first violation.
+    pub first_tick: Option<u64>,
+}
+
+/// The LTL evaluators of one episode: one per rule, over all its instances.
+#[derive(Debug, Clone)]
+pub struct LtlEvaluators {
+    book: Arc<RuleBook>,
+    instances: Vec<RuleInstances>,
+    frame: LabelFrame,
+    others: Vec<AgentId>,
+    tallies: Vec<RuleTally>,
+    events: Vec<ViolationEvent>,
+    finished: bool,
+}
+
+impl LtlEvaluators {
+    /// Fresh evaluators for a rule book.
+    pub fn new(book: Arc<RuleBook>) -> Self {
+        let instances = book
+            .rules
+            .iter()
+            .map(|r| RuleInstances::new(r.rule.clone()))
+            .collect();
+        let tallies = vec![RuleTally::default(); book.rules.len()];
+        Self {
+            book,
+            instances,
+            frame: LabelFrame::new(),
+            others: Vec::new(),
+            tallies,
+            events: Vec::new(),
+            finished: false,
+        }
+    }
+
+    /// The rule book.
+    pub fn book(&self) -> &Arc<RuleBook> {
+        &self.book
+    }
+
+    /// Reads the labels of the world's current state: syncs the instances with the current
+    /// other agents, then steps every instance. Returns how many violations this step added.
+    pub fn step(&mut self, w: &crate::World) -> usize {
+        self.frame.compute(w, self.book.needs);
+        self.others.clear();
+        self.others.extend(self.frame.agents().iter().map(|a| a.id));
+        let before = self.events.len();
+        let tick = w.tick();
+        for (r, inst) in self.instances.iter_mut().enumerate() {
+            inst.sync_agents(&self.others);
+            let book = &self.book;
+            let frame = &self.frame;
+            let penalty = inst.step_with(|tuple| book.letter(r, frame, tuple));
+            if penalty != 0.0 {
+                for i in inst.instances() {
+                    if i.last_penalty() != 0.0 {
+                        self.events.push(ViolationEvent {
+                            rule: book.rules[r].name().to_string(),
+                            tick,
+                            agents: i.tuple().to_vec(),
+                            at_end: false,
+                        });
+                        let t = &mut self.tallies[r];
+                        t.count += 1;
+                        t.first_tick.get_or_insert(tick);
+                    }
+                }
+            }
+        }
+        self.events.len() - before
+    }
+
+    /// The final transit of every remaining instance at the end of the episode (`tick`: the
+    /// last tick). Only the first call counts.
+    pub fn finish(&mut self, tick: u64) -> usize {
+        if self.finished {
+            return 0;
+        }
+        self.finished = true;
+        let before = self.events.len();
+        for (r, inst) in self.instances.iter().enumerate() {
+            let m = inst.rule().monitor();
+            for i in inst.instances() {
+                if m.final_transit(&i.state()) != 0.0 {
+                    self.events.push(ViolationEvent {
+                        rule: self.book.rules[r].name().to_string(),
+                        tick,
+                        agents: i.tuple().to_vec(),
+                        at_end: true,
+                    });
+                    let t = &mut self.tallies[r];
+                    t.count += 1;
+                    t.first_tick.get_or_insert(tick);
+                }
+            }
+        }
+        self.events.len() - before
+    }
+
+    /// Per rule (file order): the tally so far.
+    pub fn tallies(&self) -> &[RuleTally] {
+        &self.tallies
+    }
+
+    /// Every violation so far, in order.
+    pub fn events(&self) -> &[ViolationEvent] {
+        &self.events
+    }
+
+    /// The instances of rule `r` (for tests and tools).
+    pub fn instances(&self, r: usize) -> &RuleInstances {
+        &self.instances[r]
+    }
+
+    /// The labels of the last state read.
+    pub fn frame(&self) -> &LabelFrame {
+        &self.frame
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn src(t: &str) -> SourceText {
+        SourceText::new("r.toml", t)
+    }
+
+    fn set(rules: &str) -> String {
+        format!("format = \"rulesim-rules\"\nversion = 1\nname = \"t\"\n{rules}")
+    }
+
+    #[test]
+    fn unknown_label_lists_known_ones_with_position() {
+        let t = set("[[rules]]\nname = \"a\"\nformula = \"G (sd_front & tailgate)\"\n");
+        let e = RuleBook::load(&src(&t)).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "r.toml:6:26: rule 'a': unknown label 'tailgate'; known labels: in_direct_front#k"
+            ),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn bad_formula_names_rule_and_column() {
+        let t = set("[[rules]]\nname = \"zip\"\nformula = \"G (sd_front &)\"\n");
+        let e = RuleBook::load(&src(&t)).unwrap_err().to_string();
+        assert!(e.starts_with("r.toml:6:25: rule 'zip': expected"), "{e}");
+    }
+
+    #[test]
+    fn placeholder_misuse_is_explained() {
+        let t = set("[[rules]]\nname = \"a\"\nformula = \"G !near\"\n");
+        let e = RuleBook::load(&src(&t)).unwrap_err().to_string();
+        assert!(e.contains("write near#0"), "{e}");
+        let t = set("[[rules]]\nname = \"a\"\nformula = \"G !collide#1\"\n");
+        let e = RuleBook::load(&src(&t)).unwrap_err().to_string();
+        assert!(e.contains("takes no agent"), "{e}");
+    }
+
+    #[test]
+    fn needs_follow_the_labels_used() {
+        let t = set("[[rules]]\nname = \"a\"\nformula = \"G !near#0\"\n");
+        let b = RuleBook::load(&src(&t)).unwrap();
+        assert!(b.needs().distance && !b.needs().collide);
+        let t = set("[[rules]]\nname = \"a\"\nformula = \"G !collide\"\n");
+        let b = RuleBook::load(&src(&t)).unwrap();
+        assert!(!b.needs().distance && b.needs().collide);
+    }
+
+    #[test]
+    fn find_word_matches_whole_words() {
+        assert_eq!(find_word("merged_ego & merged#0", "merged"), 13);
+        assert_eq!(find_word("a & b", "c"), 0);
+    }
+}

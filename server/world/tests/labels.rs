@@ -1,0 +1,189 @@
+//! Labels on constructed world states of the bundled map (two lanes for 70 m, the right one
+//! ending; lane "right" usable up to x ≈ 47.8 m; merge point x = 70 m on the continuing lane).
+
+use std::path::{Path, PathBuf};
+
+use rulesim_schemas::map::MapFile;
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::{EgoAction, LabelParams, MacroAction, ScenarioFile, SourceText};
+use rulesim_world::labels::{LabelFrame, LabelNeeds};
+use rulesim_world::{Episode, Label, build_episode};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn map() -> MapFile {
+    let p = root().join("scenarios/maps/merging_mt.toml");
+    MapFile::parse(&SourceText::new(
+        "merging_mt.toml",
+        std::fs::read_to_string(p).unwrap(),
+    ))
+    .unwrap()
+}
+
+/// An episode with agents `(id, x, y, v)`, all heading +x; agent 1 is the ego.
+fn world_of(agents: &[(u32, f64, f64, f64)]) -> Episode {
+    let mut t = String::from(
+        "format = \"rulesim-scenario\"\nversion = 1\nname = \"labels\"\nmap = \"m.toml\"\nego = 1\n\
+         [goal]\npolygon = [[107.0, -6.0], [119.0, -6.0], [119.0, 6.0], [107.0, 6.0]]\n",
+    );
+    for (id, x, y, v) in agents {
+        t.push_str(&format!(
+            "[[agents]]\nid = {id}\nlength = 4.0\nwidth = 1.8\nstart = {{ x = {x}, y = {y}, theta = 0.0, v = {v} }}\n"
+        ));
+    }
+    let sc = ScenarioFile::parse(&SourceText::new("s.toml", t)).unwrap();
+    build_episode(&map(), &sc, 0, SimParams::default()).unwrap()
+}
+
+fn frame(e: &Episode) -> LabelFrame {
+    let mut f = LabelFrame::new();
+    f.compute(
+        e.world(),
+        LabelNeeds {
+            distance: true,
+            collide: true,
+        },
+    );
+    f
+}
+
+fn get(f: &LabelFrame, l: Label, agent: u32) -> bool {
+    f.value(l, Some(agent), &LabelParams::default()).unwrap()
+}
+
+fn ego(f: &LabelFrame, l: Label) -> bool {
+    f.ego(l, &LabelParams::default()).unwrap()
+}
+
+const RIGHT_Y: f64 = -2.975;
+
+#[test]
+fn ego_in_the_ending_lane() {
+    // ego right lane x=20; 2 right lane ahead x=30 (direct front); 3 right lane x=40 (ahead,
+    // not direct); 4 left lane x=22 (left, near); 5 down lane x=90 (merged); 6 right lane
+    // x=42 (at its lane end: front bumper 44 m, usable end ≈ 47.8 m)
+    let e = world_of(&[
+        (1, 20.0, RIGHT_Y, 8.0),
+        (2, 30.0, RIGHT_Y, 8.0),
+        (3, 37.0, RIGHT_Y, 8.0),
+        (4, 22.0, 0.0, 8.0),
+        (5, 90.0, 0.0, 8.0),
+        (6, 42.0, -2.6, 8.0),
+    ]);
+    let f = frame(&e);
+    assert_eq!(f.agents().len(), 5);
+    assert!(get(&f, Label::InDirectFront, 2));
+    assert!(!get(&f, Label::InDirectFront, 3));
+    assert!(
+        !get(&f, Label::InDirectFront, 4),
+        "other lane is never direct front"
+    );
+    assert!(get(&f, Label::Behind, 2) && get(&f, Label::Behind, 3));
+    assert!(!get(&f, Label::Front, 2));
+    // 4 overlaps the ego longitudinally: neither behind nor in front
+    assert!(!get(&f, Label::Behind, 4) && !get(&f, Label::Front, 4));
+    assert!(get(&f, Label::Left, 4) && !get(&f, Label::Right, 4));
+    assert!(!get(&f, Label::Left, 2) && !get(&f, Label::Right, 2));
+    // lateral gap between ego (y -2.975 ± 0.9) and 4 (0 ± 0.9): 1.175 m < 2 m
+    assert!(get(&f, Label::Near, 4));
+    assert!(!get(&f, Label::Near, 3));
+    assert!(get(&f, Label::Merged, 5) && !get(&f, Label::Merged, 4));
+    assert!(!ego(&f, Label::MergedEgo));
+    assert!(get(&f, Label::AtLaneEnd, 6));
+    assert!(
+        !get(&f, Label::AtLaneEnd, 2),
+        "30 m is not at the lane end (10 m)"
+    );
+    assert!(
+        !get(&f, Label::AtLaneEnd, 4),
+        "the continuing lane ends at an exit"
+    );
+    assert!(!ego(&f, Label::Collide));
+    assert!(!ego(&f, Label::LaneChange));
+    // direct front 2: gap 6 m at equal 8 m/s is unsafe for δ = 1 s, a = -7.84 m/s²
+    assert_eq!(f.front().map(|v| v.id), Some(2));
+    assert!(!ego(&f, Label::SdFront));
+}
+
+#[test]
+fn ego_in_the_continuing_lane() {
+    // ego left x=50; 2 right lane x=40 (right of the ego, behind it); 3 down lane x=75
+    // (merged, direct front: the continuing corridor holds both lanes); 4 down lane x=100 (merged)
+    let e = world_of(&[
+        (1, 50.0, 0.0, 9.0),
+        (2, 40.0, -2.5, 9.0),
+        (3, 75.0, 0.0, 9.0),
+        (4, 100.0, 0.0, 9.0),
+    ]);
+    let f = frame(&e);
+    assert!(get(&f, Label::Right, 2) && !get(&f, Label::Left, 2));
+    assert!(
+        get(&f, Label::Front, 2),
+        "ego rear 48 m is ahead of 2's front 42 m"
+    );
+    assert!(get(&f, Label::InDirectFront, 3) && !get(&f, Label::InDirectFront, 4));
+    assert!(get(&f, Label::Merged, 3) && get(&f, Label::Merged, 4));
+    assert!(!ego(&f, Label::MergedEgo));
+    // gap 21 m at 9 m/s both: d0 = 9 + 81/15.68 = 14.2 m -> safe
+    assert!(ego(&f, Label::SdFront));
+    // a longer reaction time makes the same gap unsafe
+    let slow = LabelParams {
+        sd_reaction_time_s: 2.5,
+        ..LabelParams::default()
+    };
+    assert!(!f.ego(Label::SdFront, &slow).unwrap());
+}
+
+#[test]
+fn merged_ego_past_the_merge_point_and_no_front_is_safe() {
+    let e = world_of(&[(1, 72.5, 0.0, 9.0), (2, 60.0, 0.0, 9.0)]);
+    let f = frame(&e);
+    assert!(ego(&f, Label::MergedEgo));
+    assert!(!get(&f, Label::Merged, 2));
+    assert!(f.front().is_none());
+    assert!(ego(&f, Label::SdFront), "no vehicle in front: safe");
+    assert!(!get(&f, Label::Behind, 2) && get(&f, Label::Front, 2));
+}
+
+#[test]
+fn missing_labels_are_none_not_false() {
+    let e = world_of(&[(1, 20.0, 0.0, 8.0), (2, 40.0, 0.0, 8.0)]);
+    let f = frame(&e);
+    let p = LabelParams::default();
+    assert_eq!(f.value(Label::Behind, Some(99), &p), None, "unknown agent");
+    assert_eq!(
+        f.value(Label::Behind, None, &p),
+        None,
+        "agent label without agent"
+    );
+    assert_eq!(
+        f.value(Label::SdFront, Some(2), &p),
+        None,
+        "ego label with agent"
+    );
+}
+
+#[test]
+fn collide_and_lane_change_follow_the_ego() {
+    // touching boxes
+    let e = world_of(&[(1, 20.0, 0.0, 8.0), (2, 25.0, 0.0, 0.0)]);
+    let mut e2 = e.clone();
+    // ego at 8 m/s hits the standing vehicle 1 m ahead within a step
+    e2.step(&EgoAction::Macro(MacroAction::KeepAccel0)).unwrap();
+    assert!(ego(&frame(&e2), Label::Collide));
+    assert!(!ego(&frame(&e), Label::Collide));
+
+    // a lane change from the right lane: lane_change is true exactly at the step whose
+    // state has the ego's centre in the other lane
+    let mut e = world_of(&[(1, 10.0, RIGHT_Y, 8.0)]);
+    let mut changed_at = Vec::new();
+    for _ in 0..20 {
+        e.step(&EgoAction::Macro(MacroAction::ChangeLeft)).unwrap();
+        if ego(&frame(&e), Label::LaneChange) {
+            changed_at.push(e.world().tick());
+        }
+    }
+    assert_eq!(changed_at.len(), 1, "one crossing, at {changed_at:?}");
+}

@@ -1,0 +1,270 @@
+//! The bundled merge rules on the bundled map: scripted egos on exact trajectories
+//! (`scenarios/scripted/`), and rule instances following agents as they enter and leave.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use rulesim_schemas::map::MapFile;
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::{ActionScript, Outcome, ScenarioFile, SourceText, ViolationEvent};
+use rulesim_world::episode::{MobilPlanner, ScriptPlanner};
+use rulesim_world::{Episode, RuleBook, build_episode};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn read(rel: &str) -> SourceText {
+    let p = root().join(rel);
+    SourceText::new(rel, std::fs::read_to_string(&p).unwrap())
+}
+
+fn merge_rules() -> Arc<RuleBook> {
+    Arc::new(RuleBook::load(&read("scenarios/rules/merge.toml")).unwrap())
+}
+
+fn episode(scenario: &str, book: Arc<RuleBook>) -> Episode {
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    let sc = ScenarioFile::parse(&read(scenario)).unwrap();
+    build_episode(&map, &sc, 0, SimParams::default())
+        .unwrap()
+        .with_rules(book)
+        .unwrap()
+}
+
+/// Runs a scripted scenario; returns the episode and the per-rule counts.
+fn scripted(scenario: &str, script: &str) -> (Episode, Vec<(String, u32)>) {
+    let mut e = episode(&format!("scenarios/scripted/{scenario}"), merge_rules());
+    let s = ActionScript::parse(&read(&format!("scenarios/scripted/{script}"))).unwrap();
+    let mut p = ScriptPlanner::new(script, s.actions);
+    e.run(&mut p, &mut |_, _, _, _| {});
+    let l = e.ltl().unwrap();
+    let counts = l
+        .book()
+        .rules()
+        .iter()
+        .zip(l.tallies())
+        .map(|(r, t)| (r.name().to_string(), t.count))
+        .collect();
+    (e, counts)
+}
+
+fn count(c: &[(String, u32)], rule: &str) -> u32 {
+    c.iter().find(|(n, _)| n == rule).unwrap().1
+}
+
+fn events<'a>(e: &'a Episode, rule: &str) -> Vec<&'a ViolationEvent> {
+    e.ltl()
+        .unwrap()
+        .events()
+        .iter()
+        .filter(|v| v.rule == rule)
+        .collect()
+}
+
+#[test]
+fn following_the_same_lane_leader_through_the_merge_violates_the_zipper_rule() {
+    let (e, c) = scripted("zipper_follow.toml", "gap_keeping.txt");
+    assert_eq!(e.outcome(), Some(Outcome::Goal));
+    assert!(count(&c, "zipper") >= 1, "{c:?}");
+    let z = events(&e, "zipper");
+    // the violation is against the leader (agent 2), when the ego passes the merge point
+    assert_eq!(z[0].agents, vec![2]);
+    assert!(!z[0].at_end);
+    assert_eq!(count(&c, "collision"), 0);
+    assert_eq!(
+        count(&c, "safe_distance"),
+        0,
+        "IDM gap keeping keeps its distance"
+    );
+}
+
+#[test]
+fn a_vehicle_merging_in_between_satisfies_the_zipper_rule() {
+    let (e, c) = scripted("zipper_let_in.toml", "let_in.txt");
+    assert_eq!(e.outcome(), Some(Outcome::Goal));
+    assert_eq!(count(&c, "zipper"), 0, "{:?}", e.ltl().unwrap().events());
+    assert_eq!(count(&c, "collision"), 0);
+}
+
+#[test]
+fn tailgating_violates_safe_distance_at_every_step() {
+    let (e, c) = scripted("tailgating.toml", "tailgate.txt");
+    let sd = events(&e, "safe_distance");
+    // 20 steps at 10 m/s with a 3.8 m gap: each one is a violation (the G monitor resets)
+    let ticks: Vec<u64> = sd.iter().map(|v| v.tick).collect();
+    assert!(ticks.len() >= 20, "{ticks:?}");
+    assert_eq!(&ticks[..20], &(1..=20).collect::<Vec<u64>>()[..]);
+    assert_eq!(count(&c, "collision"), 0);
+    assert_eq!(
+        e.ltl().unwrap().tallies()[1].first_tick,
+        Some(1),
+        "safe_distance is the second rule of the file"
+    );
+}
+
+#[test]
+fn a_crash_violates_the_collision_rule() {
+    let (e, c) = scripted("crash.toml", "accelerate.txt");
+    assert_eq!(e.outcome(), Some(Outcome::Collision));
+    assert_eq!(count(&c, "collision"), 1);
+    let col = events(&e, "collision");
+    assert_eq!(col[0].tick, e.world().tick(), "at the collision step");
+    assert!(
+        count(&c, "safe_distance") >= 1,
+        "closing in before the crash"
+    );
+}
+
+#[test]
+fn instances_follow_agents_entering_and_leaving() {
+    // hand_05 has late entries, hand_08 twenty vehicles some of which exit
+    for scenario in [
+        "scenarios/hand/hand_05_late_entries.toml",
+        "scenarios/hand/hand_08_dense_twenty.toml",
+    ] {
+        let book = Arc::new(
+            RuleBook::load(&SourceText::new(
+                "r.toml",
+                "format = \"rulesim-rules\"\nversion = 1\nname = \"t\"\n\
+                 [[rules]]\nname = \"never_directly_behind\"\nformula = \"G !in_direct_front#0\"\n",
+            ))
+            .unwrap(),
+        );
+        let mut e = episode(scenario, book);
+        let mut p = MobilPlanner::default();
+        let mut expected = 0u32;
+        let mut seen = std::collections::BTreeSet::new();
+        let mut changes = 0;
+        let mut last: Vec<u32> = Vec::new();
+        e.run(&mut p, &mut |tick, _, _, ep| {
+            let w = ep.world();
+            let others: Vec<u32> = w
+                .vehicles()
+                .iter()
+                .map(|v| v.id)
+                .filter(|&id| id != w.ego_id())
+                .collect();
+            let inst = ep.ltl().unwrap().instances(0);
+            assert_eq!(inst.agents(), &others[..], "tick {tick}");
+            let tuples: Vec<u32> = inst.instances().iter().map(|i| i.tuple()[0]).collect();
+            assert_eq!(
+                tuples, others,
+                "one instance per present agent at tick {tick}"
+            );
+            if others != last {
+                changes += 1;
+                last = others.clone();
+            }
+            // an independent count: the ego's leader on its lane, if any, is one violation
+            let ei = w.ego_index();
+            if let Some((j, _)) = w.leader_on(ei, w.ego_corridor()) {
+                expected += 1;
+                seen.insert(w.vehicles()[j].id);
+            }
+            // every violation so far names an agent present at its tick
+            for v in ep.ltl().unwrap().events() {
+                if v.tick == w.tick() {
+                    assert!(others.contains(&v.agents[0]));
+                }
+            }
+        });
+        let l = e.ltl().unwrap();
+        assert_eq!(l.tallies()[0].count, expected, "{scenario}");
+        assert!(
+            changes >= 2,
+            "{scenario}: the agent set changed {changes} times"
+        );
+        assert!(!seen.is_empty());
+    }
+}
+
+#[test]
+fn rules_need_a_merge_point_on_the_road() {
+    let map_text = read("scenarios/maps/merging_mt.toml")
+        .text
+        .replace("merge_point = [70.0, 0.0]", "");
+    let map = MapFile::parse(&SourceText::new("m.toml", map_text)).unwrap();
+    let sc = ScenarioFile::parse(&read("scenarios/scripted/crash.toml")).unwrap();
+    let e = build_episode(&map, &sc, 0, SimParams::default()).unwrap();
+    let err = e.with_rules(merge_rules()).unwrap_err().to_string();
+    assert!(
+        err.contains("rule 'zipper' uses the label 'merged"),
+        "{err}"
+    );
+    assert!(err.contains("no merge point"), "{err}");
+}
+
+#[test]
+fn label_invariants_hold_along_every_bundled_episode() {
+    use rulesim_schemas::LabelParams;
+    use rulesim_world::Label;
+    use rulesim_world::labels::{LabelFrame, LabelNeeds};
+    let mut dir: Vec<_> = std::fs::read_dir(root().join("scenarios/hand"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    dir.sort();
+    let p = LabelParams::default();
+    let needs = LabelNeeds {
+        distance: true,
+        collide: true,
+    };
+    let mut steps = 0;
+    for path in dir {
+        let rel = path
+            .strip_prefix(root())
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .to_string();
+        let mut e = episode(&rel, merge_rules());
+        let mut f = LabelFrame::new();
+        let mut merged = std::collections::BTreeSet::new();
+        e.run(&mut MobilPlanner::default(), &mut |tick, _, _, ep| {
+            f.compute(ep.world(), needs);
+            // once merged, always merged (nobody drives backwards)
+            for a in f.agents() {
+                if a.get(Label::Merged, &p) {
+                    merged.insert(a.id);
+                } else {
+                    assert!(
+                        !merged.contains(&a.id),
+                        "{rel} tick {tick}: {} unmerged",
+                        a.id
+                    );
+                }
+            }
+            let mut direct = 0;
+            for a in f.agents() {
+                let g = |l| a.get(l, &p);
+                direct += usize::from(g(Label::InDirectFront));
+                assert!(
+                    !(g(Label::Behind) && g(Label::Front)),
+                    "{rel} tick {tick} agent {}",
+                    a.id
+                );
+                assert!(!(g(Label::Left) && g(Label::Right)), "{rel} tick {tick}");
+                assert!(
+                    !(g(Label::InDirectFront) && g(Label::Front)),
+                    "{rel} tick {tick}"
+                );
+                assert!(a.distance >= 0.0);
+                assert_eq!(
+                    ep.ltl()
+                        .unwrap()
+                        .frame()
+                        .agent(a.id)
+                        .map(|b| b.get(Label::Merged, &p)),
+                    Some(g(Label::Merged)),
+                    "the evaluators read the same labels"
+                );
+            }
+            assert!(direct <= 1, "{rel} tick {tick}: {direct} direct fronts");
+            assert_eq!(direct == 1, f.front().is_some());
+            steps += 1;
+        });
+    }
+    assert!(steps > 500, "{steps} steps checked");
+}
