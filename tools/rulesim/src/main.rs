@@ -1,8 +1,9 @@
 //! `rulesim`: the one command line of rulesim.
 //!
 //! Owns: argument parsing, file reading and writing (scenarios, maps, recordings, JSON
-//! results), and wiring the library crates together. This commands run in-process:
-//! `run` (one episode), `replay` (re-simulate a recording and check every digest) and
+//! results), and wiring the library crates together. Commands: `run` (one episode, or a
+//! folder of scenarios, with the LTL evaluators of a rule set), `replay` (re-simulate a
+//! recording and check every digest and violation), `rules check` (validate a rule set) and
 //! `bench world` (world steps per second on a dense merge).
 //!
 //! May depend on: every rulesim crate.
@@ -11,6 +12,7 @@ mod bench;
 mod load;
 mod record;
 mod replay;
+mod rules;
 mod run;
 
 use std::io::Write;
@@ -41,9 +43,15 @@ enum Command {
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// The ego's planner.
-        #[arg(long, value_enum, default_value_t = PlannerKind::Idm)]
-        planner: PlannerKind,
+        /// The ego's planner: idm, constant, mobil, or script:PATH (an action script).
+        #[arg(long, default_value = "idm")]
+        planner: PlannerArg,
+        /// The rule set the LTL evaluators use (default: the bundled merge rules).
+        #[arg(long)]
+        rules: Option<PathBuf>,
+        /// Run without LTL evaluators.
+        #[arg(long)]
+        no_rules: bool,
         /// Write a recording here (a folder when --scenario is a folder).
         #[arg(long)]
         record: Option<PathBuf>,
@@ -62,10 +70,27 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Rule set tools.
+    Rules {
+        #[command(subcommand)]
+        what: RulesCommand,
+    },
     /// Quick benchmarks (the criterion suites are the reference).
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum RulesCommand {
+    /// Validate a rule set file and print each rule's automaton size.
+    Check {
+        /// The rule set file.
+        path: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -96,6 +121,32 @@ pub enum PlannerKind {
     Mobil,
 }
 
+/// A planner named on the command line.
+#[derive(Clone, Debug)]
+pub enum PlannerArg {
+    /// One of the built-in in-process planners.
+    Builtin(PlannerKind),
+    /// A scripted ego reading an action script file.
+    Script(PathBuf),
+}
+
+impl std::str::FromStr for PlannerArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if let Some(path) = s.strip_prefix("script:") {
+            if path.is_empty() {
+                return Err("script: needs a path, as in script:actions.txt".into());
+            }
+            return Ok(PlannerArg::Script(PathBuf::from(path)));
+        }
+        PlannerKind::from_str(s, false)
+            .map(PlannerArg::Builtin)
+            .map_err(|_| {
+                format!("unknown planner '{s}', expected idm, constant, mobil or script:PATH")
+            })
+    }
+}
+
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
@@ -120,17 +171,23 @@ fn dispatch(cli: Cli) -> Result<()> {
             scenario,
             seed,
             planner,
+            rules,
+            no_rules,
             record,
             trace_csv,
             json,
         } => run::command(
             &scenario,
             seed,
-            planner,
+            &planner,
+            rules::choose(rules.as_deref(), no_rules)?,
             record.as_deref(),
             trace_csv.as_deref(),
             json,
         ),
+        Command::Rules {
+            what: RulesCommand::Check { path, json },
+        } => rules::check(&path, json),
         Command::Replay { path, json } => replay::command(&path, json),
         Command::Bench {
             what:

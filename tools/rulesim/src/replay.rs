@@ -20,6 +20,8 @@ pub struct ReplayReport {
     pub outcome: Option<String>,
     pub truncated: bool,
     pub final_digest: String,
+    /// Violations re-found by the LTL evaluators (all equal to the recorded ones).
+    pub violations: usize,
 }
 
 pub fn command(path: &Path, json: bool) -> Result<()> {
@@ -29,9 +31,10 @@ pub fn command(path: &Path, json: bool) -> Result<()> {
         out(&serde_json::to_string(&report)?)?;
     } else {
         out(&format!(
-            "{}: {} ticks reproduced{}{}, final digest {}",
+            "{}: {} ticks and {} rule violations reproduced{}{}, final digest {}",
             report.recording,
             report.ticks,
+            report.violations,
             report
                 .outcome
                 .as_deref()
@@ -65,6 +68,14 @@ pub fn replay(path: &Path) -> Result<ReplayReport> {
     let scenario = ScenarioFile::parse(&scenario_src)?;
     let loaded = load_texts(scenario_src, map_src, scenario)?;
     let mut episode = loaded.episode(h.seed, h.params)?;
+    if let Some(r) = &h.rules {
+        let src = SourceText::new(
+            format!("{} (in {})", r.path, path.display()),
+            r.text.clone(),
+        );
+        let book = rulesim_world::RuleBook::load(&src)?;
+        episode = episode.with_rules(std::sync::Arc::new(book))?;
+    }
     let initial = episode.world().digest();
     if initial != h.initial_digest {
         bail!(
@@ -98,6 +109,34 @@ pub fn replay(path: &Path) -> Result<ReplayReport> {
         }
     }
     let final_digest = episode.world().digest();
+    if let Some(end) = &rec.end
+        && end.outcome == rulesim_schemas::Outcome::Aborted
+    {
+        // the abort came from outside the world; end the re-simulation the same way so the
+        // evaluators make their final transits
+        episode.abort(end.reason.clone().unwrap_or_default());
+    }
+    let replayed_violations = episode.ltl().map(|l| l.events()).unwrap_or_default();
+    if let Some(i) = (0..replayed_violations.len().max(rec.violations.len()))
+        .find(|&i| replayed_violations.get(i) != rec.violations.get(i))
+    {
+        let show = |e: Option<&rulesim_schemas::ViolationEvent>| match e {
+            Some(e) => format!(
+                "{} at tick {} (agents {:?}{})",
+                e.rule,
+                e.tick,
+                e.agents,
+                if e.at_end { ", final transit" } else { "" }
+            ),
+            None => "nothing".to_string(),
+        };
+        bail!(
+            "replay diverged in rule violation {}: recorded {}, re-evaluated {}",
+            i + 1,
+            show(rec.violations.get(i)),
+            show(replayed_violations.get(i))
+        );
+    }
     if let Some(end) = &rec.end {
         if end.final_digest != final_digest {
             bail!(
@@ -124,5 +163,6 @@ pub fn replay(path: &Path) -> Result<ReplayReport> {
         outcome: rec.end.as_ref().map(|e| e.outcome.to_string()),
         truncated: rec.truncated,
         final_digest: digest_hex(final_digest),
+        violations: rec.violations.len(),
     })
 }

@@ -1,31 +1,46 @@
 //! `rulesim run`: one episode in-process, optionally recorded.
 
+use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use rulesim_schemas::recording::{EndRecord, Frame, RecordingHeader, SimParams, TickRecord};
+use rulesim_schemas::recording::{
+    EndRecord, Frame, RecordingHeader, RulesSource, SimParams, TickRecord,
+};
 use rulesim_schemas::result::digest_hex;
-use rulesim_schemas::{EpisodeResult, Outcome};
-use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
-use rulesim_world::{Episode, Planner, World};
+use rulesim_schemas::{ActionScript, EpisodeResult, Outcome, SourceText};
+use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner, ScriptPlanner};
+use rulesim_world::{Episode, Planner, RuleBook, World};
 
 use crate::load::{Loaded, load_scenario};
 use crate::record::RecordingWriter;
-use crate::{PlannerKind, out};
+use crate::{PlannerArg, PlannerKind, out};
 
-/// Builds an in-process planner.
-pub fn planner(kind: PlannerKind) -> Box<dyn Planner> {
-    match kind {
-        PlannerKind::Idm => Box::new(IdmPlanner),
-        PlannerKind::Constant => Box::new(ConstantPlanner),
-        PlannerKind::Mobil => Box::new(MobilPlanner::default()),
-    }
+/// Builds an in-process planner (a script is read and checked here).
+pub fn planner(arg: &PlannerArg) -> Result<Box<dyn Planner>> {
+    Ok(match arg {
+        PlannerArg::Builtin(PlannerKind::Idm) => Box::new(IdmPlanner),
+        PlannerArg::Builtin(PlannerKind::Constant) => Box::new(ConstantPlanner),
+        PlannerArg::Builtin(PlannerKind::Mobil) => Box::new(MobilPlanner::default()),
+        PlannerArg::Script(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read action script {}", path.display()))?;
+            let script = ActionScript::parse(&SourceText::new(path.display().to_string(), text))?;
+            Box::new(ScriptPlanner::new(
+                format!("script:{}", path.display()),
+                script.actions,
+            ))
+        }
+    })
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn command(
     scenario: &Path,
     seed: u64,
-    kind: PlannerKind,
+    kind: &PlannerArg,
+    rules: Option<Arc<RuleBook>>,
     record: Option<&Path>,
     trace_csv: Option<&Path>,
     json: bool,
@@ -37,13 +52,20 @@ pub fn command(
                 scenario.display()
             );
         }
-        return command_dir(scenario, seed, kind, record, json);
+        return command_dir(scenario, seed, kind, rules, record, json);
     }
     let _span = tracing::info_span!("run", scenario = %scenario.display(), seed).entered();
     let loaded = load_scenario(scenario)?;
-    let mut p = planner(kind);
+    let mut p = planner(kind)?;
     let mut trace = trace_csv.map(|_| String::from(TRACE_HEADER));
-    let result = run_episode(&loaded, seed, p.as_mut(), record, trace.as_mut())?;
+    let result = run_episode(
+        &loaded,
+        seed,
+        p.as_mut(),
+        rules.as_ref(),
+        record,
+        trace.as_mut(),
+    )?;
     if let (Some(path), Some(csv)) = (trace_csv, trace) {
         std::fs::write(path, csv).with_context(|| format!("cannot write {}", path.display()))?;
     }
@@ -61,7 +83,8 @@ pub fn command(
 fn command_dir(
     dir: &Path,
     seed: u64,
-    kind: PlannerKind,
+    kind: &PlannerArg,
+    rules: Option<Arc<RuleBook>>,
     record: Option<&Path>,
     json: bool,
 ) -> Result<()> {
@@ -76,6 +99,7 @@ fn command_dir(
     }
     let mut tally: std::collections::BTreeMap<Outcome, usize> = Default::default();
     let mut others_collisions = 0;
+    let mut violated: BTreeMap<String, usize> = BTreeMap::new();
     for f in &files {
         let _span = tracing::info_span!("run", scenario = %f.display(), seed).entered();
         let loaded = load_scenario(f)?;
@@ -83,9 +107,19 @@ fn command_dir(
             d.join(f.file_stem().unwrap_or_default())
                 .with_extension("rsrec")
         });
-        let mut p = planner(kind);
-        let r = run_episode(&loaded, seed, p.as_mut(), rec.as_deref(), None)?;
+        let mut p = planner(kind)?;
+        let r = run_episode(
+            &loaded,
+            seed,
+            p.as_mut(),
+            rules.as_ref(),
+            rec.as_deref(),
+            None,
+        )?;
         *tally.entry(r.outcome).or_default() += 1;
+        for (rule, n) in &r.violations {
+            *violated.entry(rule.clone()).or_default() += usize::from(*n > 0);
+        }
         others_collisions += r.evaluators.others_collisions.len();
         out(&if json {
             serde_json::to_string(&r)?
@@ -95,8 +129,17 @@ fn command_dir(
     }
     if !json {
         let parts: Vec<String> = tally.iter().map(|(o, n)| format!("{n} {o}")).collect();
+        let rules_part = if violated.is_empty() {
+            String::new()
+        } else {
+            let v: Vec<String> = violated
+                .iter()
+                .map(|(r, n)| format!("{r} in {n}"))
+                .collect();
+            format!("; rules violated: {}", v.join(", "))
+        };
         out(&format!(
-            "{} scenarios: {}; {others_collisions} collisions among the other vehicles",
+            "{} scenarios: {}; {others_collisions} collisions among the other vehicles{rules_part}",
             files.len(),
             parts.join(", ")
         ))?;
@@ -109,11 +152,21 @@ pub fn run_episode(
     loaded: &Loaded,
     seed: u64,
     planner: &mut dyn Planner,
+    rules: Option<&Arc<RuleBook>>,
     record: Option<&Path>,
     mut trace: Option<&mut String>,
 ) -> Result<EpisodeResult> {
     let params = SimParams::default();
     let mut episode = loaded.episode(seed, params)?;
+    if let Some(book) = rules {
+        episode = episode.with_rules(book.clone()).with_context(|| {
+            format!(
+                "rule set {} cannot be used on {}",
+                book.source().name,
+                loaded.scenario_src.name
+            )
+        })?;
+    }
     let mut writer = match record {
         Some(path) => {
             let mut w = RecordingWriter::create(path)?;
@@ -127,6 +180,10 @@ pub fn run_episode(
                 params,
                 planner: planner.name(),
                 initial_digest: episode.world().digest(),
+                rules: rules.map(|b| RulesSource {
+                    path: b.source().name.clone(),
+                    text: b.source().text.clone(),
+                }),
             }))?;
             Some(w)
         }
@@ -136,18 +193,30 @@ pub fn run_episode(
         trace_rows(episode.world(), csv);
     }
     let mut write_error = None;
-    episode.run(planner, &mut |tick, action, report, world| {
+    let mut written = 0;
+    episode.run(planner, &mut |tick, action, report, ep| {
+        written += report.violations;
         if let Some(csv) = trace.as_deref_mut() {
-            trace_rows(world, csv);
+            trace_rows(ep.world(), csv);
         }
-        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref())
-            && let Err(e) = w.write(&Frame::Tick(TickRecord {
+        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref()) {
+            let mut res = w.write(&Frame::Tick(TickRecord {
                 tick,
                 action: *action,
                 digest: report.digest,
-            }))
-        {
-            write_error = Some(e);
+            }));
+            // this step's violations follow its tick frame
+            if let (Ok(()), Some(l)) = (&res, ep.ltl())
+                && report.violations > 0
+            {
+                let ev = l.events();
+                res = w.write(&Frame::Violations(
+                    ev[ev.len() - report.violations..].to_vec(),
+                ));
+            }
+            if let Err(e) = res {
+                write_error = Some(e);
+            }
         }
     });
     if let Some(e) = write_error {
@@ -157,6 +226,12 @@ pub fn run_episode(
     }
     let result = result_of(loaded, &episode, &planner.name(), record);
     if let Some(mut w) = writer {
+        // final transits of an episode that ended outside a step (an abort)
+        if let Some(l) = episode.ltl()
+            && l.events().len() > written
+        {
+            w.write(&Frame::Violations(l.events()[written..].to_vec()))?;
+        }
         w.write(&Frame::End(EndRecord {
             outcome: result.outcome,
             reason: result.reason.clone(),
@@ -191,6 +266,30 @@ pub fn result_of(
         final_digest: digest_hex(w.digest()),
         recording: record.map(|p| p.display().to_string()),
         evaluators: e.evaluators().clone(),
+        rule_set: e.ltl().map(|l| l.book().name().to_string()),
+        violations: e
+            .ltl()
+            .map(|l| {
+                l.book()
+                    .rules()
+                    .iter()
+                    .zip(l.tallies())
+                    .map(|(r, t)| (r.name().to_string(), t.count))
+                    .collect()
+            })
+            .unwrap_or_default(),
+        violation_first_tick: e
+            .ltl()
+            .map(|l| {
+                l.book()
+                    .rules()
+                    .iter()
+                    .zip(l.tallies())
+                    .map(|(r, t)| (r.name().to_string(), t.first_tick))
+                    .collect()
+            })
+            .unwrap_or_default(),
+        violation_events: e.ltl().map(|l| l.events().to_vec()).unwrap_or_default(),
     }
 }
 
@@ -202,6 +301,14 @@ pub fn summary(r: &EpisodeResult) -> String {
     );
     if let Some(reason) = &r.reason {
         s.push_str(&format!(", reason: {reason}"));
+    }
+    if !r.violations.is_empty() {
+        let v: Vec<String> = r
+            .violations
+            .iter()
+            .map(|(rule, n)| format!("{rule} {n}"))
+            .collect();
+        s.push_str(&format!(", violations: {}", v.join(", ")));
     }
     if !r.evaluators.others_collisions.is_empty() {
         s.push_str(&format!(

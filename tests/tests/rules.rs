@@ -1,0 +1,306 @@
+//! Rule sets, LTL evaluators and the scripted ego as a user drives them: `rulesim rules check`,
+//! `rulesim run --rules/--no-rules --planner script:PATH`, violations in results, recordings
+//! and replays.
+
+use rulesim_e2e::{rulesim, scratch, stderr, stdout};
+use rulesim_schemas::recording::{Frame, Recording, encode_frame, encode_preamble};
+
+fn ok_json(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "exit {:?}: {}", o.status, stderr(o));
+    serde_json::from_str(stdout(o).trim())
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", stdout(o)))
+}
+
+fn failed(o: &std::process::Output) -> String {
+    assert!(!o.status.success(), "expected failure, got: {}", stdout(o));
+    let e = stderr(o);
+    assert!(e.starts_with("error: "), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
+    e
+}
+
+const MERGE: &str = "scenarios/rules/merge.toml";
+
+#[test]
+fn rules_check_reports_automata_and_errors_with_positions() {
+    let o = rulesim(&["rules", "check", MERGE]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("rule set 'merge' is valid, 3 rules"),
+        "{text}"
+    );
+    assert!(
+        text.contains("zipper: 5 states, 3 atoms, 1 agent placeholder, safety"),
+        "{text}"
+    );
+    let j = ok_json(&rulesim(&["rules", "check", MERGE, "--json"]));
+    let rules = j["rules"].as_array().unwrap();
+    assert_eq!(rules.len(), 3);
+    assert_eq!(rules[1]["name"], "safe_distance");
+    assert_eq!(rules[1]["states"], 2);
+
+    let dir = scratch("rules_check");
+    let bad = dir.join("bad.toml");
+    let head = "format = \"rulesim-rules\"\nversion = 1\nname = \"bad\"\n[[rules]]\nname = \"x\"\n";
+    std::fs::write(&bad, format!("{head}formula = \"G (sd_front U)\"\n")).unwrap();
+    let e = failed(&rulesim(&["rules", "check", bad.to_str().unwrap()]));
+    assert!(
+        e.contains("bad.toml:6:25: rule 'x': expected an operand"),
+        "{e}"
+    );
+    std::fs::write(&bad, format!("{head}formula = \"G !tailgating\"\n")).unwrap();
+    let e = failed(&rulesim(&["rules", "check", bad.to_str().unwrap()]));
+    assert!(
+        e.contains(
+            "bad.toml:6:15: rule 'x': unknown label 'tailgating'; known labels: in_direct_front#k"
+        ),
+        "{e}"
+    );
+    std::fs::write(
+        &bad,
+        format!("{head}formula = \"G sd_front\"\nweight = 1.0\n"),
+    )
+    .unwrap();
+    let e = failed(&rulesim(&["rules", "check", bad.to_str().unwrap()]));
+    assert!(
+        e.contains("bad.toml:7:10: weight must be a finite penalty <= 0"),
+        "{e}"
+    );
+    let e = failed(&rulesim(&[
+        "rules",
+        "check",
+        dir.join("missing.toml").to_str().unwrap(),
+    ]));
+    assert!(e.contains("cannot read rule set"), "{e}");
+}
+
+#[test]
+fn scripted_egos_give_the_expected_violations() {
+    let cases = [
+        ("zipper_follow", "gap_keeping", "zipper", true),
+        ("zipper_let_in", "let_in", "zipper", false),
+        ("tailgating", "tailgate", "safe_distance", true),
+        ("crash", "accelerate", "collision", true),
+    ];
+    for (scenario, script, rule, violated) in cases {
+        let r = ok_json(&rulesim(&[
+            "run",
+            "--scenario",
+            &format!("scenarios/scripted/{scenario}.toml"),
+            "--planner",
+            &format!("script:scenarios/scripted/{script}.txt"),
+            "--json",
+        ]));
+        let n = r["violations"][rule].as_u64().unwrap();
+        assert_eq!(
+            n > 0,
+            violated,
+            "{scenario}: {rule} = {n} in {}",
+            r["violations"]
+        );
+        assert_eq!(r["rule_set"], "merge");
+        assert_eq!(
+            r["violation_first_tick"][rule].is_null(),
+            !violated,
+            "{scenario}"
+        );
+        assert!(r["planner"].as_str().unwrap().starts_with("script:"));
+    }
+}
+
+#[test]
+fn rule_options_and_script_errors() {
+    let dir = scratch("rule_options");
+    let scenario = "scenarios/scripted/tailgating.toml";
+    let script = "script:scenarios/scripted/tailgate.txt";
+    let none = ok_json(&rulesim(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        script,
+        "--no-rules",
+        "--json",
+    ]));
+    assert_eq!(none["violations"], serde_json::json!({}));
+    assert_eq!(none["rule_set"], serde_json::Value::Null);
+    // a custom rule set with a shorter reaction time sees fewer unsafe steps
+    let custom = dir.join("quick.toml");
+    std::fs::write(
+        &custom,
+        "format = \"rulesim-rules\"\nversion = 1\nname = \"quick\"\n[labels]\nsd_reaction_time_s = 0.1\n\
+         [[rules]]\nname = \"sd\"\nformula = \"G sd_front\"\n",
+    )
+    .unwrap();
+    let full = ok_json(&rulesim(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        script,
+        "--json",
+    ]));
+    let quick = ok_json(&rulesim(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        script,
+        "--rules",
+        custom.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(quick["rule_set"], "quick");
+    let (q, f) = (
+        quick["violations"]["sd"].as_u64().unwrap(),
+        full["violations"]["safe_distance"].as_u64().unwrap(),
+    );
+    assert!(q < f, "δ = 0.1 s: {q}, δ = 1 s: {f}");
+    // the trajectory does not depend on the rules
+    assert_eq!(quick["final_digest"], full["final_digest"]);
+    assert_eq!(none["final_digest"], full["final_digest"]);
+
+    let e = failed(&rulesim(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        script,
+        "--rules",
+        MERGE,
+        "--no-rules",
+    ]));
+    assert!(e.contains("exclude each other"), "{e}");
+    let bad = dir.join("bad.txt");
+    std::fs::write(&bad, "keep_0 x3\nkeep_7\n").unwrap();
+    let e = failed(&rulesim(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        &format!("script:{}", bad.display()),
+    ]));
+    assert!(
+        e.contains("bad.txt:2:1: unknown macro action 'keep_7'"),
+        "{e}"
+    );
+    // a usage error (clap's message, with its usage hint)
+    let o = rulesim(&["run", "--scenario", scenario, "--planner", "magic"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o)
+            .contains("unknown planner 'magic', expected idm, constant, mobil or script:PATH")
+    );
+    // a script that runs out ends the episode as aborted, with the reason
+    std::fs::write(&bad, "keep_0 x3\n").unwrap();
+    let r = ok_json(&rulesim(&[
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        &format!("script:{}", bad.display()),
+        "--json",
+    ]));
+    assert_eq!(r["outcome"], "aborted");
+    assert!(
+        r["reason"].as_str().unwrap().contains("ran out at tick 3"),
+        "{}",
+        r["reason"]
+    );
+}
+
+#[test]
+fn every_bundled_scenario_reports_violation_counts() {
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        "scenarios/hand",
+        "--planner",
+        "mobil",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = stdout(&o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 10);
+    let mut zipper = 0;
+    for r in &lines {
+        for rule in ["zipper", "safe_distance", "collision"] {
+            assert!(
+                r["violations"][rule].is_u64(),
+                "{}: {rule} in {}",
+                r["scenario"],
+                r["violations"]
+            );
+        }
+        let events = r["violation_events"].as_array().unwrap().len() as u64;
+        let total: u64 = r["violations"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|v| v.as_u64().unwrap())
+            .sum();
+        assert_eq!(events, total, "{}", r["scenario"]);
+        zipper += u64::from(r["violations"]["zipper"].as_u64().unwrap() > 0);
+    }
+    assert!(
+        zipper >= 1,
+        "MOBIL never violates the zipper rule on the bundled set?"
+    );
+}
+
+#[test]
+fn recordings_carry_the_violation_timeline_and_replay_checks_it() {
+    let dir = scratch("rules_replay");
+    let rec = dir.join("tail.rsrec");
+    let r = ok_json(&rulesim(&[
+        "run",
+        "--scenario",
+        "scenarios/scripted/tailgating.toml",
+        "--planner",
+        "script:scenarios/scripted/tailgate.txt",
+        "--record",
+        rec.to_str().unwrap(),
+        "--json",
+    ]));
+    let back = Recording::decode(&std::fs::read(&rec).unwrap()).unwrap();
+    let total: u64 = r["violations"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(back.violations.len() as u64, total);
+    assert_eq!(
+        back.header.rules.as_ref().unwrap().path,
+        "<bundled scenarios/rules/merge.toml>"
+    );
+    let rep = ok_json(&rulesim(&["replay", rec.to_str().unwrap(), "--json"]));
+    assert_eq!(rep["violations"], total);
+
+    // drop one violation from the timeline: replay finds the difference
+    let mut tampered = back.clone();
+    tampered.violations.remove(3);
+    let bad = dir.join("tampered.rsrec");
+    std::fs::write(&bad, tampered.encode()).unwrap();
+    let e = failed(&rulesim(&["replay", bad.to_str().unwrap()]));
+    assert!(e.contains("replay diverged in rule violation 4"), "{e}");
+
+    // a recording without rules replays without evaluators
+    let mut plain = back.clone();
+    plain.header.rules = None;
+    plain.violations.clear();
+    let mut bytes = encode_preamble();
+    bytes.extend(encode_frame(&Frame::Header(plain.header.clone())));
+    for t in &plain.ticks {
+        bytes.extend(encode_frame(&Frame::Tick(*t)));
+    }
+    let p = dir.join("plain.rsrec");
+    std::fs::write(&p, bytes).unwrap();
+    let rep = ok_json(&rulesim(&["replay", p.to_str().unwrap(), "--json"]));
+    assert_eq!(rep["violations"], 0);
+    assert_eq!(rep["truncated"], false);
+}

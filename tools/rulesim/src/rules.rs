@@ -1,0 +1,106 @@
+//! Rule sets on the command line: loading (a file or the bundled merge rules) and
+//! `rulesim rules check FILE`.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use rulesim_schemas::SourceText;
+use rulesim_world::RuleBook;
+
+use crate::out;
+
+/// Name shown for the bundled rule set.
+pub const BUNDLED_NAME: &str = "<bundled scenarios/rules/merge.toml>";
+/// The bundled merge rules (zipper, safe distance, collision).
+pub const BUNDLED_TEXT: &str = include_str!("../../../scenarios/rules/merge.toml");
+
+/// Loads a rule set file.
+pub fn load(path: &Path) -> Result<Arc<RuleBook>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read rule set {}", path.display()))?;
+    let src = SourceText::new(path.display().to_string(), text);
+    Ok(Arc::new(RuleBook::load(&src)?))
+}
+
+/// The bundled merge rules.
+pub fn bundled() -> Result<Arc<RuleBook>> {
+    let src = SourceText::new(BUNDLED_NAME, BUNDLED_TEXT);
+    Ok(Arc::new(
+        RuleBook::load(&src).context("the bundled rule set does not load")?,
+    ))
+}
+
+/// The rules `rulesim run` uses: `--no-rules` none, `--rules FILE` that file, else the
+/// bundled merge rules.
+pub fn choose(path: Option<&Path>, none: bool) -> Result<Option<Arc<RuleBook>>> {
+    match (path, none) {
+        (Some(_), true) => anyhow::bail!("--rules and --no-rules exclude each other"),
+        (_, true) => Ok(None),
+        (Some(p), false) => load(p).map(Some),
+        (None, false) => bundled().map(Some),
+    }
+}
+
+/// What `rules check` reports per rule.
+#[derive(Debug, serde::Serialize)]
+struct RuleReport {
+    name: String,
+    formula: String,
+    weight: f64,
+    priority: Option<u32>,
+    placeholders: u32,
+    atoms: usize,
+    states: u32,
+    safety: bool,
+}
+
+/// `rulesim rules check FILE`: validates a rule set and prints each rule's automaton size.
+pub fn check(path: &Path, json: bool) -> Result<()> {
+    let _span = tracing::info_span!("rules_check", path = %path.display()).entered();
+    let book = load(path)?;
+    let reports: Vec<RuleReport> = book
+        .rules()
+        .iter()
+        .map(|r| RuleReport {
+            name: r.name().to_string(),
+            formula: r.rule.formula().to_string(),
+            weight: r.rule.weight(),
+            priority: r.priority,
+            placeholders: r.rule.placeholders(),
+            atoms: r.rule.atoms().len(),
+            states: r.rule.dfa().num_states(),
+            safety: r.rule.is_safety(),
+        })
+        .collect();
+    if json {
+        out(&serde_json::to_string(&serde_json::json!({
+            "rule_set": book.name(),
+            "rules": reports,
+        }))?)?;
+        return Ok(());
+    }
+    out(&format!(
+        "{}: rule set '{}' is valid, {} rules",
+        path.display(),
+        book.name(),
+        reports.len()
+    ))?;
+    for r in &reports {
+        out(&format!(
+            "  {}: {} states, {} atom{}, {} agent placeholder{}{}, weight {}{}",
+            r.name,
+            r.states,
+            r.atoms,
+            if r.atoms == 1 { "" } else { "s" },
+            r.placeholders,
+            if r.placeholders == 1 { "" } else { "s" },
+            if r.safety { ", safety" } else { "" },
+            r.weight,
+            r.priority
+                .map(|p| format!(", priority {p}"))
+                .unwrap_or_default()
+        ))?;
+    }
+    Ok(())
+}
