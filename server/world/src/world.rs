@@ -203,6 +203,33 @@ impl World {
         w
     }
 
+    /// Makes `self` a copy of `other`, reusing `self`'s buffers (no allocation once the
+    /// buffers are large enough): the planner's way to copy predicted states.
+    pub fn copy_from(&mut self, other: &World) {
+        if !Arc::ptr_eq(&self.road, &other.road) {
+            self.road = other.road.clone();
+        }
+        self.params = other.params;
+        self.tracking = other.tracking;
+        self.tick = other.tick;
+        self.ego = other.ego;
+        self.vehicles.clone_from(&other.vehicles);
+        self.pending.clone_from(&other.pending);
+        self.frames.clone_from(&other.frames);
+        self.occ.clone_from(&other.occ);
+        self.lanes.clone_from(&other.lanes);
+        self.prev_ego_corridor = other.prev_ego_corridor;
+        self.exited = other.exited;
+    }
+
+    /// Removes every agent's acceleration noise (a planner's prediction model does not know
+    /// the random draws of the real world).
+    pub fn clear_noise(&mut self) {
+        for v in self.vehicles.iter_mut().chain(self.pending.iter_mut()) {
+            v.rng = None;
+        }
+    }
+
     /// The road.
     pub fn road(&self) -> &Road {
         &self.road

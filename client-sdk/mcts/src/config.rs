@@ -1,0 +1,369 @@
+//! Planner variants and parameters, and the MCTS config file (TOML, `format = "rulesim-mcts"`,
+//! `version = 1`). Every key is optional; `rulesim ... --set key=value` overrides one (the
+//! value in TOML syntax). The defaults and why (DESIGN.md §5 gives the reference values):
+//!
+//! ```toml
+//! format = "rulesim-mcts"
+//! version = 1
+//! iterations = 200          # search budget per planning step (never wall time)
+//! horizon = 20              # edges from the root to the horizon (20 x 0.2 s = 4 s look-ahead)
+//! discount = 0.9            # the reference γ
+//! exploration = 1.41        # UCT constant per element, on returns normalised to [0, 1]
+//! collision_bounds = [-1.0, 0.0]   # return bounds for normalisation: a collision is -1
+//! rule_bounds = [-1.0, 0.0]        # per rule element (penalty -1 per violation)
+//! base_bounds = [-100.0, 0.0]      # the comfort element: a 20-edge return is about -50 to -90
+//!                                  # here; the reference [-1000, 0] squeezes the differences
+//!                                  # between actions into 0.5 % of the range, so UCT explores
+//!                                  # uniformly and the choice is left to rollout noise
+//! collision_threshold = 0.9 # TLO threshold (normalised): a ~10 % discounted collision risk is
+//!                           # "good enough" and lets the next element decide
+//! rule_threshold = 0.9      # the same for every rule element; the base element has +infinity
+//! sa_collision_weight = 1000.0 # SA has one element, r_col + r_base: a collision costs 1000;
+//!                           # its bounds are [base low - 1000, base high]
+//! w_accel = 1.0             # r_base: -w_a a² Δt
+//! w_lat = 1.0               # r_base: -w_lat |θ'| v² Δt
+//! w_speed = 5.0             # r_base: -w_v |v - v_r| Δt (the reference desired-velocity weight)
+//! w_potential = 32.0        # φ(s) = -w_φ |v - v_r| Δt (the reference potential weight)
+//! desired_speed = 14.0      # v_r, the ego's desired speed (m/s)
+//! zipper_rule = "zipper"    # which rules of the rule set are r_zip and r_sd
+//! safe_distance_rule = "safe_distance"
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// A named planner configuration (the paper's six variants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Variant {
+    /// `sa`: one element, r_col + r_base.
+    Sa,
+    /// `sa-lex`: (r_col, r_base).
+    SaLex,
+    /// `sa-lex-zip`: (r_col, r_zip, r_base).
+    SaLexZip,
+    /// `sa-lex-sd`: (r_col, r_sd, r_base).
+    SaLexSd,
+    /// `sa-lex-zip-sd`: (r_col, r_zip, r_sd, r_base), Zip > SD.
+    SaLexZipSd,
+    /// `sa-lex-sd-zip`: (r_col, r_sd, r_zip, r_base), SD > Zip.
+    SaLexSdZip,
+}
+
+/// One element of a variant's reward vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Element {
+    /// r_col + r_base in one (SA).
+    CollisionAndBase,
+    /// r_col: -1 when the ego collides or leaves the road.
+    Collision,
+    /// The zipper rule's penalties.
+    Zipper,
+    /// The safe-distance rule's penalties.
+    SafeDistance,
+    /// r_base, the comfort reward with potential shaping.
+    Base,
+}
+
+impl Variant {
+    /// All variants, in the paper's order.
+    pub const ALL: [Variant; 6] = [
+        Variant::Sa,
+        Variant::SaLex,
+        Variant::SaLexZip,
+        Variant::SaLexSd,
+        Variant::SaLexZipSd,
+        Variant::SaLexSdZip,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Sa => "sa",
+            Variant::SaLex => "sa-lex",
+            Variant::SaLexZip => "sa-lex-zip",
+            Variant::SaLexSd => "sa-lex-sd",
+            Variant::SaLexZipSd => "sa-lex-zip-sd",
+            Variant::SaLexSdZip => "sa-lex-sd-zip",
+        }
+    }
+
+    /// The paper's label.
+    pub fn label(self) -> &'static str {
+        match self {
+            Variant::Sa => "SA",
+            Variant::SaLex => "SA-Lex",
+            Variant::SaLexZip => "SA-Lex (Zip)",
+            Variant::SaLexSd => "SA-Lex (SD)",
+            Variant::SaLexZipSd => "SA-Lex (Zip > SD)",
+            Variant::SaLexSdZip => "SA-Lex (SD > Zip)",
+        }
+    }
+
+    /// The reward vector, in priority order.
+    pub fn elements(self) -> &'static [Element] {
+        use Element::*;
+        match self {
+            Variant::Sa => &[CollisionAndBase],
+            Variant::SaLex => &[Collision, Base],
+            Variant::SaLexZip => &[Collision, Zipper, Base],
+            Variant::SaLexSd => &[Collision, SafeDistance, Base],
+            Variant::SaLexZipSd => &[Collision, Zipper, SafeDistance, Base],
+            Variant::SaLexSdZip => &[Collision, SafeDistance, Zipper, Base],
+        }
+    }
+}
+
+impl std::fmt::Display for Variant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Variant {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Variant::ALL
+            .iter()
+            .copied()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| ConfigError::Variant(s.to_string()))
+    }
+}
+
+/// The planner's parameters (see the module docs for each one's meaning and default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MctsConfig {
+    /// Must be "rulesim-mcts" in a file.
+    pub format: String,
+    /// Must be 1 in a file.
+    pub version: u32,
+    /// Iterations per search.
+    pub iterations: u32,
+    /// Edges to the horizon.
+    pub horizon: u32,
+    /// Discount γ.
+    pub discount: f64,
+    /// UCT exploration constant.
+    pub exploration: f64,
+    /// Return bounds of the collision element.
+    pub collision_bounds: [f64; 2],
+    /// Return bounds of each rule element.
+    pub rule_bounds: [f64; 2],
+    /// Return bounds of the base element.
+    pub base_bounds: [f64; 2],
+    /// TLO threshold of the collision element (normalised).
+    pub collision_threshold: f64,
+    /// TLO threshold of each rule element (normalised).
+    pub rule_threshold: f64,
+    /// SA: the collision penalty's factor in r_col + r_base.
+    pub sa_collision_weight: f64,
+    /// Acceleration weight w_a.
+    pub w_accel: f64,
+    /// Lateral weight w_lat.
+    pub w_lat: f64,
+    /// Desired-velocity weight w_v.
+    pub w_speed: f64,
+    /// Potential weight w_φ.
+    pub w_potential: f64,
+    /// Desired speed v_r (m/s).
+    pub desired_speed: f64,
+    /// Name of the zipper rule in the rule set.
+    pub zipper_rule: String,
+    /// Name of the safe-distance rule in the rule set.
+    pub safe_distance_rule: String,
+}
+
+impl Default for MctsConfig {
+    fn default() -> Self {
+        MctsConfig {
+            format: CONFIG_FORMAT.to_string(),
+            version: CONFIG_VERSION,
+            iterations: 200,
+            horizon: 20,
+            discount: 0.9,
+            exploration: 1.41,
+            collision_bounds: [-1.0, 0.0],
+            rule_bounds: [-1.0, 0.0],
+            base_bounds: [-100.0, 0.0],
+            collision_threshold: 0.9,
+            rule_threshold: 0.9,
+            sa_collision_weight: 1000.0,
+            w_accel: 1.0,
+            w_lat: 1.0,
+            w_speed: 5.0,
+            w_potential: 32.0,
+            desired_speed: 14.0,
+            zipper_rule: "zipper".into(),
+            safe_distance_rule: "safe_distance".into(),
+        }
+    }
+}
+
+/// The config file's format tag.
+pub const CONFIG_FORMAT: &str = "rulesim-mcts";
+/// The config format version this build reads.
+pub const CONFIG_VERSION: u32 = 1;
+
+/// Why a configuration could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// Not a variant name.
+    #[error(
+        "unknown variant '{0}', expected one of sa, sa-lex, sa-lex-zip, sa-lex-sd, sa-lex-zip-sd, sa-lex-sd-zip"
+    )]
+    Variant(String),
+    /// The file does not parse.
+    #[error("{file}: {message}")]
+    File {
+        /// The file's name.
+        file: String,
+        /// What is wrong (with line and column where TOML gives them).
+        message: String,
+    },
+    /// A `--set key=value` override is malformed.
+    #[error("--set {0}: {1}")]
+    Set(String, String),
+    /// A value is out of range.
+    #[error("{0}")]
+    Range(String),
+}
+
+fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(sp) => {
+            let lc = rulesim_schemas::source::line_col(text, sp.start);
+            format!("{lc}: {}", e.message().trim())
+        }
+        None => e.message().trim().to_string(),
+    }
+}
+
+impl MctsConfig {
+    /// Builds a configuration from an optional file (name, text) and `key=value` overrides.
+    pub fn load(file: Option<(&str, &str)>, sets: &[String]) -> Result<MctsConfig, ConfigError> {
+        let mut table: toml::Table = match file {
+            Some((name, text)) => toml::from_str(text).map_err(|e| ConfigError::File {
+                file: name.to_string(),
+                message: toml_message(text, &e),
+            })?,
+            None => toml::Table::new(),
+        };
+        for s in sets {
+            let Some((k, v)) = s.split_once('=') else {
+                return Err(ConfigError::Set(
+                    s.clone(),
+                    "expected key=value (value in TOML syntax, e.g. horizon=30 or zipper_rule=\"zip\")".into(),
+                ));
+            };
+            let k = k.trim();
+            let parsed: toml::Table = toml::from_str(&format!("{k} = {}", v.trim()))
+                .or_else(|_| toml::from_str(&format!("{k} = \"{}\"", v.trim())))
+                .map_err(|e| ConfigError::Set(s.clone(), e.message().trim().to_string()))?;
+            table.extend(parsed);
+        }
+        let name = file.map_or("--set", |f| f.0).to_string();
+        let text = toml::to_string(&table).unwrap_or_default();
+        let c: MctsConfig = toml::from_str(&text).map_err(|e| ConfigError::File {
+            file: name.clone(),
+            message: e.message().trim().to_string(),
+        })?;
+        c.check()?;
+        Ok(c)
+    }
+
+    fn check(&self) -> Result<(), ConfigError> {
+        let bad = |m: String| Err(ConfigError::Range(m));
+        if self.format != CONFIG_FORMAT || self.version != CONFIG_VERSION {
+            return bad(format!(
+                "expected format = \"{CONFIG_FORMAT}\" and version = {CONFIG_VERSION}, found \"{}\" and {}",
+                self.format, self.version
+            ));
+        }
+        if self.iterations == 0 || self.horizon == 0 {
+            return bad("iterations and horizon must be at least 1".into());
+        }
+        if !(self.discount > 0.0 && self.discount <= 1.0) {
+            return bad(format!(
+                "discount must be in (0, 1], found {}",
+                self.discount
+            ));
+        }
+        for (n, b) in [
+            ("collision_bounds", self.collision_bounds),
+            ("rule_bounds", self.rule_bounds),
+            ("base_bounds", self.base_bounds),
+        ] {
+            if !(b[0].is_finite() && b[1].is_finite() && b[0] < b[1]) {
+                return bad(format!(
+                    "{n} must be [low, high] with low < high, found {b:?}"
+                ));
+            }
+        }
+        for (n, x) in [
+            ("exploration", self.exploration),
+            ("sa_collision_weight", self.sa_collision_weight),
+            ("w_accel", self.w_accel),
+            ("w_lat", self.w_lat),
+            ("w_speed", self.w_speed),
+            ("w_potential", self.w_potential),
+            ("desired_speed", self.desired_speed),
+        ] {
+            if !(x.is_finite() && x >= 0.0) {
+                return bad(format!("{n} must be a finite number >= 0, found {x}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_overrides_and_errors() {
+        let c = MctsConfig::load(None, &[]).unwrap();
+        assert_eq!(c, MctsConfig::default());
+        let c = MctsConfig::load(
+            Some((
+                "c.toml",
+                "format = \"rulesim-mcts\"\nversion = 1\nhorizon = 30\n",
+            )),
+            &["iterations=1000".into(), "zipper_rule=zip".into()],
+        )
+        .unwrap();
+        assert_eq!((c.horizon, c.iterations), (30, 1000));
+        assert_eq!(c.zipper_rule, "zip");
+        let e = MctsConfig::load(None, &["horizn=3".into()]).unwrap_err();
+        assert!(e.to_string().contains("unknown field `horizn`"), "{e}");
+        let e = MctsConfig::load(None, &["discount=1.5".into()]).unwrap_err();
+        assert!(e.to_string().contains("discount must be in (0, 1]"), "{e}");
+        let e = MctsConfig::load(Some(("c.toml", "horizon = \n")), &[]).unwrap_err();
+        assert!(e.to_string().starts_with("c.toml: 1:"), "{e}");
+        let e = MctsConfig::load(None, &["iterations".into()]).unwrap_err();
+        assert!(e.to_string().contains("expected key=value"), "{e}");
+        assert!("sa-lex-zip-sd".parse::<Variant>().is_ok());
+        assert!("sa-lex-zipsd".parse::<Variant>().is_err());
+    }
+
+    #[test]
+    fn variants_have_the_papers_reward_vectors() {
+        assert_eq!(Variant::Sa.elements().len(), 1);
+        assert_eq!(
+            Variant::SaLexSdZip.elements(),
+            &[
+                Element::Collision,
+                Element::SafeDistance,
+                Element::Zipper,
+                Element::Base
+            ]
+        );
+        for v in Variant::ALL {
+            assert_eq!(v.name().parse::<Variant>().unwrap(), v);
+            assert_eq!(
+                *v.elements().last().unwrap() == Element::Base,
+                v != Variant::Sa
+            );
+        }
+    }
+}

@@ -1,0 +1,21 @@
+//! `rulesim-mcts`: the interactive behavior planner of the paper, the MCTS family with
+//! vectorised rewards (DESIGN.md §5).
+//!
+//! Owns: the generic vector-reward MCTS over an arena tree ([`search`]), the thresholded
+//! lexicographic order ([`tlo`]), the six variants and the planner parameters with their config
+//! file ([`config`]), and the driving model whose tree states are the product of the predicted
+//! world and the rule automata states ([`drive`]). Deterministic: the budget is a number of
+//! iterations, randomness comes from a `rand_chacha` stream seeded by the caller (the snapshot's
+//! planner seed), no clock is read.
+//!
+//! May depend on: `rulesim-world` (prediction, labels), `rulesim-rules` (monitors),
+//! `rulesim-schemas` (actions), and later `rulesim-client` for the planner process.
+
+pub mod config;
+pub mod drive;
+pub mod search;
+pub mod tlo;
+
+pub use config::{MctsConfig, Variant};
+pub use drive::{DriveModel, DriveState, MctsPlanner, PlannerError};
+pub use search::{Model, Search, SearchParams};

@@ -1,0 +1,171 @@
+//! The planner on constructed situations: the acceptance sanity cases (statistically over
+//! seeds), the product state stored in tree nodes, and determinism.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use rulesim_mcts::{MctsConfig, MctsPlanner, Variant};
+use rulesim_rules::MonitorState;
+use rulesim_schemas::map::MapFile;
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::{EgoAction, MacroAction, ScenarioFile, SourceText};
+use rulesim_world::labels::LabelFrame;
+use rulesim_world::{Episode, Planner, RuleBook, World, build_episode};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn read(rel: &str) -> SourceText {
+    SourceText::new(rel, std::fs::read_to_string(root().join(rel)).unwrap())
+}
+
+fn book() -> Arc<RuleBook> {
+    Arc::new(RuleBook::load(&read("scenarios/rules/merge.toml")).unwrap())
+}
+
+/// An episode with agents `(id, x, y, v)` heading +x; agent 1 is the ego.
+fn world_of(agents: &[(u32, f64, f64, f64)]) -> Episode {
+    let mut t = String::from(
+        "format = \"rulesim-scenario\"\nversion = 1\nname = \"t\"\nmap = \"m.toml\"\nego = 1\n\
+         [goal]\npolygon = [[107.0, -6.0], [119.0, -6.0], [119.0, 6.0], [107.0, 6.0]]\n",
+    );
+    for (id, x, y, v) in agents {
+        t.push_str(&format!(
+            "[[agents]]\nid = {id}\nlength = 4.2\nwidth = 1.8\nstart = {{ x = {x}, y = {y}, theta = 0.0, v = {v} }}\n"
+        ));
+    }
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    let sc = ScenarioFile::parse(&SourceText::new("s.toml", t)).unwrap();
+    build_episode(&map, &sc, 0, SimParams::default()).unwrap()
+}
+
+fn planner(variant: Variant, iterations: u32, e: &Episode) -> MctsPlanner {
+    let cfg = MctsConfig {
+        iterations,
+        ..MctsConfig::default()
+    };
+    MctsPlanner::new(cfg, variant, Some(book()), e.goal().clone()).unwrap()
+}
+
+/// The ego's acceleration over one step with the planner's action.
+fn accel_after(e: &Episode, seed: u64) -> (MacroAction, f64) {
+    let mut p = planner(Variant::SaLex, 500, e);
+    let a = p.decide(e.world(), seed).unwrap();
+    let mut w: World = e.world().clone();
+    w.step(&a).unwrap();
+    let EgoAction::Macro(m) = a else {
+        panic!("MCTS answers macro actions")
+    };
+    (m, w.ego().last_accel)
+}
+
+const SEEDS: u64 = 10;
+
+#[test]
+fn free_road_below_the_desired_speed_accelerates() {
+    let e = world_of(&[(1, 20.0, 0.0, 8.0)]);
+    let up = (0..SEEDS).filter(|&s| accel_after(&e, s).1 > 0.0).count();
+    assert!(
+        up as u64 >= SEEDS * 8 / 10,
+        "accelerated in {up} of {SEEDS}"
+    );
+}
+
+#[test]
+fn a_slower_leader_two_metres_ahead_makes_it_brake() {
+    // bumper gap 2 m: centres 6.2 m apart
+    let e = world_of(&[(1, 20.0, 0.0, 8.0), (2, 26.2, 0.0, 4.0)]);
+    let down = (0..SEEDS).filter(|&s| accel_after(&e, s).1 < 0.0).count();
+    assert!(down as u64 >= SEEDS * 8 / 10, "braked in {down} of {SEEDS}");
+}
+
+#[test]
+fn leaving_the_road_is_penalised_like_a_collision() {
+    // the ego in the ending lane where it narrows, at 10 m/s: within one step every action
+    // but a change to the left puts its box off the road
+    let e = world_of(&[(1, 44.0, -2.55, 10.0)]);
+    let mut changed = 0;
+    for seed in 0..SEEDS {
+        let mut p = planner(Variant::SaLex, 300, &e);
+        let a = p.decide(e.world(), seed).unwrap();
+        changed += usize::from(a == EgoAction::Macro(MacroAction::ChangeLeft));
+        for s in p.search().root_stats() {
+            if MacroAction::ALL[s.action] != MacroAction::ChangeLeft {
+                // terminal at the first edge with the full collision penalty, every time
+                assert_eq!(s.mean[0], -1.0, "{:?}", s);
+            }
+        }
+    }
+    assert!(
+        changed as u64 >= SEEDS * 8 / 10,
+        "changed left in {changed} of {SEEDS}"
+    );
+}
+
+#[test]
+fn node_monitor_states_equal_a_replay_of_the_path() {
+    // a state with history: 12 steps into the zipper scenario with gap keeping
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    let sc = ScenarioFile::parse(&read("scenarios/hand/hand_03_zipper.toml")).unwrap();
+    let mut e = build_episode(&map, &sc, 0, SimParams::default()).unwrap();
+    let mut p = planner(Variant::SaLexZipSd, 300, &e);
+    for _ in 0..12 {
+        let a = p.decide(e.world(), e.world().tick()).unwrap();
+        e.step(&a).unwrap();
+    }
+    p.decide(e.world(), 99).unwrap();
+    let b = book();
+    let search = p.search();
+    let insts = p.model().instances();
+    assert!(insts.len() > 3, "{} instances", insts.len());
+    let root = search.node_state(0);
+    let mut checked = 0;
+    for node in (1..search.len()).step_by(7) {
+        let path = search.node_path(node);
+        assert!(!path.is_empty());
+        let mut w = root.world.clone();
+        let mut q: Vec<MonitorState> = root.monitors.clone();
+        let mut f = LabelFrame::new();
+        for &a in &path {
+            w.step(&EgoAction::Macro(MacroAction::ALL[a])).unwrap();
+            f.compute(&w, b.needs());
+            for (inst, q) in insts.iter().zip(q.iter_mut()) {
+                let m = b.rules()[inst.rule].rule.monitor();
+                m.step(q, b.letter(inst.rule, &f, &inst.tuple));
+            }
+        }
+        let stored = search.node_state(node);
+        assert_eq!(
+            stored.world.digest(),
+            w.digest(),
+            "node {node} path {path:?}"
+        );
+        assert_eq!(stored.monitors, q, "node {node} path {path:?}");
+        checked += 1;
+    }
+    assert!(checked > 20, "{checked} nodes checked");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_actions() {
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    let sc =
+        ScenarioFile::parse(&read("scenarios/hand/hand_02_ego_left_merger_ahead.toml")).unwrap();
+    let run = |seed: u64| {
+        let mut e = build_episode(&map, &sc, seed, SimParams::default())
+            .unwrap()
+            .with_rules(book())
+            .unwrap();
+        let mut p = planner(Variant::SaLexZip, 100, &e);
+        let mut actions = Vec::new();
+        e.run(&mut p, &mut |_, a, _, _| actions.push(*a));
+        (actions, e.world().digest())
+    };
+    let (a1, d1) = run(5);
+    let (a2, d2) = run(5);
+    assert_eq!(a1, a2);
+    assert_eq!(d1, d2);
+    let (a3, _) = run(6);
+    assert_ne!(a1, a3, "another seed plans differently");
+}

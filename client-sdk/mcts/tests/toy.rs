@@ -1,0 +1,88 @@
+//! A deep-sea-treasure-like toy problem: at depth d the submarine either collects the treasure
+//! there (terminal) or dives one level deeper at a time cost of 1. Treasures grow with depth.
+//! Reward vector (treasure, time) in that priority; the TLO threshold on the treasure element
+//! selects the trade-off: a low one takes the first treasure, a middle one the shallowest
+//! treasure above it, a high (or infinite) one the deepest. Checked over seeds.
+
+use rulesim_mcts::search::{MAX_ELEMENTS, Model, Rewards, Search, SearchParams};
+
+const TREASURE: [f64; 6] = [1.0, 2.0, 3.0, 5.0, 8.0, 16.0];
+
+struct Sea;
+
+#[derive(Clone)]
+struct Sub {
+    depth: usize,
+}
+
+impl Model for Sea {
+    type State = Sub;
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn elements(&self) -> usize {
+        2
+    }
+    fn blank(&self, like: &Sub) -> Sub {
+        like.clone()
+    }
+    fn copy_state(&self, dst: &mut Sub, src: &Sub) {
+        dst.depth = src.depth;
+    }
+    fn step(&mut self, s: &mut Sub, a: usize, r: &mut Rewards) -> bool {
+        if a == 0 {
+            r[0] += TREASURE[s.depth];
+            return true;
+        }
+        // dive (at the bottom the submarine stays), paying one time unit
+        s.depth = (s.depth + 1).min(TREASURE.len() - 1);
+        r[1] -= 1.0;
+        false
+    }
+    fn horizon(&mut self, _: &Sub, _: &mut Rewards) {}
+}
+
+/// Plans greedily step by step from the surface; returns the depth where it collected.
+fn dive(threshold: f64, seed: u64) -> Option<usize> {
+    let mut search: Search<Sea> = Search::new();
+    let mut s = Sub { depth: 0 };
+    for step in 0..TREASURE.len() {
+        let p = SearchParams {
+            iterations: 400,
+            horizon: (TREASURE.len() + 1 - step) as u32,
+            discount: 1.0,
+            exploration: 0.5,
+            bounds: vec![(0.0, 16.0), (-6.0, 0.0)],
+            thresholds: vec![threshold, f64::INFINITY],
+        };
+        let a = search.run(&mut Sea, &s, &p, seed * 100 + step as u64);
+        if a == 0 {
+            return Some(s.depth);
+        }
+        let mut r = [0.0; MAX_ELEMENTS];
+        Sea.step(&mut s, 1, &mut r);
+    }
+    None
+}
+
+fn share(threshold: f64, depth: usize) -> f64 {
+    let n = 40;
+    let hits = (0..n)
+        .filter(|&seed| dive(threshold, seed) == Some(depth))
+        .count();
+    hits as f64 / n as f64
+}
+
+#[test]
+fn thresholds_select_the_trade_off() {
+    // every treasure (>= 1/16 = 0.0625 normalised) is good enough: the quickest wins
+    assert!(share(0.05, 0) >= 0.8, "{}", share(0.05, 0));
+    // treasures above 0.4 * 16 = 6.4 are good enough: the shallowest of them (8 at depth 4)
+    assert!(share(0.4, 4) >= 0.8, "{}", share(0.4, 4));
+    // plain lexicographic: the largest treasure
+    assert!(
+        share(f64::INFINITY, 5) >= 0.8,
+        "{}",
+        share(f64::INFINITY, 5)
+    );
+}
