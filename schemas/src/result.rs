@@ -98,6 +98,15 @@ pub struct EpisodeResult {
     /// Every violation, in the order they happened.
     #[serde(default)]
     pub violation_events: Vec<ViolationEvent>,
+    /// Mean wall time of the planner's decisions (ms), measured around each call.
+    #[serde(default)]
+    pub planning_ms_mean: Option<f64>,
+    /// Longest decision (ms).
+    #[serde(default)]
+    pub planning_ms_max: Option<f64>,
+    /// Search iterations per second of planning time (search planners only).
+    #[serde(default)]
+    pub iterations_per_s: Option<f64>,
 }
 
 /// One violation of one rule instance.

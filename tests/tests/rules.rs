@@ -189,8 +189,9 @@ fn rule_options_and_script_errors() {
     let o = rulesim(&["run", "--scenario", scenario, "--planner", "magic"]);
     assert!(!o.status.success());
     assert!(
-        stderr(&o)
-            .contains("unknown planner 'magic', expected idm, constant, mobil or script:PATH")
+        stderr(&o).contains(
+            "unknown planner 'magic', expected idm, constant, mobil, mcts or script:PATH"
+        )
     );
     // a script that runs out ends the episode as aborted, with the reason
     std::fs::write(&bad, "keep_0 x3\n").unwrap();

@@ -263,9 +263,26 @@ impl MctsConfig {
         }
         let name = file.map_or("--set", |f| f.0).to_string();
         let text = toml::to_string(&table).unwrap_or_default();
-        let c: MctsConfig = toml::from_str(&text).map_err(|e| ConfigError::File {
-            file: name.clone(),
-            message: e.message().trim().to_string(),
+        let c: MctsConfig = toml::from_str(&text).map_err(|e| {
+            // name the override that broke it, if one did
+            let culprit = sets.iter().find(|s| {
+                let Some((k, _)) = s.split_once('=') else {
+                    return false;
+                };
+                let mut only = toml::Table::new();
+                if let Some(v) = table.get(k.trim()) {
+                    only.insert(k.trim().to_string(), v.clone());
+                }
+                let t = toml::to_string(&only).unwrap_or_default();
+                toml::from_str::<MctsConfig>(&t).is_err()
+            });
+            match culprit {
+                Some(s) => ConfigError::Set(s.clone(), e.message().trim().to_string()),
+                None => ConfigError::File {
+                    file: name.clone(),
+                    message: e.message().trim().to_string(),
+                },
+            }
         })?;
         c.check()?;
         Ok(c)
@@ -334,6 +351,11 @@ mod tests {
         .unwrap();
         assert_eq!((c.horizon, c.iterations), (30, 1000));
         assert_eq!(c.zipper_rule, "zip");
+        let e = MctsConfig::load(None, &["horizon=x".into()]).unwrap_err();
+        assert!(
+            e.to_string().starts_with("--set horizon=x: invalid type"),
+            "{e}"
+        );
         let e = MctsConfig::load(None, &["horizn=3".into()]).unwrap_err();
         assert!(e.to_string().contains("unknown field `horizn`"), "{e}");
         let e = MctsConfig::load(None, &["discount=1.5".into()]).unwrap_err();

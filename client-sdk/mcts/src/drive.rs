@@ -153,6 +153,12 @@ impl DriveModel {
         &self.instances
     }
 
+    /// Sets the instances (the planner does this before each search; benchmarks use it to
+    /// step a model on its own).
+    pub fn set_instances(&mut self, instances: Vec<PlannerInstance>) {
+        self.instances = instances;
+    }
+
     /// The reward elements.
     pub fn element_kinds(&self) -> &[Element] {
         &self.elements
@@ -368,6 +374,10 @@ impl MctsPlanner {
 impl Planner for MctsPlanner {
     fn name(&self) -> String {
         format!("mcts:{}:{}", self.variant.name(), self.model.cfg.iterations)
+    }
+
+    fn iterations_per_decision(&self) -> Option<u32> {
+        Some(self.model.cfg.iterations)
     }
 
     fn decide(&mut self, w: &World, seed: u64) -> Result<EgoAction, PlanError> {

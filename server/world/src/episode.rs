@@ -61,6 +61,10 @@ pub trait Planner {
     /// The action for the current tick. `seed` is this tick's planner seed
     /// ([`planner_seed`]), for planners that sample.
     fn decide(&mut self, world: &World, seed: u64) -> Result<EgoAction, PlanError>;
+    /// Search iterations per decision, for planners that search (for statistics).
+    fn iterations_per_decision(&self) -> Option<u32> {
+        None
+    }
 }
 
 /// Keeps the current speed in the current lane (macro action `keep_0`).

@@ -1,4 +1,4 @@
-//! `rulesim bench world`: a quick steps-per-second figure beside the criterion suite.
+//! `rulesim bench world` and `rulesim bench mcts`: quick figures beside the criterion suites.
 
 use std::time::Instant;
 
@@ -41,6 +41,126 @@ pub fn world(vehicles: usize, steps: u64, json: bool) -> Result<()> {
     } else {
         out(&format!(
             "{vehicles} vehicles: {sps:.0} world steps/s over {steps} steps"
+        ))?;
+    }
+    Ok(())
+}
+
+/// `rulesim bench mcts`: time per planning step and iterations per second of a variant on a
+/// dense merge, and the share of the time spent outside world prediction, labels and monitors
+/// (the search's own overhead: selection, statistics, copying states).
+pub fn mcts(
+    variant: rulesim_mcts::Variant,
+    iterations: u32,
+    vehicles: usize,
+    decisions: u32,
+    json: bool,
+) -> Result<()> {
+    use rulesim_mcts::search::Model;
+    use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner};
+    use rulesim_world::Planner;
+    if vehicles == 0 || iterations == 0 || decisions == 0 {
+        bail!("--vehicles, --iterations and --decisions must be at least 1");
+    }
+    let book = crate::rules::bundled()?;
+    let cfg = MctsConfig {
+        iterations,
+        ..MctsConfig::default()
+    };
+    // a state 2 s into the merge, with rule history
+    let mut e = dense_merge(vehicles, 3).with_rules(book.clone())?;
+    for _ in 0..10 {
+        e.step(&EgoAction::Macro(MacroAction::GapKeeping))?;
+    }
+    let mut p = MctsPlanner::new(cfg.clone(), variant, Some(book.clone()), e.goal().clone())?;
+    p.decide(e.world(), 0)?; // warm-up: the arena grows once
+    let mut total = 0.0;
+    let mut max_ms: f64 = 0.0;
+    let mut steps = 0u64;
+    for seed in 1..=u64::from(decisions) {
+        let t0 = Instant::now();
+        p.decide(e.world(), seed)?;
+        let dt = t0.elapsed().as_secs_f64();
+        total += dt;
+        max_ms = max_ms.max(dt * 1e3);
+        steps += p.last_stats().counts.steps;
+    }
+    // the share outside the model: the same searches with a model wrapper that times every
+    // model call (prediction, labels, monitors); the clock is read here, not in the planner
+    struct TimedModel {
+        inner: DriveModel,
+        spent: f64,
+    }
+    impl Model for TimedModel {
+        type State = rulesim_mcts::DriveState;
+        fn num_actions(&self) -> usize {
+            self.inner.num_actions()
+        }
+        fn elements(&self) -> usize {
+            self.inner.elements()
+        }
+        fn blank(&self, like: &Self::State) -> Self::State {
+            self.inner.blank(like)
+        }
+        fn copy_state(&self, dst: &mut Self::State, src: &Self::State) {
+            self.inner.copy_state(dst, src)
+        }
+        fn step(
+            &mut self,
+            s: &mut Self::State,
+            a: usize,
+            r: &mut rulesim_mcts::search::Rewards,
+        ) -> bool {
+            let t0 = Instant::now();
+            let t = self.inner.step(s, a, r);
+            self.spent += t0.elapsed().as_secs_f64();
+            t
+        }
+        fn horizon(&mut self, s: &Self::State, r: &mut rulesim_mcts::search::Rewards) {
+            let t0 = Instant::now();
+            self.inner.horizon(s, r);
+            self.spent += t0.elapsed().as_secs_f64();
+        }
+    }
+    let mut inner = DriveModel::new(cfg.clone(), variant, Some(book), e.goal().clone())?;
+    inner.set_instances(p.model().instances().to_vec());
+    let params = inner.search_params();
+    let mut timed = TimedModel { inner, spent: 0.0 };
+    let root = p.search().node_state(0).clone();
+    let mut search: rulesim_mcts::Search<TimedModel> = rulesim_mcts::Search::new();
+    search.run(&mut timed, &root, &params, 0);
+    timed.spent = 0.0;
+    let mut timed_total = 0.0;
+    for seed in 1..=u64::from(decisions) {
+        let t0 = Instant::now();
+        search.run(&mut timed, &root, &params, seed);
+        timed_total += t0.elapsed().as_secs_f64();
+    }
+    let per_step = timed.spent / steps.max(1) as f64;
+    let ms_mean = total / f64::from(decisions) * 1e3;
+    let ips = f64::from(iterations) * f64::from(decisions) / total;
+    let outside = 1.0 - timed.spent / timed_total;
+    if json {
+        out(&serde_json::json!({
+            "variant": variant.name(),
+            "iterations": iterations,
+            "vehicles": vehicles,
+            "horizon": cfg.horizon,
+            "decisions": decisions,
+            "planning_ms_mean": ms_mean,
+            "planning_ms_max": max_ms,
+            "iterations_per_s": ips,
+            "model_steps_per_decision": steps as f64 / f64::from(decisions),
+            "model_step_us": per_step * 1e6,
+            "share_outside_prediction_labels_monitors": outside,
+        })
+        .to_string())?;
+    } else {
+        out(&format!(
+            "{} at {iterations} iterations, {vehicles} vehicles: {ms_mean:.1} ms per planning step (max {max_ms:.1}), {ips:.0} iterations/s, {:.1} µs per model step, {:.0} % of the time outside prediction, labels and monitors",
+            variant.name(),
+            per_step * 1e6,
+            outside * 100.0
         ))?;
     }
     Ok(())

@@ -43,9 +43,11 @@ enum Command {
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// The ego's planner: idm, constant, mobil, or script:PATH (an action script).
+        /// The ego's planner: idm, constant, mobil, mcts, or script:PATH (an action script).
         #[arg(long, default_value = "idm")]
         planner: PlannerArg,
+        #[command(flatten)]
+        mcts: MctsArgs,
         /// The rule set the LTL evaluators use (default: the bundled merge rules).
         #[arg(long)]
         rules: Option<PathBuf>,
@@ -96,6 +98,24 @@ enum RulesCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Time per planning step and iterations/s of an MCTS variant on a dense merge.
+    Mcts {
+        /// The variant.
+        #[arg(long, default_value = "sa-lex-zip-sd")]
+        variant: rulesim_mcts::Variant,
+        /// Iterations per planning step.
+        #[arg(long, default_value_t = 1000)]
+        iterations: u32,
+        /// Number of vehicles.
+        #[arg(long, default_value_t = 15)]
+        vehicles: usize,
+        /// Number of planning steps to time.
+        #[arg(long, default_value_t = 10)]
+        decisions: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// World steps per second on a dense merge.
     World {
         /// Number of vehicles.
@@ -121,11 +141,30 @@ pub enum PlannerKind {
     Mobil,
 }
 
+/// Options of the MCTS planner (`--planner mcts`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct MctsArgs {
+    /// MCTS variant: sa, sa-lex, sa-lex-zip, sa-lex-sd, sa-lex-zip-sd, sa-lex-sd-zip.
+    #[arg(long, default_value = "sa-lex-zip-sd")]
+    pub variant: rulesim_mcts::Variant,
+    /// MCTS iterations per planning step (overrides the config file).
+    #[arg(long)]
+    pub iterations: Option<u32>,
+    /// MCTS config file (TOML, format "rulesim-mcts").
+    #[arg(long = "config")]
+    pub mcts_config: Option<PathBuf>,
+    /// Override one MCTS parameter: --set key=value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
 /// A planner named on the command line.
 #[derive(Clone, Debug)]
 pub enum PlannerArg {
     /// One of the built-in in-process planners.
     Builtin(PlannerKind),
+    /// The MCTS planner family (variant and budget from [`MctsArgs`]).
+    Mcts,
     /// A scripted ego reading an action script file.
     Script(PathBuf),
 }
@@ -139,10 +178,13 @@ impl std::str::FromStr for PlannerArg {
             }
             return Ok(PlannerArg::Script(PathBuf::from(path)));
         }
+        if s == "mcts" {
+            return Ok(PlannerArg::Mcts);
+        }
         PlannerKind::from_str(s, false)
             .map(PlannerArg::Builtin)
             .map_err(|_| {
-                format!("unknown planner '{s}', expected idm, constant, mobil or script:PATH")
+                format!("unknown planner '{s}', expected idm, constant, mobil, mcts or script:PATH")
             })
     }
 }
@@ -171,6 +213,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             scenario,
             seed,
             planner,
+            mcts,
             rules,
             no_rules,
             record,
@@ -180,6 +223,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             &scenario,
             seed,
             &planner,
+            &mcts,
             rules::choose(rules.as_deref(), no_rules)?,
             record.as_deref(),
             trace_csv.as_deref(),
@@ -197,6 +241,16 @@ fn dispatch(cli: Cli) -> Result<()> {
                     json,
                 },
         } => bench::world(vehicles, steps, json),
+        Command::Bench {
+            what:
+                BenchCommand::Mcts {
+                    variant,
+                    iterations,
+                    vehicles,
+                    decisions,
+                    json,
+                },
+        } => bench::mcts(variant, iterations, vehicles, decisions, json),
     }
 }
 

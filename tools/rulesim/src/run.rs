@@ -15,11 +15,18 @@ use rulesim_world::{Episode, Planner, RuleBook, World};
 
 use crate::load::{Loaded, load_scenario};
 use crate::record::RecordingWriter;
-use crate::{PlannerArg, PlannerKind, out};
+use crate::{MctsArgs, PlannerArg, PlannerKind, out};
 
-/// Builds an in-process planner (a script is read and checked here).
-pub fn planner(arg: &PlannerArg) -> Result<Box<dyn Planner>> {
+/// Builds an in-process planner for an episode of `loaded` (a script is read and checked
+/// here; MCTS needs the ego's goal and the rule set).
+pub fn planner(
+    arg: &PlannerArg,
+    mcts: &MctsArgs,
+    loaded: &Loaded,
+    rules: Option<&Arc<RuleBook>>,
+) -> Result<Box<dyn Planner>> {
     Ok(match arg {
+        PlannerArg::Mcts => Box::new(mcts_planner(mcts, loaded, rules)?),
         PlannerArg::Builtin(PlannerKind::Idm) => Box::new(IdmPlanner),
         PlannerArg::Builtin(PlannerKind::Constant) => Box::new(ConstantPlanner),
         PlannerArg::Builtin(PlannerKind::Mobil) => Box::new(MobilPlanner::default()),
@@ -35,11 +42,69 @@ pub fn planner(arg: &PlannerArg) -> Result<Box<dyn Planner>> {
     })
 }
 
+/// The MCTS planner of the command-line options.
+pub fn mcts_planner(
+    mcts: &MctsArgs,
+    loaded: &Loaded,
+    rules: Option<&Arc<RuleBook>>,
+) -> Result<rulesim_mcts::MctsPlanner> {
+    let text = match &mcts.mcts_config {
+        Some(p) => Some((
+            p.display().to_string(),
+            std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read MCTS config {}", p.display()))?,
+        )),
+        None => None,
+    };
+    let mut sets = mcts.sets.clone();
+    if let Some(n) = mcts.iterations {
+        sets.push(format!("iterations={n}"));
+    }
+    let cfg = rulesim_mcts::MctsConfig::load(
+        text.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
+        &sets,
+    )?;
+    let goal = loaded.episode(0, SimParams::default())?.goal().clone();
+    Ok(rulesim_mcts::MctsPlanner::new(
+        cfg,
+        mcts.variant,
+        rules.cloned(),
+        goal,
+    )?)
+}
+
+/// Measures the wall time of every decision of the planner it wraps (the clock is read here,
+/// in the binary, never in the planner).
+struct Timed<'a> {
+    inner: &'a mut dyn Planner,
+    ms: Vec<f64>,
+}
+
+impl Planner for Timed<'_> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn decide(
+        &mut self,
+        w: &World,
+        seed: u64,
+    ) -> Result<rulesim_schemas::EgoAction, rulesim_world::episode::PlanError> {
+        let t0 = std::time::Instant::now();
+        let r = self.inner.decide(w, seed);
+        self.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        r
+    }
+    fn iterations_per_decision(&self) -> Option<u32> {
+        self.inner.iterations_per_decision()
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 pub fn command(
     scenario: &Path,
     seed: u64,
     kind: &PlannerArg,
+    mcts: &MctsArgs,
     rules: Option<Arc<RuleBook>>,
     record: Option<&Path>,
     trace_csv: Option<&Path>,
@@ -52,11 +117,11 @@ pub fn command(
                 scenario.display()
             );
         }
-        return command_dir(scenario, seed, kind, rules, record, json);
+        return command_dir(scenario, seed, kind, mcts, rules, record, json);
     }
     let _span = tracing::info_span!("run", scenario = %scenario.display(), seed).entered();
     let loaded = load_scenario(scenario)?;
-    let mut p = planner(kind)?;
+    let mut p = planner(kind, mcts, &loaded, rules.as_ref())?;
     let mut trace = trace_csv.map(|_| String::from(TRACE_HEADER));
     let result = run_episode(
         &loaded,
@@ -84,6 +149,7 @@ fn command_dir(
     dir: &Path,
     seed: u64,
     kind: &PlannerArg,
+    mcts: &MctsArgs,
     rules: Option<Arc<RuleBook>>,
     record: Option<&Path>,
     json: bool,
@@ -107,7 +173,7 @@ fn command_dir(
             d.join(f.file_stem().unwrap_or_default())
                 .with_extension("rsrec")
         });
-        let mut p = planner(kind)?;
+        let mut p = planner(kind, mcts, &loaded, rules.as_ref())?;
         let r = run_episode(
             &loaded,
             seed,
@@ -194,7 +260,11 @@ pub fn run_episode(
     }
     let mut write_error = None;
     let mut written = 0;
-    episode.run(planner, &mut |tick, action, report, ep| {
+    let mut timed = Timed {
+        inner: planner,
+        ms: Vec::new(),
+    };
+    episode.run(&mut timed, &mut |tick, action, report, ep| {
         written += report.violations;
         if let Some(csv) = trace.as_deref_mut() {
             trace_rows(ep.world(), csv);
@@ -224,7 +294,16 @@ pub fn run_episode(
             e.context("the recording could not be written; the episode result is not reported")
         );
     }
-    let result = result_of(loaded, &episode, &planner.name(), record);
+    let mut result = result_of(loaded, &episode, &timed.name(), record);
+    if !timed.ms.is_empty() {
+        let total: f64 = timed.ms.iter().sum();
+        result.planning_ms_mean = Some(total / timed.ms.len() as f64);
+        result.planning_ms_max = Some(timed.ms.iter().copied().fold(0.0, f64::max));
+        result.iterations_per_s = timed
+            .iterations_per_decision()
+            .filter(|_| total > 0.0)
+            .map(|n| f64::from(n) * timed.ms.len() as f64 / (total / 1e3));
+    }
     if let Some(mut w) = writer {
         // final transits of an episode that ended outside a step (an abort)
         if let Some(l) = episode.ltl()
@@ -290,6 +369,9 @@ pub fn result_of(
             })
             .unwrap_or_default(),
         violation_events: e.ltl().map(|l| l.events().to_vec()).unwrap_or_default(),
+        planning_ms_mean: None,
+        planning_ms_max: None,
+        iterations_per_s: None,
     }
 }
 

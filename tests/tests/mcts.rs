@@ -1,0 +1,114 @@
+//! The MCTS planner from the command line: `rulesim run --planner mcts` and
+//! `rulesim bench mcts`.
+
+use rulesim_e2e::{rulesim, stderr, stdout};
+
+fn ok_json(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "exit {:?}: {}", o.status, stderr(o));
+    serde_json::from_str(stdout(o).trim())
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", stdout(o)))
+}
+
+const SCENARIO: &str = "scenarios/hand/hand_02_ego_left_merger_ahead.toml";
+
+#[test]
+fn run_with_mcts_reports_planning_statistics_and_is_reproducible() {
+    let args = [
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--planner",
+        "mcts",
+        "--variant",
+        "sa-lex-zip-sd",
+        "--iterations",
+        "50",
+        "--seed",
+        "4",
+        "--json",
+    ];
+    let r = ok_json(&rulesim(&args));
+    assert_eq!(r["planner"], "mcts:sa-lex-zip-sd:50");
+    for k in ["planning_ms_mean", "planning_ms_max", "iterations_per_s"] {
+        assert!(r[k].as_f64().unwrap() > 0.0, "{k} in {r}");
+    }
+    assert!(r["planning_ms_max"].as_f64() >= r["planning_ms_mean"].as_f64());
+    assert!(r["violations"]["zipper"].is_u64());
+    let again = ok_json(&rulesim(&args));
+    assert_eq!(
+        again["final_digest"], r["final_digest"],
+        "same seed, same episode"
+    );
+
+    // configuration errors are clear
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--planner",
+        "mcts",
+        "--set",
+        "discount=2",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("discount must be in (0, 1]"),
+        "{}",
+        stderr(&o)
+    );
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--planner",
+        "mcts",
+        "--variant",
+        "sa-lex-zip",
+        "--no-rules",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("needs the rule 'zipper'"),
+        "{}",
+        stderr(&o)
+    );
+    // sa needs no rules
+    let r = ok_json(&rulesim(&[
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--planner",
+        "mcts",
+        "--variant",
+        "sa",
+        "--iterations",
+        "20",
+        "--no-rules",
+        "--json",
+    ]));
+    assert_eq!(r["violations"], serde_json::json!({}));
+}
+
+#[test]
+fn bench_mcts_prints_its_figures() {
+    let j = ok_json(&rulesim(&[
+        "bench",
+        "mcts",
+        "--variant",
+        "sa-lex-sd-zip",
+        "--iterations",
+        "30",
+        "--vehicles",
+        "6",
+        "--decisions",
+        "2",
+        "--json",
+    ]));
+    assert_eq!(j["variant"], "sa-lex-sd-zip");
+    assert!(j["planning_ms_mean"].as_f64().unwrap() > 0.0);
+    assert!(j["iterations_per_s"].as_f64().unwrap() > 0.0);
+    let share = j["share_outside_prediction_labels_monitors"]
+        .as_f64()
+        .unwrap();
+    assert!((0.0..1.0).contains(&share), "{share}");
+}
