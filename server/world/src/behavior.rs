@@ -143,7 +143,15 @@ pub fn idm_desired_gap(p: &IdmParams, v: f64, v_lead: f64) -> f64 {
 
 /// The plain IDM acceleration a [1 - (v/v0)^δ - (s*/s)²], without clamping.
 pub fn idm_accel_raw(p: &IdmParams, v: f64, lead: Option<Lead>) -> f64 {
-    let free = 1.0 - (v / p.v0).powf(p.delta);
+    let x = v / p.v0;
+    // δ = 4 (the paper's) as two squarings: `powf` was an eighth of a planning step
+    let free = 1.0
+        - if p.delta == 4.0 {
+            let x2 = x * x;
+            x2 * x2
+        } else {
+            x.powf(p.delta)
+        };
     let inter = match lead {
         Some(l) => {
             let s_star = idm_desired_gap(p, v, l.v);

@@ -153,6 +153,10 @@ pub struct World {
     occ: Vec<bool>,
     /// The lane each active vehicle is in (or nearest to), cached with `frames`.
     lanes: Vec<LaneIdx>,
+    /// Per corridor, the vehicles occupying it sorted by (centre arc length, index):
+    /// `sorted[sorted_starts[c]..sorted_starts[c + 1]]`, cached with `frames`.
+    sorted: Vec<u16>,
+    sorted_starts: Vec<usize>,
     /// The corridor of the ego's lane before the last step (for the `lane_change` label).
     prev_ego_corridor: CorridorIdx,
     controls: Vec<Control>,
@@ -193,6 +197,8 @@ impl World {
             frames: Vec::new(),
             occ: Vec::new(),
             lanes: Vec::new(),
+            sorted: Vec::new(),
+            sorted_starts: Vec::new(),
             prev_ego_corridor: 0,
             controls: Vec::new(),
             targets: Vec::new(),
@@ -218,6 +224,8 @@ impl World {
         self.frames.clone_from(&other.frames);
         self.occ.clone_from(&other.occ);
         self.lanes.clone_from(&other.lanes);
+        self.sorted.clone_from(&other.sorted);
+        self.sorted_starts.clone_from(&other.sorted_starts);
         self.prev_ego_corridor = other.prev_ego_corridor;
         self.exited = other.exited;
     }
@@ -323,6 +331,29 @@ impl World {
             }
         }
         debug_assert_eq!(self.frames.len(), self.vehicles.len() * nc);
+        self.sorted.clear();
+        self.sorted_starts.clear();
+        for c in 0..nc {
+            let start = self.sorted.len();
+            self.sorted_starts.push(start);
+            for j in 0..self.vehicles.len() {
+                if self.occ[j * nc + c] {
+                    self.sorted.push(j as u16);
+                }
+            }
+            let frames = &self.frames;
+            self.sorted[start..].sort_unstable_by(|&a, &b| {
+                let (sa, sb) = (frames[a as usize * nc + c].s, frames[b as usize * nc + c].s);
+                sa.total_cmp(&sb).then(a.cmp(&b))
+            });
+        }
+        self.sorted_starts.push(self.sorted.len());
+    }
+
+    /// The vehicles occupying corridor `c`, sorted by (centre arc length, index).
+    fn sorted_on(&self, c: CorridorIdx) -> &[u16] {
+        let c = usize::from(c);
+        &self.sorted[self.sorted_starts[c]..self.sorted_starts[c + 1]]
     }
 
     /// True if vehicle `j` occupies corridor `c` (overlaps its lane laterally by more than
@@ -344,17 +375,19 @@ impl World {
         c: CorridorIdx,
         exclude: Option<usize>,
     ) -> Option<(usize, f64)> {
+        // the smallest (s, index) above vehicle i's, among the occupants of c
         let si = self.frame(i, c).s;
-        let mut best: Option<(usize, f64)> = None;
-        for j in 0..self.vehicles.len() {
-            if j == i || Some(j) == exclude || !self.occupies(j, c) {
-                continue;
-            }
-            let sj = self.frame(j, c).s;
-            if (sj > si || (sj == si && j > i)) && best.is_none_or(|(_, bs)| sj < bs) {
-                best = Some((j, sj));
-            }
-        }
+        let list = self.sorted_on(c);
+        let key = |j: u16| (self.frame(j as usize, c).s, j as usize);
+        let above = list.partition_point(|&j| {
+            let (sj, j) = key(j);
+            sj < si || (sj == si && j <= i)
+        });
+        let best = list[above..]
+            .iter()
+            .map(|&j| key(j))
+            .find(|&(_, j)| j != i && Some(j) != exclude)
+            .map(|(sj, j)| (j, sj));
         best.map(|(j, sj)| {
             (
                 j,
@@ -365,17 +398,25 @@ impl World {
 
     /// The nearest vehicle behind vehicle `i` on corridor `c`, and the gap.
     pub fn follower_on(&self, i: usize, c: CorridorIdx) -> Option<(usize, f64)> {
+        // the largest arc length below vehicle i's (ties: the lowest index), among the
+        // occupants of c
         let si = self.frame(i, c).s;
-        let mut best: Option<(usize, f64)> = None;
-        for j in 0..self.vehicles.len() {
-            if j == i || !self.occupies(j, c) {
-                continue;
+        let list = self.sorted_on(c);
+        let key = |j: u16| (self.frame(j as usize, c).s, j as usize);
+        let below = list.partition_point(|&j| {
+            let (sj, j) = key(j);
+            sj < si || (sj == si && j < i)
+        });
+        let best = below.checked_sub(1).map(|last| {
+            let (s_max, _) = key(list[last]);
+            // walk back over equal arc lengths to the lowest index
+            let mut k = last;
+            while k > 0 && key(list[k - 1]).0 == s_max {
+                k -= 1;
             }
-            let sj = self.frame(j, c).s;
-            if (sj < si || (sj == si && j < i)) && best.is_none_or(|(_, bs)| sj > bs) {
-                best = Some((j, sj));
-            }
-        }
+            let (sj, j) = key(list[k]);
+            (j, sj)
+        });
         best.map(|(j, sj)| {
             let gap = si - sj - (self.vehicles[i].length + self.vehicles[j].length) / 2.0;
             (j, gap)
@@ -759,4 +800,108 @@ pub fn wrap_angle(a: f64) -> f64 {
         a += 2.0 * PI;
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::dense_merge;
+    use rulesim_schemas::MacroAction;
+
+    /// The plain O(n) scans the sorted occupant lists replace.
+    fn brute_leader(w: &World, i: usize, c: CorridorIdx, ex: Option<usize>) -> Option<usize> {
+        let si = w.frame(i, c).s;
+        let mut best: Option<(usize, f64)> = None;
+        for j in 0..w.vehicles.len() {
+            if j == i || Some(j) == ex || !w.occupies(j, c) {
+                continue;
+            }
+            let sj = w.frame(j, c).s;
+            if (sj > si || (sj == si && j > i)) && best.is_none_or(|(_, bs)| sj < bs) {
+                best = Some((j, sj));
+            }
+        }
+        best.map(|b| b.0)
+    }
+
+    fn brute_follower(w: &World, i: usize, c: CorridorIdx) -> Option<usize> {
+        let si = w.frame(i, c).s;
+        let mut best: Option<(usize, f64)> = None;
+        for j in 0..w.vehicles.len() {
+            if j == i || !w.occupies(j, c) {
+                continue;
+            }
+            let sj = w.frame(j, c).s;
+            if (sj < si || (sj == si && j < i)) && best.is_none_or(|(_, bs)| sj > bs) {
+                best = Some((j, sj));
+            }
+        }
+        best.map(|b| b.0)
+    }
+
+    #[test]
+    fn sorted_leaders_and_followers_equal_the_plain_scans() {
+        let mut checked = 0;
+        for (n, seed) in [(5, 1), (20, 2), (50, 3)] {
+            let mut w = dense_merge(n, seed).world().clone();
+            for t in 0..60 {
+                let nc = w.road.corridors.len() as CorridorIdx;
+                for i in 0..w.vehicles.len() {
+                    for c in 0..nc {
+                        assert_eq!(w.leader_on(i, c).map(|l| l.0), brute_leader(&w, i, c, None));
+                        assert_eq!(w.follower_on(i, c).map(|f| f.0), brute_follower(&w, i, c));
+                        let ex = (i + 1) % w.vehicles.len();
+                        assert_eq!(
+                            w.leader_excluding(i, c, Some(ex)).map(|l| l.0),
+                            brute_leader(&w, i, c, Some(ex))
+                        );
+                        checked += 1;
+                    }
+                }
+                let a = MacroAction::ALL[t % MacroAction::ALL.len()];
+                w.step(&EgoAction::Macro(a)).unwrap();
+            }
+        }
+        assert!(checked > 5000);
+    }
+
+    #[test]
+    fn ties_in_arc_length_go_by_index() {
+        // two vehicles at the same arc length ahead of and behind a third
+        let mut w = dense_merge(3, 1).world().clone();
+        let s0 = w.vehicles[0].state;
+        for v in &mut w.vehicles {
+            v.state.y = s0.y;
+            v.state.theta = s0.theta;
+        }
+        w.vehicles[1].state.x = s0.x + 10.0;
+        w.vehicles[2].state.x = s0.x + 10.0;
+        w.refresh_frames();
+        let c = w.vehicles[0].corridor;
+        assert_eq!(w.leader_on(0, c).map(|l| l.0), brute_leader(&w, 0, c, None));
+        assert_eq!(w.leader_on(0, c).map(|l| l.0), Some(1));
+        assert_eq!(w.leader_on(1, c).map(|l| l.0), Some(2));
+        assert_eq!(w.follower_on(2, c).map(|f| f.0), brute_follower(&w, 2, c));
+        assert_eq!(w.follower_on(2, c).map(|f| f.0), Some(1));
+        w.vehicles[0].state.x = s0.x + 20.0;
+        w.refresh_frames();
+        assert_eq!(w.follower_on(0, c).map(|f| f.0), brute_follower(&w, 0, c));
+        assert_eq!(w.follower_on(0, c).map(|f| f.0), Some(1));
+    }
+
+    #[test]
+    fn copy_from_equals_clone() {
+        let mut a = dense_merge(20, 4).world().clone();
+        let mut b = dense_merge(5, 9).world().clone();
+        for _ in 0..5 {
+            a.step(&EgoAction::Macro(MacroAction::GapKeeping)).unwrap();
+        }
+        b.copy_from(&a);
+        assert_eq!(a.digest(), b.digest());
+        for _ in 0..20 {
+            a.step(&EgoAction::Macro(MacroAction::KeepAccel1)).unwrap();
+            b.step(&EgoAction::Macro(MacroAction::KeepAccel1)).unwrap();
+            assert_eq!(a.digest(), b.digest());
+        }
+    }
 }
