@@ -8,8 +8,6 @@
 //! May depend on: every rulesim crate.
 
 mod bench;
-mod load;
-mod record;
 mod replay;
 mod run;
 

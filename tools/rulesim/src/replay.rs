@@ -6,8 +6,8 @@ use anyhow::{Context, Result, bail};
 use rulesim_schemas::recording::Recording;
 use rulesim_schemas::result::digest_hex;
 use rulesim_schemas::{ScenarioFile, SourceText};
+use rulesim_server::load_texts;
 
-use crate::load::load_texts;
 use crate::out;
 
 /// What a successful replay found.

@@ -1,16 +1,14 @@
-//! `rulesim run`: one episode in-process, optionally recorded.
+//! `rulesim run`: one episode in-process, optionally recorded (the runner lives in
+//! `rulesim-server`).
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use rulesim_schemas::recording::{EndRecord, Frame, RecordingHeader, SimParams, TickRecord};
-use rulesim_schemas::result::digest_hex;
 use rulesim_schemas::{EpisodeResult, Outcome};
+use rulesim_server::{TRACE_HEADER, load_scenario, run_episode};
+use rulesim_world::Planner;
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
-use rulesim_world::{Episode, Planner, World};
 
-use crate::load::{Loaded, load_scenario};
-use crate::record::RecordingWriter;
 use crate::{PlannerKind, out};
 
 /// Builds an in-process planner.
@@ -104,96 +102,6 @@ fn command_dir(
     Ok(())
 }
 
-/// Runs one episode, writing the recording frame by frame when asked.
-pub fn run_episode(
-    loaded: &Loaded,
-    seed: u64,
-    planner: &mut dyn Planner,
-    record: Option<&Path>,
-    mut trace: Option<&mut String>,
-) -> Result<EpisodeResult> {
-    let params = SimParams::default();
-    let mut episode = loaded.episode(seed, params)?;
-    let mut writer = match record {
-        Some(path) => {
-            let mut w = RecordingWriter::create(path)?;
-            w.write(&Frame::Header(RecordingHeader {
-                tool_version: env!("CARGO_PKG_VERSION").to_string(),
-                scenario_path: loaded.scenario_src.name.clone(),
-                scenario_text: loaded.scenario_src.text.clone(),
-                map_path: loaded.map_src.name.clone(),
-                map_text: loaded.map_src.text.clone(),
-                seed,
-                params,
-                planner: planner.name(),
-                initial_digest: episode.world().digest(),
-            }))?;
-            Some(w)
-        }
-        None => None,
-    };
-    if let Some(csv) = trace.as_deref_mut() {
-        trace_rows(episode.world(), csv);
-    }
-    let mut write_error = None;
-    episode.run(planner, &mut |tick, action, report, world| {
-        if let Some(csv) = trace.as_deref_mut() {
-            trace_rows(world, csv);
-        }
-        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref())
-            && let Err(e) = w.write(&Frame::Tick(TickRecord {
-                tick,
-                action: *action,
-                digest: report.digest,
-            }))
-        {
-            write_error = Some(e);
-        }
-    });
-    if let Some(e) = write_error {
-        return Err(
-            e.context("the recording could not be written; the episode result is not reported")
-        );
-    }
-    let result = result_of(loaded, &episode, &planner.name(), record);
-    if let Some(mut w) = writer {
-        w.write(&Frame::End(EndRecord {
-            outcome: result.outcome,
-            reason: result.reason.clone(),
-            steps: result.steps,
-            final_digest: episode.world().digest(),
-        }))?;
-        w.finish().context("closing the recording")?;
-    }
-    Ok(result)
-}
-
-/// The result of a finished episode.
-pub fn result_of(
-    loaded: &Loaded,
-    e: &Episode,
-    planner: &str,
-    record: Option<&Path>,
-) -> EpisodeResult {
-    let w = e.world();
-    let outcome = e.outcome().unwrap_or(Outcome::Aborted);
-    EpisodeResult {
-        scenario: loaded.scenario.name.clone(),
-        ego: w.ego_id(),
-        seed: e.seed(),
-        planner: planner.to_string(),
-        outcome,
-        reason: e.reason().map(str::to_string),
-        steps: w.tick(),
-        sim_time_s: w.time(),
-        collided: outcome == Outcome::Collision,
-        reached_goal: outcome == Outcome::Goal,
-        final_digest: digest_hex(w.digest()),
-        recording: record.map(|p| p.display().to_string()),
-        evaluators: e.evaluators().clone(),
-    }
-}
-
 /// One human line.
 pub fn summary(r: &EpisodeResult) -> String {
     let mut s = format!(
@@ -213,29 +121,4 @@ pub fn summary(r: &EpisodeResult) -> String {
         s.push_str(&format!(", recording {p}"));
     }
     s
-}
-
-/// CSV header of `--trace-csv`.
-pub const TRACE_HEADER: &str = "tick,id,ego,x,y,theta,v,accel,steer,corridor,changing\n";
-
-/// Appends every active vehicle's state as CSV rows.
-pub fn trace_rows(w: &World, csv: &mut String) {
-    use std::fmt::Write as _;
-    for v in w.vehicles() {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{:.4},{:.4},{:.5},{:.4},{:.4},{:.5},{},{}",
-            w.tick(),
-            v.id,
-            u8::from(v.id == w.ego_id()),
-            v.state.x,
-            v.state.y,
-            v.state.theta,
-            v.state.v,
-            v.last_accel,
-            v.last_steer,
-            v.corridor,
-            u8::from(v.changing)
-        );
-    }
 }

@@ -3,51 +3,81 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use anyhow::{Context, Result, anyhow};
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
-use rulesim_schemas::{ScenarioFile, SourceText};
+use rulesim_schemas::{FormatError, ScenarioFile, SourceText};
 use rulesim_world::scenario::{ErrorSource, build_episode_on, build_road};
 use rulesim_world::{Episode, Road};
 
+/// Why a scenario (or its map) could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// A file could not be read.
+    #[error("cannot read {}: {err}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        err: std::io::Error,
+    },
+    /// A scenario or map file is not valid in its format.
+    #[error(transparent)]
+    Format(#[from] FormatError),
+    /// A located problem: "file:line:col: message" (unreadable map, map geometry).
+    #[error("{0}")]
+    Located(String),
+}
+
+/// Why an episode could not be built from a loaded scenario: "file:line:col: message".
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{0}")]
+pub struct BuildError(pub String);
+
 /// A scenario with its map, parsed and ready to build episodes from.
 pub struct Loaded {
+    /// The scenario file's name and text.
     pub scenario_src: SourceText,
+    /// The map file's name and text.
     pub map_src: SourceText,
+    /// The parsed scenario.
     pub scenario: ScenarioFile,
+    /// The road built from the map.
     pub road: Arc<Road>,
 }
 
 impl Loaded {
     /// Builds a fresh episode with a seed.
-    pub fn episode(&self, seed: u64, params: SimParams) -> Result<Episode> {
+    pub fn episode(&self, seed: u64, params: SimParams) -> Result<Episode, BuildError> {
         build_episode_on(self.road.clone(), &self.scenario, seed, params).map_err(|e| {
             let src = match e.file {
                 ErrorSource::Map => &self.map_src,
                 ErrorSource::Scenario => &self.scenario_src,
             };
-            anyhow!("{}: {}", src.locate(e.span.as_ref()), e.message)
+            BuildError(format!("{}: {}", src.locate(e.span.as_ref()), e.message))
         })
     }
 }
 
-fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+fn read(path: &Path) -> Result<String, LoadError> {
+    std::fs::read_to_string(path).map_err(|err| LoadError::Read {
+        path: path.to_path_buf(),
+        err,
+    })
 }
 
 /// Loads a scenario file and the map it names (relative to the scenario's folder).
-pub fn load_scenario(path: &Path) -> Result<Loaded> {
+pub fn load_scenario(path: &Path) -> Result<Loaded, LoadError> {
     let text = read(path)?;
     let scenario_src = SourceText::new(path.display().to_string(), text);
     let scenario = ScenarioFile::parse(&scenario_src)?;
     let map_path = resolve_map(path, scenario.map.get_ref());
     let map_text = std::fs::read_to_string(&map_path).map_err(|e| {
-        anyhow!(
+        LoadError::Located(format!(
             "{}: map '{}' cannot be read ({}): {e}",
             scenario_src.locate(Some(&scenario.map.span())),
             scenario.map.get_ref(),
             map_path.display()
-        )
+        ))
     })?;
     let map_src = SourceText::new(map_path.display().to_string(), map_text);
     load_texts(scenario_src, map_src, scenario)
@@ -58,10 +88,15 @@ pub fn load_texts(
     scenario_src: SourceText,
     map_src: SourceText,
     scenario: ScenarioFile,
-) -> Result<Loaded> {
+) -> Result<Loaded, LoadError> {
     let map = MapFile::parse(&map_src)?;
-    let road = build_road(&map)
-        .map_err(|e| anyhow!("{}: {}", map_src.locate(e.span.as_ref()), e.message))?;
+    let road = build_road(&map).map_err(|e| {
+        LoadError::Located(format!(
+            "{}: {}",
+            map_src.locate(e.span.as_ref()),
+            e.message
+        ))
+    })?;
     Ok(Loaded {
         scenario_src,
         map_src,

@@ -1,0 +1,15 @@
+//! `rulesim-server`: the simulator server of rulesim.
+//!
+//! Owns: loading scenarios and maps with "file:line:col: message" errors ([`load`]), writing
+//! recordings frame by frame ([`record`]), and the episode runner shared by the server and the
+//! in-process `rulesim run` ([`runner`]).
+//!
+//! May depend on: `rulesim-world`, `rulesim-rules`, `rulesim-schemas`.
+
+pub mod load;
+pub mod record;
+pub mod runner;
+
+pub use load::{BuildError, LoadError, Loaded, load_scenario, load_texts};
+pub use record::{RecordError, RecordingWriter};
+pub use runner::{RunError, TRACE_HEADER, result_of, run_episode, trace_rows};
