@@ -1,13 +1,18 @@
 //! `rulesim`: the one command line of rulesim.
 //!
 //! Owns: argument parsing, file reading and writing (scenarios, maps, recordings, JSON
-//! results), and wiring the library crates together. This commands run in-process:
-//! `run` (one episode), `replay` (re-simulate a recording and check every digest) and
-//! `bench world` (world steps per second on a dense merge).
+//! results), and wiring the library crates together. Commands: `serve` (the simulator server
+//! of an instance), `plan` (a planner process attached to it), `episode` / `status` /
+//! `shutdown` (control requests to a running server), `run` (episodes of a scenario file or
+//! folder: by default over IPC with a spawned server and planner, or `--in-process`),
+//! `replay` (re-simulate a recording and check every digest), `bench world` and `bench ipc`.
+//! The binary re-executes itself (`std::env::current_exe`) for the server and planner roles.
 //!
 //! May depend on: every rulesim crate.
 
 mod bench;
+mod control;
+mod plan;
 mod replay;
 mod run;
 
@@ -17,6 +22,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
+use rulesim_schemas::wire::WaitMode;
 
 #[derive(Parser)]
 #[command(
@@ -51,6 +57,85 @@ enum Command {
         /// Print the result as one JSON object.
         #[arg(long)]
         json: bool,
+        /// Run the planner in this process instead of spawning a server and a planner process.
+        #[arg(long)]
+        in_process: bool,
+    },
+    /// Run the simulator server of an instance until `rulesim shutdown` or SIGTERM.
+    Serve {
+        /// Instance name: services are `rulesim/<instance>/...`.
+        #[arg(long)]
+        instance: String,
+        /// How the lock-step loop waits for the planner.
+        #[arg(long, value_enum, default_value_t = WaitArg::Spin)]
+        wait: WaitArg,
+        /// Default per-step planner timeout (ms).
+        #[arg(long, default_value_t = 2000)]
+        step_timeout_ms: u64,
+        /// How long an episode request waits for a planner to attach (ms).
+        #[arg(long, default_value_t = 10_000)]
+        attach_timeout_ms: u64,
+    },
+    /// Attach a planner process to a server and plan until the server shuts down.
+    Plan {
+        /// Instance name of the server.
+        #[arg(long)]
+        instance: String,
+        /// The planner.
+        #[arg(long, value_enum, default_value_t = plan::WirePlannerKind::Idm)]
+        planner: plan::WirePlannerKind,
+        /// Exit after this many episodes.
+        #[arg(long)]
+        episodes: Option<u64>,
+        /// How long to wait for the server to appear (ms).
+        #[arg(long, default_value_t = 10_000)]
+        attach_timeout_ms: u64,
+        /// How long the server may be gone before the planner exits with an error (ms).
+        #[arg(long, default_value_t = 2000)]
+        server_timeout_ms: u64,
+        /// Inject one fault in the first episode (testing aid): nan@T, unknown@T,
+        /// wrong-tick@T, wrong-episode@T, stall@T:MS, abort@T.
+        #[arg(long, hide = true)]
+        fault: Option<plan::Fault>,
+    },
+    /// Ask a running server for one episode with whatever planner is attached.
+    Episode {
+        /// Instance name of the server.
+        #[arg(long)]
+        instance: String,
+        /// The scenario file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The server writes a recording here.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Per-step planner timeout for this episode (ms; default: the server's).
+        #[arg(long)]
+        step_timeout_ms: Option<u32>,
+        /// How long to wait for the result (s).
+        #[arg(long, default_value_t = 300)]
+        timeout_s: u64,
+        /// Print the result as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the status of a running server.
+    Status {
+        /// Instance name of the server.
+        #[arg(long)]
+        instance: String,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stop a running server cleanly.
+    Shutdown {
+        /// Instance name of the server.
+        #[arg(long)]
+        instance: String,
     },
     /// Re-simulate a recording and check every tick's digest.
     Replay {
@@ -81,6 +166,25 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Lock-step round trip over iceoryx2 (spin and event waiting) against the same loop
+    /// in-process.
+    Ipc {
+        /// Number of lock-step exchanges per mode.
+        #[arg(long, default_value_t = 100_000)]
+        steps: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `--wait` of `rulesim serve`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum WaitArg {
+    /// Busy polling with `yield_now` (lowest latency).
+    Spin,
+    /// iceoryx2 events (sleeps while waiting).
+    Event,
 }
 
 /// The in-process planners.
@@ -102,6 +206,8 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .init();
+    // iceoryx2 logs to stderr on its own; only its errors belong there
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let cli = Cli::parse();
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -121,6 +227,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             record,
             trace_csv,
             json,
+            in_process,
         } => run::command(
             &scenario,
             seed,
@@ -128,7 +235,56 @@ fn dispatch(cli: Cli) -> Result<()> {
             record.as_deref(),
             trace_csv.as_deref(),
             json,
+            in_process,
         ),
+        Command::Serve {
+            instance,
+            wait,
+            step_timeout_ms,
+            attach_timeout_ms,
+        } => control::serve(
+            &instance,
+            match wait {
+                WaitArg::Spin => WaitMode::Spin,
+                WaitArg::Event => WaitMode::Event,
+            },
+            step_timeout_ms,
+            attach_timeout_ms,
+        ),
+        Command::Plan {
+            instance,
+            planner,
+            episodes,
+            attach_timeout_ms,
+            server_timeout_ms,
+            fault,
+        } => plan::command(
+            &instance,
+            planner,
+            episodes,
+            attach_timeout_ms,
+            server_timeout_ms,
+            fault,
+        ),
+        Command::Episode {
+            instance,
+            scenario,
+            seed,
+            record,
+            step_timeout_ms,
+            timeout_s,
+            json,
+        } => control::episode(
+            &instance,
+            &scenario,
+            seed,
+            record.as_deref(),
+            step_timeout_ms,
+            timeout_s,
+            json,
+        ),
+        Command::Status { instance, json } => control::status(&instance, json),
+        Command::Shutdown { instance } => control::shutdown(&instance),
         Command::Replay { path, json } => replay::command(&path, json),
         Command::Bench {
             what:
@@ -138,6 +294,9 @@ fn dispatch(cli: Cli) -> Result<()> {
                     json,
                 },
         } => bench::world(vehicles, steps, json),
+        Command::Bench {
+            what: BenchCommand::Ipc { steps, json },
+        } => bench::ipc(steps, json),
     }
 }
 

@@ -1,14 +1,23 @@
-//! `rulesim run`: one episode in-process, optionally recorded (the runner lives in
-//! `rulesim-server`).
+//! `rulesim run`: episodes of a scenario file or folder, optionally recorded.
+//!
+//! Default mode: a server (`rulesim serve`) and a planner process (`rulesim plan`) are spawned
+//! from this binary on a fresh instance and the episodes go over iceoryx2. `--in-process`
+//! runs the same runner (`rulesim-server`) with an in-process planner. `--planner mobil` (it
+//! drives through the world model) and `--trace-csv` (the states live in the server process)
+//! always run in-process. Both modes print the same JSON.
 
 use std::path::Path;
+use std::time::Duration;
 
 use anyhow::{Context, Result};
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{EpisodeResult, Outcome};
 use rulesim_server::{TRACE_HEADER, load_scenario, run_episode};
 use rulesim_world::Planner;
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
 
+use crate::control::{Pair, request_episode};
 use crate::{PlannerKind, out};
 
 /// Builds an in-process planner.
@@ -20,6 +29,19 @@ pub fn planner(kind: PlannerKind) -> Box<dyn Planner> {
     }
 }
 
+/// The planner process's `--planner` value, for planners that exist over the wire.
+fn wire_planner(kind: PlannerKind) -> Option<&'static str> {
+    match kind {
+        PlannerKind::Idm => Some("idm"),
+        PlannerKind::Constant => Some("constant"),
+        PlannerKind::Mobil => None,
+    }
+}
+
+/// How long `rulesim run` waits for one episode over IPC.
+const EPISODE_TIMEOUT: Duration = Duration::from_secs(300);
+
+#[allow(clippy::too_many_arguments)]
 pub fn command(
     scenario: &Path,
     seed: u64,
@@ -27,7 +49,9 @@ pub fn command(
     record: Option<&Path>,
     trace_csv: Option<&Path>,
     json: bool,
+    in_process: bool,
 ) -> Result<()> {
+    let wire = wire_planner(kind).filter(|_| !in_process && trace_csv.is_none());
     if scenario.is_dir() {
         if trace_csv.is_some() {
             anyhow::bail!(
@@ -35,22 +59,51 @@ pub fn command(
                 scenario.display()
             );
         }
-        return command_dir(scenario, seed, kind, record, json);
+        return command_dir(scenario, seed, kind, wire, record, json);
     }
     let _span = tracing::info_span!("run", scenario = %scenario.display(), seed).entered();
     let loaded = load_scenario(scenario)?;
-    let mut p = planner(kind);
-    let mut trace = trace_csv.map(|_| String::from(TRACE_HEADER));
-    let result = run_episode(&loaded, seed, p.as_mut(), record, trace.as_mut())?;
-    if let (Some(path), Some(csv)) = (trace_csv, trace) {
-        std::fs::write(path, csv).with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    let result = match wire {
+        Some(name) => {
+            // the same checks as in-process before any process is spawned
+            loaded.episode(seed, SimParams::default())?;
+            let pair = Pair::spawn(name)?;
+            let r = request_episode(
+                &pair.client,
+                &request(scenario, seed, record),
+                EPISODE_TIMEOUT,
+            )?;
+            pair.close()?;
+            r
+        }
+        None => {
+            let mut p = planner(kind);
+            let mut trace = trace_csv.map(|_| String::from(TRACE_HEADER));
+            let r = run_episode(&loaded, seed, p.as_mut(), record, trace.as_mut())?;
+            if let (Some(path), Some(csv)) = (trace_csv, trace) {
+                std::fs::write(path, csv)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            r
+        }
+    };
     if json {
         out(&serde_json::to_string(&result)?)?;
     } else {
         out(&summary(&result))?;
     }
     Ok(())
+}
+
+fn request(scenario: &Path, seed: u64, record: Option<&Path>) -> EpisodeRequest {
+    EpisodeRequest {
+        scenario: scenario.display().to_string(),
+        seed,
+        ego: None,
+        step_timeout_ms: None,
+        attach_timeout_ms: None,
+        record: record.map(|p| p.display().to_string()),
+    }
 }
 
 /// Runs every `*.toml` scenario of a folder (sorted by file name); with `--record DIR` each
@@ -60,6 +113,7 @@ fn command_dir(
     dir: &Path,
     seed: u64,
     kind: PlannerKind,
+    wire: Option<&str>,
     record: Option<&Path>,
     json: bool,
 ) -> Result<()> {
@@ -72,6 +126,7 @@ fn command_dir(
     if files.is_empty() {
         anyhow::bail!("{} holds no *.toml scenario files", dir.display());
     }
+    let pair = wire.map(Pair::spawn).transpose()?;
     let mut tally: std::collections::BTreeMap<Outcome, usize> = Default::default();
     let mut others_collisions = 0;
     for f in &files {
@@ -81,8 +136,20 @@ fn command_dir(
             d.join(f.file_stem().unwrap_or_default())
                 .with_extension("rsrec")
         });
-        let mut p = planner(kind);
-        let r = run_episode(&loaded, seed, p.as_mut(), rec.as_deref(), None)?;
+        let r: EpisodeResult = match &pair {
+            Some(pair) => {
+                loaded.episode(seed, SimParams::default())?;
+                request_episode(
+                    &pair.client,
+                    &request(f, seed, rec.as_deref()),
+                    EPISODE_TIMEOUT,
+                )?
+            }
+            None => {
+                let mut p = planner(kind);
+                run_episode(&loaded, seed, p.as_mut(), rec.as_deref(), None)?
+            }
+        };
         *tally.entry(r.outcome).or_default() += 1;
         others_collisions += r.evaluators.others_collisions.len();
         out(&if json {
@@ -90,6 +157,9 @@ fn command_dir(
         } else {
             summary(&r)
         })?;
+    }
+    if let Some(pair) = pair {
+        pair.close()?;
     }
     if !json {
         let parts: Vec<String> = tally.iter().map(|(o, n)| format!("{n} {o}")).collect();

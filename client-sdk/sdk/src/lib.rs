@@ -1,0 +1,555 @@
+//! `rulesim-client`: the planner side of rulesim's iceoryx2 wire.
+//!
+//! Owns: attaching to a running simulator server (`rulesim serve --instance NAME`), the
+//! session loop (episode header -> lock-step snapshots -> episode end), the [`Planner`] trait a
+//! planner implements, and detecting a vanished server (an error after a timeout, never a
+//! hang). The wire itself (types, service names, layout) is `rulesim_schemas::wire`, documented
+//! in `schemas/WIRE.md`.
+//!
+//! Thin by design: no world model, no scenario parsing; a planner that needs them builds them
+//! from the [`EpisodeHeader`] itself.
+//!
+//! May depend on: `rulesim-schemas` only (external: iceoryx2, thiserror, tracing).
+//!
+//! ```no_run
+//! use rulesim_client::{Attachment, ClientOptions, Planner};
+//! use rulesim_schemas::wire::Snapshot;
+//! use rulesim_schemas::{EgoAction, MacroAction};
+//!
+//! struct Keep;
+//! impl Planner for Keep {
+//!     fn name(&self) -> String { "keep".into() }
+//!     fn act(&mut self, _s: &Snapshot) -> EgoAction { EgoAction::Macro(MacroAction::KeepAccel0) }
+//! }
+//! let mut a = Attachment::attach(&ClientOptions::new("demo")).unwrap();
+//! a.run(&mut Keep).unwrap(); // returns when the server shuts down
+//! ```
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::*;
+use rulesim_schemas::EgoAction;
+use rulesim_schemas::wire::{
+    self, Action, EpisodeEnd, EpisodeHeader, SessionAck, SessionMsg, Snapshot, WIRE_SCHEMA_VERSION,
+    WaitMode,
+};
+
+/// Environment variable naming the iceoryx2 file prefix (default: iceoryx2's own, `iox2_`).
+/// Tests set a unique one so that their shared memory never meets anyone else's.
+pub const PREFIX_ENV: &str = "RULESIM_IOX_PREFIX";
+
+/// What can go wrong on the planner side.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// The iceoryx2 configuration could not be built.
+    #[error("iceoryx2 configuration: {0}")]
+    Config(String),
+    /// No server of this instance appeared in time.
+    #[error("no rulesim server for instance '{instance}' within {waited_ms} ms ({detail})")]
+    NoServer {
+        /// The instance.
+        instance: String,
+        /// How long we waited.
+        waited_ms: u64,
+        /// The last failure.
+        detail: String,
+    },
+    /// Another planner is attached already.
+    #[error("instance '{0}' already has a planner attached (one planner per server)")]
+    PlannerAttached(String),
+    /// The server went away without saying goodbye.
+    #[error(
+        "the rulesim server of instance '{instance}' vanished (no simulator for {waited_ms} ms)"
+    )]
+    ServerVanished {
+        /// The instance.
+        instance: String,
+        /// How long it was gone before we gave up.
+        waited_ms: u64,
+    },
+    /// A message from the server did not decode or had another schema version.
+    #[error("protocol error: {0}")]
+    Protocol(String),
+    /// An iceoryx2 call failed.
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+}
+
+fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> ClientError {
+    move |e| ClientError::Ipc(format!("{what}: {e:?}"))
+}
+
+/// How to attach.
+#[derive(Debug, Clone)]
+pub struct ClientOptions {
+    /// The server's instance name.
+    pub instance: String,
+    /// iceoryx2 file prefix; `None` = `$RULESIM_IOX_PREFIX` or iceoryx2's default.
+    pub prefix: Option<String>,
+    /// How long to wait for the server to appear.
+    pub attach_timeout: Duration,
+    /// How long the server may be gone before [`ClientError::ServerVanished`].
+    pub server_timeout: Duration,
+}
+
+impl ClientOptions {
+    /// Defaults: attach within 10 s, give up on a vanished server after 2 s.
+    pub fn new(instance: impl Into<String>) -> Self {
+        Self {
+            instance: instance.into(),
+            prefix: None,
+            attach_timeout: Duration::from_secs(10),
+            server_timeout: Duration::from_secs(2),
+        }
+    }
+}
+
+/// The iceoryx2 configuration for a file prefix (`None`: `$RULESIM_IOX_PREFIX` if set, else
+/// iceoryx2's global configuration).
+pub fn iox_config(prefix: Option<&str>) -> Result<Config, ClientError> {
+    let mut cfg = Config::global_config().clone();
+    let env = std::env::var(PREFIX_ENV).ok();
+    if let Some(p) = prefix.or(env.as_deref()).filter(|p| !p.is_empty()) {
+        cfg.global.prefix = FileName::new(p.as_bytes()).map_err(|e| {
+            ClientError::Config(format!(
+                "'{p}' is not a valid iceoryx2 prefix (letters, digits, '_', '-', '.'): {e:?}"
+            ))
+        })?;
+    }
+    Ok(cfg)
+}
+
+/// A planner: decides the ego's action for each snapshot.
+pub trait Planner {
+    /// A short name, reported in results and recordings.
+    fn name(&self) -> String;
+    /// A new episode starts. An error refuses the episode (the server reports it).
+    fn begin(&mut self, _header: &EpisodeHeader) -> Result<(), String> {
+        Ok(())
+    }
+    /// The action for a snapshot's tick.
+    fn act(&mut self, snapshot: &Snapshot) -> EgoAction;
+    /// The wire action sent for a snapshot; the default echoes the snapshot's episode and
+    /// tick around [`Planner::act`]. Override only to control every wire field (fault tests).
+    fn act_wire(&mut self, snapshot: &Snapshot) -> Action {
+        Action::new(snapshot.episode_id, snapshot.tick, self.act(snapshot))
+    }
+    /// The episode ended.
+    fn end(&mut self, _end: &EpisodeEnd) {}
+}
+
+/// Why [`Attachment::run`] returned without an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// The server shut down and said so.
+    ServerShutdown,
+    /// SIGTERM or SIGINT.
+    Signal,
+    /// The requested number of episodes was played.
+    Episodes,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunSummary {
+    /// Why it stopped.
+    pub stop: Stop,
+    /// Episodes that ended (an end message was received).
+    pub episodes: u64,
+    /// Snapshots answered.
+    pub steps: u64,
+}
+
+type SliceServer = Server<ipc::Service, [u8], (), [u8], ()>;
+type StepServer = Server<ipc::Service, Snapshot, (), Action, ()>;
+type SessionFactory = iceoryx2::service::port_factory::request_response::PortFactory<
+    ipc::Service,
+    [u8],
+    (),
+    [u8],
+    (),
+>;
+
+/// A planner attached to a server: the iceoryx2 node and its ports. Dropping it detaches.
+pub struct Attachment {
+    instance: String,
+    server_timeout: Duration,
+    node: Node<ipc::Service>,
+    session_service: SessionFactory,
+    session: SliceServer,
+    step: StepServer,
+    snapshot_listener: Listener<ipc::Service>,
+    action_notifier: Notifier<ipc::Service>,
+}
+
+fn service_name(s: &str) -> Result<ServiceName, ClientError> {
+    ServiceName::new(s).map_err(|e| ClientError::Config(format!("service name {s}: {e:?}")))
+}
+
+impl Attachment {
+    /// Attaches to the server of an instance, waiting up to `attach_timeout` for it.
+    pub fn attach(opts: &ClientOptions) -> Result<Self, ClientError> {
+        let cfg = iox_config(opts.prefix.as_deref())?;
+        let node_name = NodeName::new(&format!("rulesim-planner/{}", opts.instance))
+            .map_err(|e| ClientError::Config(format!("node name: {e:?}")))?;
+        let node = NodeBuilder::new()
+            .config(&cfg)
+            .name(&node_name)
+            .create::<ipc::Service>()
+            .map_err(ipc("creating the node"))?;
+        // installs the SIGTERM/SIGINT handlers now rather than at the first wait
+        let _ = node.wait(Duration::ZERO);
+        let _ = node.try_cleanup_dead_nodes();
+        let start = Instant::now();
+        let inst = &opts.instance;
+        let mut last;
+        loop {
+            match Self::open(&node, inst) {
+                Ok(parts) => {
+                    let (session_service, session, step, snapshot_listener, action_notifier) =
+                        parts;
+                    return Ok(Self {
+                        instance: inst.clone(),
+                        server_timeout: opts.server_timeout,
+                        node,
+                        session_service,
+                        session,
+                        step,
+                        snapshot_listener,
+                        action_notifier,
+                    });
+                }
+                Err(e @ ClientError::PlannerAttached(_)) => return Err(e),
+                Err(e) => last = e.to_string(),
+            }
+            if start.elapsed() >= opts.attach_timeout {
+                return Err(ClientError::NoServer {
+                    instance: inst.clone(),
+                    waited_ms: start.elapsed().as_millis() as u64,
+                    detail: last,
+                });
+            }
+            if node.wait(Duration::from_millis(20)).is_err() {
+                return Err(ClientError::NoServer {
+                    instance: inst.clone(),
+                    waited_ms: start.elapsed().as_millis() as u64,
+                    detail: "interrupted by a signal".into(),
+                });
+            }
+        }
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn open(
+        node: &Node<ipc::Service>,
+        inst: &str,
+    ) -> Result<
+        (
+            SessionFactory,
+            SliceServer,
+            StepServer,
+            Listener<ipc::Service>,
+            Notifier<ipc::Service>,
+        ),
+        ClientError,
+    > {
+        let session_service = node
+            .service_builder(&service_name(&wire::service::session(inst))?)
+            .request_response::<[u8], [u8]>()
+            .open()
+            .map_err(ipc("opening the session service"))?;
+        let session = session_service
+            .server_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|_| ClientError::PlannerAttached(inst.to_string()))?;
+        let step_service = node
+            .service_builder(&service_name(&wire::service::step(inst))?)
+            .request_response::<Snapshot, Action>()
+            .open()
+            .map_err(ipc("opening the step service"))?;
+        let step = step_service
+            .server_builder()
+            .create()
+            .map_err(|_| ClientError::PlannerAttached(inst.to_string()))?;
+        let snap_ev = node
+            .service_builder(&service_name(&wire::service::snapshot_ready(inst))?)
+            .event()
+            .open()
+            .map_err(ipc("opening the snapshot event"))?;
+        let snapshot_listener = snap_ev
+            .listener_builder()
+            .create()
+            .map_err(ipc("creating the snapshot listener"))?;
+        let act_ev = node
+            .service_builder(&service_name(&wire::service::action_ready(inst))?)
+            .event()
+            .open()
+            .map_err(ipc("opening the action event"))?;
+        let action_notifier = act_ev
+            .notifier_builder()
+            .create()
+            .map_err(ipc("creating the action notifier"))?;
+        Ok((
+            session_service,
+            session,
+            step,
+            snapshot_listener,
+            action_notifier,
+        ))
+    }
+
+    /// The instance attached to.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// True while a simulator holds the session service's client port (after cleaning up
+    /// dead nodes, so a SIGKILLed server counts as gone).
+    fn server_present(&self) -> bool {
+        let _ = self.node.try_cleanup_dead_nodes();
+        self.session_service.dynamic_config().number_of_clients() > 0
+    }
+
+    /// Serves episodes until the server shuts down, a signal arrives, or `max_episodes`
+    /// episodes ended. A vanished server is an error after `server_timeout`.
+    pub fn run_episodes(
+        &mut self,
+        planner: &mut dyn Planner,
+        max_episodes: Option<u64>,
+    ) -> Result<RunSummary, ClientError> {
+        let mut sum = RunSummary {
+            stop: Stop::ServerShutdown,
+            episodes: 0,
+            steps: 0,
+        };
+        let mut mode: Option<WaitMode> = None; // Some while an episode runs
+        let mut last_check = Instant::now();
+        let mut gone_since: Option<Instant> = None;
+        let check_every = Duration::from_millis(50);
+        loop {
+            // session messages first: header, end, shutdown
+            if let Some(req) = self.session.receive().map_err(ipc("session receive"))? {
+                let msg: SessionMsg = wire::decode("session", req.payload())
+                    .map_err(|e| ClientError::Protocol(e.to_string()))?;
+                let mut ack = SessionAck {
+                    schema_version: WIRE_SCHEMA_VERSION,
+                    planner: planner.name(),
+                    error: String::new(),
+                };
+                let mut stop = None;
+                match &msg {
+                    SessionMsg::Header(h) => {
+                        if h.schema_version != WIRE_SCHEMA_VERSION {
+                            ack.error = format!(
+                                "wire schema version {} but this planner speaks {WIRE_SCHEMA_VERSION}",
+                                h.schema_version
+                            );
+                        } else if let Err(e) = planner.begin(h) {
+                            ack.error = e;
+                        } else {
+                            mode = Some(h.wait_mode);
+                        }
+                        tracing::info!(episode = h.episode_id, scenario = %h.scenario_name, "episode header");
+                    }
+                    SessionMsg::End(e) => {
+                        planner.end(e);
+                        mode = None;
+                        sum.episodes += 1;
+                        tracing::info!(episode = e.episode_id, outcome = %e.outcome, "episode end");
+                        if max_episodes.is_some_and(|m| sum.episodes >= m) {
+                            stop = Some(Stop::Episodes);
+                        }
+                    }
+                    SessionMsg::Shutdown => stop = Some(Stop::ServerShutdown),
+                }
+                let bytes = wire::encode(&ack);
+                let sent = req
+                    .loan_slice_uninit(bytes.len())
+                    .map_err(ipc("session loan"))
+                    .map(|r| r.write_from_slice(&bytes))
+                    .and_then(|r| r.send().map_err(ipc("session send")));
+                if let Err(e) = sent {
+                    tracing::warn!("session ack not sent: {e}");
+                }
+                if let Some(s) = stop {
+                    sum.stop = s;
+                    return Ok(sum);
+                }
+                continue;
+            }
+            // snapshots
+            if let Some(req) = self.step.receive().map_err(ipc("step receive"))? {
+                let action = planner.act_wire(req.payload());
+                req.send_copy(action).map_err(ipc("step send"))?;
+                drop(req);
+                if mode == Some(WaitMode::Event) {
+                    let _ = self.action_notifier.notify();
+                }
+                sum.steps += 1;
+                continue;
+            }
+            // nothing to do: liveness, signals, then wait
+            if last_check.elapsed() >= check_every {
+                last_check = Instant::now();
+                if let Err(NodeWaitFailure::Interrupt | NodeWaitFailure::TerminationRequest) =
+                    self.node.wait(Duration::ZERO)
+                {
+                    sum.stop = Stop::Signal;
+                    return Ok(sum);
+                }
+                if self.server_present() {
+                    gone_since = None;
+                } else {
+                    let since = *gone_since.get_or_insert_with(Instant::now);
+                    if since.elapsed() >= self.server_timeout {
+                        return Err(ClientError::ServerVanished {
+                            instance: self.instance.clone(),
+                            waited_ms: since.elapsed().as_millis() as u64,
+                        });
+                    }
+                }
+            }
+            match mode {
+                Some(WaitMode::Spin) => std::thread::yield_now(),
+                Some(WaitMode::Event) => {
+                    let _ = self
+                        .snapshot_listener
+                        .timed_wait(|_| {}, Duration::from_millis(10));
+                }
+                // between episodes: latency does not matter
+                None => std::thread::sleep(Duration::from_micros(500)),
+            }
+        }
+    }
+
+    /// Serves episodes until the server shuts down or a signal arrives.
+    pub fn run(&mut self, planner: &mut dyn Planner) -> Result<RunSummary, ClientError> {
+        self.run_episodes(planner, None)
+    }
+}
+
+type ControlFactory = SessionFactory;
+type SliceClient = iceoryx2::port::client::Client<ipc::Service, [u8], (), [u8], ()>;
+
+/// A control client of a server: start episodes, ask the status, shut it down.
+pub struct ControlClient {
+    instance: String,
+    node: Node<ipc::Service>,
+    service: ControlFactory,
+    client: SliceClient,
+}
+
+impl ControlClient {
+    /// Connects to the control service of an instance, waiting up to `timeout` for the server.
+    pub fn connect(
+        instance: &str,
+        prefix: Option<&str>,
+        timeout: Duration,
+    ) -> Result<Self, ClientError> {
+        let cfg = iox_config(prefix)?;
+        let node_name = NodeName::new(&format!("rulesim-control/{instance}"))
+            .map_err(|e| ClientError::Config(format!("node name: {e:?}")))?;
+        let node = NodeBuilder::new()
+            .config(&cfg)
+            .name(&node_name)
+            .create::<ipc::Service>()
+            .map_err(ipc("creating the node"))?;
+        let start = Instant::now();
+        let name = service_name(&wire::service::control(instance))?;
+        loop {
+            let _ = node.try_cleanup_dead_nodes();
+            let opened = node
+                .service_builder(&name)
+                .request_response::<[u8], [u8]>()
+                .open();
+            match opened {
+                Ok(service) if service.dynamic_config().number_of_servers() > 0 => {
+                    let client = service
+                        .client_builder()
+                        .initial_max_slice_len(4096)
+                        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                        .create()
+                        .map_err(ipc("creating the control client"))?;
+                    return Ok(Self {
+                        instance: instance.to_string(),
+                        node,
+                        service,
+                        client,
+                    });
+                }
+                Ok(_) => {}
+                Err(e) => {
+                    if start.elapsed() >= timeout {
+                        return Err(ClientError::NoServer {
+                            instance: instance.to_string(),
+                            waited_ms: start.elapsed().as_millis() as u64,
+                            detail: format!("{e:?}"),
+                        });
+                    }
+                }
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::NoServer {
+                    instance: instance.to_string(),
+                    waited_ms: start.elapsed().as_millis() as u64,
+                    detail: "the control service has no server".into(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Sends a request and waits for the reply. A server that disappears is
+    /// [`ClientError::ServerVanished`]; no reply within `timeout` is an error too.
+    pub fn request(
+        &self,
+        req: &wire::ControlRequest,
+        timeout: Duration,
+    ) -> Result<wire::ControlReply, ClientError> {
+        let bytes = wire::encode(req);
+        let pending = self
+            .client
+            .loan_slice_uninit(bytes.len())
+            .map_err(ipc("control loan"))?
+            .write_from_slice(&bytes)
+            .send()
+            .map_err(ipc("control send"))?;
+        let start = Instant::now();
+        let mut last_check = Instant::now();
+        loop {
+            if let Some(resp) = pending.receive().map_err(ipc("control receive"))? {
+                return wire::decode("control reply", resp.payload())
+                    .map_err(|e| ClientError::Protocol(e.to_string()));
+            }
+            if last_check.elapsed() >= Duration::from_millis(50) {
+                last_check = Instant::now();
+                let _ = self.node.try_cleanup_dead_nodes();
+                if self.service.dynamic_config().number_of_servers() == 0 {
+                    // a reply may have landed just before the server left
+                    if let Some(resp) = pending.receive().map_err(ipc("control receive"))? {
+                        return wire::decode("control reply", resp.payload())
+                            .map_err(|e| ClientError::Protocol(e.to_string()));
+                    }
+                    return Err(ClientError::ServerVanished {
+                        instance: self.instance.clone(),
+                        waited_ms: start.elapsed().as_millis() as u64,
+                    });
+                }
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::Ipc(format!(
+                    "no reply from the server of instance '{}' within {} ms",
+                    self.instance,
+                    timeout.as_millis()
+                )));
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+}

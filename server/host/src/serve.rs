@@ -1,0 +1,781 @@
+//! The simulator server: iceoryx2 services of one instance, the episode lifecycle, the remote
+//! planner of the lock-step loop, timeouts and fault handling.
+//!
+//! Services (`rulesim/<instance>/...`, layout in `schemas/WIRE.md`): `control` (this process
+//! is the iceoryx2 server), `session` and `step` (this process is the iceoryx2 client, the
+//! planner the server), and the `snapshot-ready` / `action-ready` events for event waiting.
+//!
+//! Faults never stop the server: a planner that dies, stalls past the step timeout, answers
+//! for another tick or episode, or sends an invalid action ends the episode as `aborted` with
+//! the reason ([`RemotePlanner`] returns a `PlanError`, the runner aborts and keeps the
+//! recording up to that tick); the server then cleans up dead nodes and serves the next
+//! request. Clocks are read here only, never in the world.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::{NodeView, NodeWaitFailure};
+use iceoryx2::port::client::Client;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::server::Server as IoxServer;
+use iceoryx2::prelude::*;
+use rulesim_schemas::EpisodeResult;
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::wire::{
+    self, Action, AgentHeader, AgentState, ControlReply, ControlRequest, EpisodeEnd, EpisodeHeader,
+    EpisodeRequest, FLAG_CHANGING, MAX_AGENTS, ServerStatus, SessionAck, SessionMsg, Snapshot,
+    WIRE_SCHEMA_VERSION, WaitMode,
+};
+use rulesim_world::episode::PlanError;
+use rulesim_world::{Planner, World};
+
+use crate::load::load_scenario;
+use crate::runner::run_episode;
+
+/// Environment variable naming the iceoryx2 file prefix (same as `rulesim-client`'s).
+pub const PREFIX_ENV: &str = "RULESIM_IOX_PREFIX";
+
+/// What can stop the server from starting or running.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// Bad instance name or prefix.
+    #[error("{0}")]
+    Config(String),
+    /// A live server of the instance exists.
+    #[error("a rulesim server for instance '{0}' is already running")]
+    AlreadyRunning(String),
+    /// An iceoryx2 call failed.
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+}
+
+fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> ServeError {
+    move |e| ServeError::Ipc(format!("{what}: {e:?}"))
+}
+
+/// Server settings.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Instance name (services `rulesim/<instance>/...`).
+    pub instance: String,
+    /// iceoryx2 file prefix; `None` = `$RULESIM_IOX_PREFIX` or iceoryx2's default.
+    pub prefix: Option<String>,
+    /// How the lock-step loop waits.
+    pub wait_mode: WaitMode,
+    /// Default per-step planner timeout.
+    pub step_timeout: Duration,
+    /// Default time to wait for a planner to attach when an episode is requested.
+    pub attach_timeout: Duration,
+    /// Timeout for the planner's acknowledgement of a header or an end message.
+    pub session_timeout: Duration,
+}
+
+impl ServeOptions {
+    /// Defaults: spin waiting, 2 s step timeout, 10 s attach timeout, 5 s session timeout.
+    pub fn new(instance: impl Into<String>) -> Self {
+        Self {
+            instance: instance.into(),
+            prefix: None,
+            wait_mode: WaitMode::Spin,
+            step_timeout: Duration::from_millis(2000),
+            attach_timeout: Duration::from_secs(10),
+            session_timeout: Duration::from_secs(5),
+        }
+    }
+}
+
+/// The iceoryx2 configuration for a file prefix (`None`: `$RULESIM_IOX_PREFIX` if set, else
+/// iceoryx2's global configuration).
+pub fn iox_config(prefix: Option<&str>) -> Result<Config, ServeError> {
+    let mut cfg = Config::global_config().clone();
+    let env = std::env::var(PREFIX_ENV).ok();
+    if let Some(p) = prefix.or(env.as_deref()).filter(|p| !p.is_empty()) {
+        cfg.global.prefix = FileName::new(p.as_bytes()).map_err(|e| {
+            ServeError::Config(format!(
+                "'{p}' is not a valid iceoryx2 prefix (letters, digits, '_', '-', '.'): {e:?}"
+            ))
+        })?;
+    }
+    Ok(cfg)
+}
+
+fn service_name(s: &str) -> Result<ServiceName, ServeError> {
+    ServiceName::new(s).map_err(|e| ServeError::Config(format!("service name {s}: {e:?}")))
+}
+
+/// Removes the resources of dead nodes (processes that died without cleaning up) whose name
+/// belongs to `instance`. Returns how many were removed.
+pub fn cleanup_dead_nodes_of(cfg: &Config, instance: &str) -> usize {
+    let suffix = format!("/{instance}");
+    let mut dead = Vec::new();
+    let _ = Node::<ipc::Service>::list(cfg, |state| {
+        if let NodeState::Dead(view) = state
+            && view
+                .details()
+                .as_ref()
+                .is_some_and(|d| d.name().as_str().ends_with(&suffix))
+        {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    });
+    let mut n = 0;
+    for view in dead {
+        if view.try_remove_stale_resources().is_ok() {
+            n += 1;
+        }
+    }
+    n
+}
+
+type SliceServer = IoxServer<ipc::Service, [u8], (), [u8], ()>;
+type SliceClient = Client<ipc::Service, [u8], (), [u8], ()>;
+type StepClient = Client<ipc::Service, Snapshot, (), Action, ()>;
+type RrFactory<Q, R> =
+    iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, Q, (), R, ()>;
+type ControlRequestPort = iceoryx2::active_request::ActiveRequest<ipc::Service, [u8], (), [u8], ()>;
+
+/// A running server: the node and the ports of one instance.
+pub struct SimServer {
+    opts: ServeOptions,
+    node: Node<ipc::Service>,
+    control: SliceServer,
+    session_service: RrFactory<[u8], [u8]>,
+    session: SliceClient,
+    step_service: RrFactory<Snapshot, Action>,
+    step: StepClient,
+    snapshot_notifier: Notifier<ipc::Service>,
+    action_listener: Listener<ipc::Service>,
+    episodes_served: u64,
+    next_episode: u64,
+    shutdown: bool,
+}
+
+/// Why the serving loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ServeStop {
+    /// A control client asked.
+    Shutdown,
+    /// SIGTERM or SIGINT.
+    Signal,
+}
+
+impl SimServer {
+    /// Cleans up stale resources of dead processes of this instance and creates the services.
+    pub fn start(opts: ServeOptions) -> Result<Self, ServeError> {
+        let inst = opts.instance.as_str();
+        if inst.is_empty() || inst.contains('/') {
+            return Err(ServeError::Config(format!(
+                "instance name '{inst}' must be non-empty and contain no '/'"
+            )));
+        }
+        let cfg = iox_config(opts.prefix.as_deref())?;
+        let stale = cleanup_dead_nodes_of(&cfg, inst);
+        if stale > 0 {
+            tracing::info!(stale, "removed resources of dead nodes of instance {inst}");
+        }
+        let node_name = NodeName::new(&format!("rulesim-server/{inst}"))
+            .map_err(|e| ServeError::Config(format!("node name: {e:?}")))?;
+        let node = NodeBuilder::new()
+            .config(&cfg)
+            .name(&node_name)
+            .create::<ipc::Service>()
+            .map_err(ipc("creating the node"))?;
+        // installs the SIGTERM/SIGINT handlers now rather than at the first wait
+        let _ = node.wait(Duration::ZERO);
+        let control_service = node
+            .service_builder(&service_name(&wire::service::control(inst))?)
+            .request_response::<[u8], [u8]>()
+            .max_servers(1)
+            .max_clients(16)
+            .create()
+            .map_err(|e| match e {
+                iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
+                    ServeError::AlreadyRunning(inst.to_string())
+                }
+                e => ServeError::Ipc(format!("creating the control service: {e:?}")),
+            })?;
+        let control = control_service
+            .server_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(ipc("creating the control server"))?;
+        let session_service = node
+            .service_builder(&service_name(&wire::service::session(inst))?)
+            .request_response::<[u8], [u8]>()
+            .max_servers(1)
+            .max_clients(1)
+            .create()
+            .map_err(ipc("creating the session service"))?;
+        let session = session_service
+            .client_builder()
+            .initial_max_slice_len(16 * 1024)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(ipc("creating the session client"))?;
+        let step_service = node
+            .service_builder(&service_name(&wire::service::step(inst))?)
+            .request_response::<Snapshot, Action>()
+            .max_servers(1)
+            .max_clients(1)
+            .max_active_requests_per_client(4)
+            .create()
+            .map_err(ipc("creating the step service"))?;
+        let step = step_service
+            .client_builder()
+            .create()
+            .map_err(ipc("creating the step client"))?;
+        let snap_ev = node
+            .service_builder(&service_name(&wire::service::snapshot_ready(inst))?)
+            .event()
+            .create()
+            .map_err(ipc("creating the snapshot event"))?;
+        let snapshot_notifier = snap_ev
+            .notifier_builder()
+            .create()
+            .map_err(ipc("creating the snapshot notifier"))?;
+        let act_ev = node
+            .service_builder(&service_name(&wire::service::action_ready(inst))?)
+            .event()
+            .create()
+            .map_err(ipc("creating the action event"))?;
+        let action_listener = act_ev
+            .listener_builder()
+            .create()
+            .map_err(ipc("creating the action listener"))?;
+        tracing::info!(instance = inst, "server ready");
+        Ok(Self {
+            opts,
+            node,
+            control,
+            session_service,
+            session,
+            step_service,
+            step,
+            snapshot_notifier,
+            action_listener,
+            episodes_served: 0,
+            next_episode: 1,
+            shutdown: false,
+        })
+    }
+
+    /// The instance name.
+    pub fn instance(&self) -> &str {
+        &self.opts.instance
+    }
+
+    fn planner_attached(&self) -> bool {
+        self.session_service.dynamic_config().number_of_servers() > 0
+            && self.step_service.dynamic_config().number_of_servers() > 0
+    }
+
+    fn cleanup(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+
+    /// Serves control requests until a shutdown request or SIGTERM/SIGINT; then tells an
+    /// attached planner to exit.
+    pub fn serve(&mut self) -> Result<ServeStop, ServeError> {
+        let mut last_cleanup = Instant::now();
+        let stop = loop {
+            if self.shutdown {
+                break ServeStop::Shutdown;
+            }
+            match self.control.receive() {
+                Ok(Some(req)) => {
+                    self.handle_control(req);
+                    continue;
+                }
+                Ok(None) => {}
+                Err(e) => tracing::warn!("control receive failed: {e:?}"),
+            }
+            if last_cleanup.elapsed() >= Duration::from_millis(500) {
+                self.cleanup();
+                last_cleanup = Instant::now();
+            }
+            if let Err(NodeWaitFailure::Interrupt | NodeWaitFailure::TerminationRequest) =
+                self.node.wait(Duration::from_millis(1))
+            {
+                break ServeStop::Signal;
+            }
+        };
+        if self.planner_attached() {
+            let _ = self.session_call(&SessionMsg::Shutdown, Duration::from_millis(500));
+        }
+        tracing::info!(?stop, "server stops");
+        Ok(stop)
+    }
+
+    fn handle_control(&mut self, req: ControlRequestPort) {
+        let reply = match wire::decode::<ControlRequest>("control", req.payload()) {
+            Err(e) => ControlReply::Refused(e.to_string()),
+            Ok(ControlRequest::Status) => ControlReply::Status(self.status(None)),
+            Ok(ControlRequest::Shutdown) => {
+                self.shutdown = true;
+                ControlReply::ShuttingDown
+            }
+            Ok(ControlRequest::StartEpisode(r)) => match self.episode(&r) {
+                Ok(result) => ControlReply::Episode(result),
+                Err(msg) => ControlReply::Refused(msg),
+            },
+        };
+        reply_to(&req, &reply);
+    }
+
+    fn status(&self, running: Option<(u64, u64)>) -> ServerStatus {
+        ServerStatus {
+            schema_version: WIRE_SCHEMA_VERSION,
+            instance: self.opts.instance.clone(),
+            pid: std::process::id(),
+            planner_attached: self.planner_attached(),
+            episodes_served: self.episodes_served,
+            running,
+        }
+    }
+
+    /// Sends a session message and waits for the planner's acknowledgement.
+    fn session_call(&self, msg: &SessionMsg, timeout: Duration) -> Result<SessionAck, String> {
+        let bytes = wire::encode(msg);
+        let pending = self
+            .session
+            .loan_slice_uninit(bytes.len())
+            .map_err(|e| format!("session loan failed: {e:?}"))?
+            .write_from_slice(&bytes)
+            .send()
+            .map_err(|e| format!("session send failed: {e:?}"))?;
+        let start = Instant::now();
+        loop {
+            match pending.receive() {
+                Ok(Some(resp)) => {
+                    return wire::decode::<SessionAck>("session ack", resp.payload())
+                        .map_err(|e| e.to_string());
+                }
+                Ok(None) => {}
+                Err(e) => return Err(format!("session receive failed: {e:?}")),
+            }
+            if start.elapsed() >= timeout {
+                return Err(format!(
+                    "the planner did not acknowledge within {} ms",
+                    timeout.as_millis()
+                ));
+            }
+            if !pending.is_connected() {
+                self.cleanup();
+                if !self.planner_attached() {
+                    return Err("planner process vanished".into());
+                }
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    fn wait_for_planner(&self, timeout: Duration) -> bool {
+        let start = Instant::now();
+        loop {
+            self.cleanup();
+            if self.planner_attached() {
+                return true;
+            }
+            if start.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Runs one requested episode. `Err` = refused before it started.
+    fn episode(&mut self, r: &EpisodeRequest) -> Result<EpisodeResult, String> {
+        let inst = self.opts.instance.clone();
+        let _span = tracing::info_span!("episode", scenario = %r.scenario, seed = r.seed).entered();
+        let loaded = load_scenario(Path::new(&r.scenario)).map_err(|e| e.to_string())?;
+        let scenario_ego = *loaded.scenario.ego.get_ref();
+        if let Some(ego) = r.ego
+            && ego != scenario_ego
+        {
+            return Err(format!(
+                "ego {ego} requested but the scenario's ego is {scenario_ego}; choosing another ego \
+                 needs it in the recording format and is not supported yet"
+            ));
+        }
+        let params = SimParams::default();
+        let probe = loaded.episode(r.seed, params).map_err(|e| e.to_string())?;
+        let attach = r.attach_timeout_ms.map_or(self.opts.attach_timeout, |ms| {
+            Duration::from_millis(ms.into())
+        });
+        if !self.wait_for_planner(attach) {
+            return Err(format!(
+                "no planner attached to instance '{inst}' within {} ms",
+                attach.as_millis()
+            ));
+        }
+        let step_timeout = r.step_timeout_ms.map_or(self.opts.step_timeout, |ms| {
+            Duration::from_millis(ms.into())
+        });
+        let episode_id = self.next_episode;
+        self.next_episode += 1;
+        let header = EpisodeHeader {
+            schema_version: WIRE_SCHEMA_VERSION,
+            episode_id,
+            scenario_name: loaded.scenario.name.clone(),
+            scenario_path: loaded.scenario_src.name.clone(),
+            scenario_text: loaded.scenario_src.text.clone(),
+            map_path: loaded.map_src.name.clone(),
+            map_text: loaded.map_src.text.clone(),
+            ego: scenario_ego,
+            seed: r.seed,
+            step_ms: params.step_ms,
+            substeps: params.substeps,
+            max_ticks: probe.limits().max_ticks,
+            step_timeout_ms: u32::try_from(step_timeout.as_millis()).unwrap_or(u32::MAX),
+            wait_mode: self.opts.wait_mode,
+            agents: loaded
+                .scenario
+                .agents
+                .iter()
+                .map(|a| {
+                    let a = a.get_ref();
+                    AgentHeader {
+                        id: a.id,
+                        length: a.length,
+                        width: a.width,
+                        entry_tick: a.entry_tick,
+                        behavior: a.behavior.clone(),
+                    }
+                })
+                .collect(),
+            rules_text: String::new(),
+        };
+        drop(probe);
+        let ack = self
+            .session_call(&SessionMsg::Header(header), self.opts.session_timeout)
+            .map_err(|e| format!("the planner did not take the episode header: {e}"))?;
+        if !ack.error.is_empty() {
+            return Err(format!(
+                "planner '{}' refused the episode: {}",
+                ack.planner, ack.error
+            ));
+        }
+        let mut remote = RemotePlanner {
+            server: self,
+            name: ack.planner.clone(),
+            episode_id,
+            seed: r.seed,
+            timeout: step_timeout,
+            min_gap: f64::NAN,
+        };
+        let record = r.record.as_deref().map(Path::new);
+        let result = run_episode(&loaded, r.seed, &mut remote, record, None);
+        self.cleanup();
+        let result = result.map_err(|e| e.to_string())?;
+        if self.planner_attached() {
+            let end = SessionMsg::End(EpisodeEnd {
+                episode_id,
+                outcome: result.outcome,
+                reason: result.reason.clone(),
+                steps: result.steps,
+                final_digest: u64::from_str_radix(&result.final_digest, 16).unwrap_or(0),
+            });
+            if let Err(e) = self.session_call(&end, Duration::from_millis(500)) {
+                tracing::warn!("episode end not acknowledged: {e}");
+            }
+        }
+        self.episodes_served += 1;
+        tracing::info!(outcome = %result.outcome, steps = result.steps, "episode done");
+        Ok(result)
+    }
+
+    /// Lock-step round trips with the attached planner on a fixed snapshot, for
+    /// `rulesim bench ipc`: sends a bench header (empty scenario) with `mode`, then `steps`
+    /// snapshot -> action exchanges; returns each round trip in nanoseconds and the wall time
+    /// of the whole loop.
+    pub fn bench_lockstep(
+        &mut self,
+        steps: u64,
+        mode: WaitMode,
+        snapshot: &Snapshot,
+    ) -> Result<(Vec<u64>, Duration), String> {
+        if !self.wait_for_planner(self.opts.attach_timeout) {
+            return Err(format!(
+                "no planner attached to instance '{}' within {} ms",
+                self.opts.instance,
+                self.opts.attach_timeout.as_millis()
+            ));
+        }
+        self.opts.wait_mode = mode;
+        let episode_id = self.next_episode;
+        self.next_episode += 1;
+        let header = EpisodeHeader {
+            schema_version: WIRE_SCHEMA_VERSION,
+            episode_id,
+            scenario_name: "bench".into(),
+            scenario_path: String::new(),
+            scenario_text: String::new(),
+            map_path: String::new(),
+            map_text: String::new(),
+            ego: snapshot.ego.id,
+            seed: 0,
+            step_ms: 200,
+            substeps: 2,
+            max_ticks: steps,
+            step_timeout_ms: u32::try_from(self.opts.step_timeout.as_millis()).unwrap_or(u32::MAX),
+            wait_mode: mode,
+            agents: Vec::new(),
+            rules_text: String::new(),
+        };
+        let ack = self.session_call(&SessionMsg::Header(header), self.opts.session_timeout)?;
+        if !ack.error.is_empty() {
+            return Err(ack.error);
+        }
+        let mut remote = RemotePlanner {
+            server: self,
+            name: ack.planner,
+            episode_id,
+            seed: 0,
+            timeout: Duration::ZERO,
+            min_gap: f64::NAN,
+        };
+        remote.timeout = remote.server.opts.step_timeout;
+        let mut rtts = Vec::with_capacity(steps as usize);
+        let t0 = Instant::now();
+        for tick in 0..steps {
+            let mut snap = *snapshot;
+            snap.episode_id = episode_id;
+            snap.tick = tick;
+            let t = Instant::now();
+            remote.exchange(snap).map_err(|e| e.0)?;
+            rtts.push(t.elapsed().as_nanos() as u64);
+        }
+        let wall = t0.elapsed();
+        let end = SessionMsg::End(EpisodeEnd {
+            episode_id,
+            outcome: rulesim_schemas::Outcome::Timeout,
+            reason: None,
+            steps,
+            final_digest: 0,
+        });
+        self.session_call(&end, Duration::from_millis(500))?;
+        Ok((rtts, wall))
+    }
+
+    /// Tells an attached planner to exit (as at shutdown).
+    pub fn release_planner(&self) {
+        if self.planner_attached() {
+            let _ = self.session_call(&SessionMsg::Shutdown, Duration::from_millis(500));
+        }
+    }
+
+    /// While an episode runs: answers status requests, refuses new episodes, takes shutdown
+    /// requests (the running episode is then aborted). Returns true if the server must stop.
+    fn poll_control_busy(&mut self, episode_id: u64, tick: u64) -> bool {
+        while let Ok(Some(req)) = self.control.receive() {
+            let reply = match wire::decode::<ControlRequest>("control", req.payload()) {
+                Err(e) => ControlReply::Refused(e.to_string()),
+                Ok(ControlRequest::Status) => {
+                    ControlReply::Status(self.status(Some((episode_id, tick))))
+                }
+                Ok(ControlRequest::Shutdown) => {
+                    self.shutdown = true;
+                    ControlReply::ShuttingDown
+                }
+                Ok(ControlRequest::StartEpisode(_)) => ControlReply::Refused(format!(
+                    "busy: episode {episode_id} is running (one episode at a time)"
+                )),
+            };
+            reply_to(&req, &reply);
+        }
+        if let Err(NodeWaitFailure::Interrupt | NodeWaitFailure::TerminationRequest) =
+            self.node.wait(Duration::ZERO)
+        {
+            self.shutdown = true;
+        }
+        self.shutdown
+    }
+}
+
+fn reply_to(req: &ControlRequestPort, reply: &ControlReply) {
+    let bytes = wire::encode(reply);
+    let sent = req
+        .loan_slice_uninit(bytes.len())
+        .map_err(|e| format!("{e:?}"))
+        .map(|r| r.write_from_slice(&bytes))
+        .and_then(|r| r.send().map_err(|e| format!("{e:?}")));
+    if let Err(e) = sent {
+        // the control client may have gone; the server carries on
+        tracing::warn!("control reply not delivered: {e}");
+    }
+}
+
+/// The planner of the lock-step loop, seen from the world: sends a [`Snapshot`] and waits for
+/// the [`Action`] with a timeout, validating episode id, tick and action.
+struct RemotePlanner<'a> {
+    server: &'a mut SimServer,
+    name: String,
+    episode_id: u64,
+    seed: u64,
+    timeout: Duration,
+    min_gap: f64,
+}
+
+/// Fills one agent's wire state.
+fn agent_state(w: &World, i: usize) -> AgentState {
+    let v = &w.vehicles()[i];
+    let f = w.frame(i, v.corridor);
+    AgentState {
+        id: v.id,
+        lane: u32::from(w.lane_of(i)),
+        corridor: u32::from(v.corridor),
+        flags: if v.changing { FLAG_CHANGING } else { 0 },
+        x: v.state.x,
+        y: v.state.y,
+        theta: v.state.theta,
+        v: v.state.v,
+        accel: v.last_accel,
+        steer: v.last_steer,
+        length: v.length,
+        width: v.width,
+        s: f.s,
+        d: f.d,
+    }
+}
+
+/// The snapshot of a world at its current tick (the nearest [`MAX_AGENTS`] others, ascending
+/// id; ties in distance go to the lower id).
+pub fn snapshot_of(w: &World, episode_id: u64, planner_seed: u64, min_gap: f64) -> Snapshot {
+    let ei = w.ego_index();
+    let ego = agent_state(w, ei);
+    let mut idx: Vec<(f64, u32, usize)> = w
+        .vehicles()
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != ei)
+        .map(|(i, v)| {
+            let dx = v.state.x - ego.x;
+            let dy = v.state.y - ego.y;
+            (dx * dx + dy * dy, v.id, i)
+        })
+        .collect();
+    let total = idx.len();
+    if idx.len() > MAX_AGENTS {
+        idx.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        idx.truncate(MAX_AGENTS);
+    }
+    idx.sort_by_key(|e| e.1);
+    let mut s = Snapshot {
+        schema_version: WIRE_SCHEMA_VERSION,
+        n_others: idx.len() as u32,
+        episode_id,
+        tick: w.tick(),
+        planner_seed,
+        sim_time_s: w.time(),
+        min_front_gap_m: min_gap,
+        others_exited: w.exited(),
+        n_others_total: total as u32,
+        ego,
+        ..Snapshot::default()
+    };
+    for (k, (_, _, i)) in idx.iter().enumerate() {
+        s.others[k] = agent_state(w, *i);
+    }
+    s
+}
+
+impl Planner for RemotePlanner<'_> {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn decide(
+        &mut self,
+        world: &World,
+        seed: u64,
+    ) -> Result<rulesim_schemas::EgoAction, PlanError> {
+        let tick = world.tick();
+        debug_assert_eq!(seed, rulesim_world::episode::planner_seed(self.seed, tick));
+        if let Some((_, gap)) = world.leader_on(world.ego_index(), world.ego_corridor()) {
+            self.min_gap = if self.min_gap.is_nan() {
+                gap
+            } else {
+                self.min_gap.min(gap)
+            };
+        }
+        let snap = snapshot_of(world, self.episode_id, seed, self.min_gap);
+        self.exchange(snap)
+    }
+}
+
+impl RemotePlanner<'_> {
+    /// Sends one snapshot and waits for its action (timeout, liveness, validation).
+    fn exchange(&mut self, snap: Snapshot) -> Result<rulesim_schemas::EgoAction, PlanError> {
+        let tick = snap.tick;
+        let srv = &mut *self.server;
+        let pending = srv
+            .step
+            .loan_uninit()
+            .map_err(|e| PlanError(format!("cannot loan a snapshot: {e:?}")))?
+            .write_payload(snap)
+            .send()
+            .map_err(|e| PlanError(format!("cannot send the snapshot: {e:?}")))?;
+        let event = srv.opts.wait_mode == WaitMode::Event;
+        if event {
+            let _ = srv.snapshot_notifier.notify();
+        }
+        let start = Instant::now();
+        let mut next_check = Duration::from_millis(20);
+        loop {
+            match pending.receive() {
+                Ok(Some(resp)) => {
+                    let a: Action = *resp.payload();
+                    if a.episode_id != self.episode_id {
+                        return Err(PlanError(format!(
+                            "planner answered for episode {} in episode {}",
+                            a.episode_id, self.episode_id
+                        )));
+                    }
+                    if a.tick != tick {
+                        return Err(PlanError(format!(
+                            "planner answered for tick {} at tick {tick}",
+                            a.tick
+                        )));
+                    }
+                    return a.to_ego().map_err(|e| PlanError(e.to_string()));
+                }
+                Ok(None) => {}
+                Err(e) => return Err(PlanError(format!("cannot receive the action: {e:?}"))),
+            }
+            let waited = start.elapsed();
+            if waited >= self.timeout {
+                return Err(PlanError(format!(
+                    "planner timed out after {} ms at tick {tick}",
+                    self.timeout.as_millis()
+                )));
+            }
+            if waited >= next_check {
+                next_check = waited + Duration::from_millis(20);
+                srv.cleanup();
+                if !pending.is_connected() || !srv.planner_attached() {
+                    // an answer may have landed between the receive above and this check
+                    if let Ok(Some(resp)) = pending.receive() {
+                        let a: Action = *resp.payload();
+                        if a.episode_id == self.episode_id && a.tick == tick {
+                            return a.to_ego().map_err(|e| PlanError(e.to_string()));
+                        }
+                    }
+                    return Err(PlanError("planner process vanished".into()));
+                }
+                if srv.poll_control_busy(self.episode_id, tick) {
+                    return Err(PlanError("server shutting down".into()));
+                }
+            }
+            if event {
+                let _ = srv
+                    .action_listener
+                    .timed_wait(|_| {}, Duration::from_millis(5));
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+}
