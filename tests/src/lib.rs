@@ -1,13 +1,16 @@
 //! `rulesim-e2e`: end-to-end tests of rulesim over real processes and real files.
 //!
-//! Owns: helpers to build and locate the `rulesim` binary and to make per-test scratch folders;
-//! the tests themselves live in `tests/tests/`.
+//! Owns: helpers to build and locate the `rulesim` binary, to make per-test scratch folders,
+//! and, for the IPC tests, a per-test iceoryx2 prefix ([`Ipc`]) with process guards ([`Proc`])
+//! that kill their child on drop and wait with timeouts only; the tests themselves live in
+//! `tests/tests/`.
 //!
 //! May depend on: every rulesim crate (it only reads their file formats, and drives the binary).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::OnceLock;
+use std::time::{Duration, Instant};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -63,4 +66,222 @@ pub fn stdout(o: &Output) -> String {
 /// Standard error as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// One test's iceoryx2 world: a unique file prefix (passed to every process it starts as
+/// `RULESIM_IOX_PREFIX`) and a scratch folder. Dropping it removes the shared-memory and
+/// `/tmp/iceoryx2` entries carrying its prefix, and nothing else.
+pub struct Ipc {
+    /// The iceoryx2 file prefix.
+    pub prefix: String,
+    /// Scratch folder of the test.
+    pub dir: PathBuf,
+}
+
+impl Ipc {
+    /// A fresh prefix and scratch folder for a test.
+    pub fn new(test: &str) -> Self {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static N: AtomicU32 = AtomicU32::new(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let prefix = format!("rst{:x}x{n}_", std::process::id());
+        let ipc = Self {
+            prefix,
+            dir: scratch(test),
+        };
+        ipc.remove_own_files();
+        ipc
+    }
+
+    /// A `rulesim` command with this test's prefix, from the workspace root.
+    pub fn cmd(&self, args: &[&str]) -> Command {
+        let mut c = Command::new(rulesim_bin());
+        c.args(args)
+            .current_dir(root())
+            .env("RULESIM_IOX_PREFIX", &self.prefix)
+            .stdin(Stdio::null());
+        c
+    }
+
+    /// Starts a long-running `rulesim` process (killed when the guard drops); its stdout and
+    /// stderr go to files in the scratch folder.
+    pub fn spawn(&self, label: &str, args: &[&str]) -> Proc {
+        let out = self.dir.join(format!("{label}.out"));
+        let err = self.dir.join(format!("{label}.err"));
+        let child = self
+            .cmd(args)
+            .stdout(std::fs::File::create(&out).expect("stdout file"))
+            .stderr(std::fs::File::create(&err).expect("stderr file"))
+            .spawn()
+            .expect("rulesim starts");
+        Proc {
+            label: label.to_string(),
+            child: Some(child),
+            out,
+            err,
+        }
+    }
+
+    /// Runs `rulesim` to its end, failing the test if it takes longer than `timeout`.
+    pub fn run(&self, label: &str, args: &[&str], timeout: Duration) -> Finished {
+        let mut p = self.spawn(label, args);
+        let status = p
+            .wait(timeout)
+            .unwrap_or_else(|| panic!("{label}: still running after {timeout:?}: {}", p.stderr()));
+        Finished {
+            status,
+            stdout: p.stdout(),
+            stderr: p.stderr(),
+        }
+    }
+
+    fn remove_own_files(&self) {
+        for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+            let _ = remove_prefixed(Path::new(dir), &self.prefix);
+        }
+    }
+}
+
+/// Removes the entries under `dir` whose name starts with `prefix`; returns true if it
+/// removed any. A folder emptied that way (iceoryx2 names node folders by node id) goes too.
+fn remove_prefixed(dir: &Path, prefix: &str) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return false;
+    };
+    let mut removed = false;
+    for e in entries.flatten() {
+        let p = e.path();
+        let own = e.file_name().to_string_lossy().starts_with(prefix);
+        if p.is_dir() && !p.is_symlink() {
+            if own {
+                removed |= std::fs::remove_dir_all(&p).is_ok();
+            } else if remove_prefixed(&p, prefix) {
+                removed = true;
+                // only succeeds if nothing else is left in it
+                let _ = std::fs::remove_dir(&p);
+            }
+        } else if own {
+            removed |= std::fs::remove_file(&p).is_ok();
+        }
+    }
+    removed
+}
+
+impl Drop for Ipc {
+    fn drop(&mut self) {
+        self.remove_own_files();
+    }
+}
+
+/// A process that ran to its end.
+#[derive(Debug)]
+pub struct Finished {
+    /// Exit status.
+    pub status: ExitStatus,
+    /// Its standard output.
+    pub stdout: String,
+    /// Its standard error.
+    pub stderr: String,
+}
+
+impl Finished {
+    /// The standard output as one JSON value; panics unless the process succeeded.
+    pub fn json(&self) -> serde_json::Value {
+        assert!(
+            self.status.success(),
+            "exit {:?}: {}",
+            self.status,
+            self.stderr
+        );
+        serde_json::from_str(self.stdout.trim())
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.stdout))
+    }
+}
+
+/// A running child process, killed (SIGKILL) when dropped.
+pub struct Proc {
+    label: String,
+    child: Option<Child>,
+    out: PathBuf,
+    err: PathBuf,
+}
+
+impl Proc {
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Waits up to `timeout` for the exit.
+    pub fn wait(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        let start = Instant::now();
+        let child = self.child.as_mut()?;
+        loop {
+            if let Some(s) = child.try_wait().expect("try_wait") {
+                return Some(s);
+            }
+            if start.elapsed() >= timeout {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Waits up to `timeout` for an exit and panics (with its stderr) if it does not come.
+    pub fn expect_exit(&mut self, timeout: Duration) -> ExitStatus {
+        self.wait(timeout).unwrap_or_else(|| {
+            panic!(
+                "{} did not exit within {timeout:?}: {}",
+                self.label,
+                self.stderr()
+            )
+        })
+    }
+
+    /// SIGKILL, and reap.
+    pub fn kill(&mut self) {
+        if let Some(c) = self.child.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// Sends SIGTERM.
+    pub fn terminate(&self) {
+        let st = Command::new("kill")
+            .args(["-TERM", &self.pid().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(st.success());
+    }
+
+    /// Waits until its stderr contains `needle` (panics after `timeout`).
+    pub fn wait_for_stderr(&self, needle: &str, timeout: Duration) {
+        let start = Instant::now();
+        while !self.stderr().contains(needle) {
+            assert!(
+                start.elapsed() < timeout,
+                "{}: no '{needle}' on stderr within {timeout:?}: {}",
+                self.label,
+                self.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Standard output so far.
+    pub fn stdout(&self) -> String {
+        std::fs::read_to_string(&self.out).unwrap_or_default()
+    }
+
+    /// Standard error so far.
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.err).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
 }

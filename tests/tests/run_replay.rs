@@ -1,4 +1,5 @@
-//! `rulesim run`, `rulesim replay` and `rulesim bench world` as a user runs them.
+//! `rulesim run --in-process`, `rulesim replay` and `rulesim bench world` as a user runs them
+//! (the IPC mode of `rulesim run` is covered in `ipc.rs`).
 
 use rulesim_e2e::{root, rulesim, scratch, stderr, stdout};
 use rulesim_schemas::recording::Recording;
@@ -19,6 +20,7 @@ fn run_json_has_the_promised_fields_and_replay_reproduces_it() {
     let rec_s = rec.to_str().unwrap();
     let r = json(&rulesim(&[
         "run",
+        "--in-process",
         "--scenario",
         ZIPPER,
         "--seed",
@@ -67,6 +69,7 @@ fn run_json_has_the_promised_fields_and_replay_reproduces_it() {
     // the same run again is bit-identical; another seed on a noise-free scenario too
     let again = json(&rulesim(&[
         "run",
+        "--in-process",
         "--scenario",
         ZIPPER,
         "--seed",
@@ -85,6 +88,7 @@ fn replay_fails_loudly_at_the_first_diverging_tick() {
     let rec = dir.join("r.rsrec");
     let o = rulesim(&[
         "run",
+        "--in-process",
         "--scenario",
         ZIPPER,
         "--planner",
@@ -173,7 +177,7 @@ fn bad_inputs_give_one_line_errors_with_file_line_and_column() {
     for (name, text, expect, at) in cases {
         let p = sub.join(name);
         std::fs::write(&p, text).unwrap();
-        let o = rulesim(&["run", "--scenario", p.to_str().unwrap()]);
+        let o = rulesim(&["run", "--in-process", "--scenario", p.to_str().unwrap()]);
         assert!(!o.status.success(), "{name} was accepted");
         let err = stderr(&o);
         assert!(err.contains(expect), "{name}: {err}");
@@ -186,6 +190,7 @@ fn bad_inputs_give_one_line_errors_with_file_line_and_column() {
     }
     let o = rulesim(&[
         "run",
+        "--in-process",
         "--scenario",
         "scenarios/hand",
         "--trace-csv",
@@ -200,7 +205,7 @@ fn bad_inputs_give_one_line_errors_with_file_line_and_column() {
         "{}",
         stderr(&o)
     );
-    let o = rulesim(&["run", "--scenario", "does/not/exist.toml"]);
+    let o = rulesim(&["run", "--in-process", "--scenario", "does/not/exist.toml"]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("cannot read does/not/exist.toml"),
@@ -236,6 +241,7 @@ fn every_bundled_scenario_runs_with_every_planner() {
         for planner in ["idm", "constant", "mobil"] {
             let r = json(&rulesim(&[
                 "run",
+                "--in-process",
                 "--scenario",
                 p.to_str().unwrap(),
                 "--planner",

@@ -27,7 +27,7 @@
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::node::{NodeView, NodeWaitFailure};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
@@ -123,6 +123,44 @@ pub fn iox_config(prefix: Option<&str>) -> Result<Config, ClientError> {
     Ok(cfg)
 }
 
+/// The state of the node named `name` under `cfg`: `Some(true)` alive, `Some(false)` dead
+/// (its resources are then removed), `None` not found.
+///
+/// Dead-node cleanup here is always targeted at one node name, never
+/// `Node::try_cleanup_dead_nodes`: removing a dead control client while the server still holds
+/// its request would let a new client reuse its connection slot and alias that request.
+pub fn node_state(cfg: &Config, name: &str) -> Option<bool> {
+    let mut found = None;
+    let mut dead = Vec::new();
+    let _ = Node::<ipc::Service>::list(cfg, |state| {
+        match state {
+            NodeState::Alive(v)
+                if v.details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name) =>
+            {
+                found = Some(true);
+            }
+            NodeState::Dead(v)
+                if v.details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name) =>
+            {
+                dead.push(v);
+            }
+            _ => {}
+        }
+        CallbackProgression::Continue
+    });
+    if !dead.is_empty() && found.is_none() {
+        found = Some(false);
+    }
+    for v in dead {
+        let _ = v.try_remove_stale_resources();
+    }
+    found
+}
+
 /// A planner: decides the ego's action for each snapshot.
 pub trait Planner {
     /// A short name, reported in results and recordings.
@@ -177,6 +215,7 @@ type SessionFactory = iceoryx2::service::port_factory::request_response::PortFac
 /// A planner attached to a server: the iceoryx2 node and its ports. Dropping it detaches.
 pub struct Attachment {
     instance: String,
+    server_name: String,
     server_timeout: Duration,
     node: Node<ipc::Service>,
     session_service: SessionFactory,
@@ -203,7 +242,8 @@ impl Attachment {
             .map_err(ipc("creating the node"))?;
         // installs the SIGTERM/SIGINT handlers now rather than at the first wait
         let _ = node.wait(Duration::ZERO);
-        let _ = node.try_cleanup_dead_nodes();
+        let planner_name = format!("rulesim-planner/{}", opts.instance);
+        let server_name = format!("rulesim-server/{}", opts.instance);
         let start = Instant::now();
         let inst = &opts.instance;
         let mut last;
@@ -214,6 +254,7 @@ impl Attachment {
                         parts;
                     return Ok(Self {
                         instance: inst.clone(),
+                        server_name,
                         server_timeout: opts.server_timeout,
                         node,
                         session_service,
@@ -223,8 +264,19 @@ impl Attachment {
                         action_notifier,
                     });
                 }
-                Err(e @ ClientError::PlannerAttached(_)) => return Err(e),
-                Err(e) => last = e.to_string(),
+                Err(e @ ClientError::PlannerAttached(_)) => {
+                    // the previous planner may be exiting, or dead and not yet cleaned up
+                    let _ = node_state(&cfg, &planner_name);
+                    if start.elapsed() >= opts.attach_timeout {
+                        return Err(e);
+                    }
+                    last = e.to_string();
+                }
+                Err(e) => {
+                    // a dead server's services cannot be opened until it is cleaned up
+                    let _ = node_state(&cfg, &server_name);
+                    last = e.to_string();
+                }
             }
             if start.elapsed() >= opts.attach_timeout {
                 return Err(ClientError::NoServer {
@@ -309,15 +361,15 @@ impl Attachment {
         &self.instance
     }
 
-    /// True while a simulator holds the session service's client port (after cleaning up
-    /// dead nodes, so a SIGKILLed server counts as gone).
+    /// True while the server's node is alive and holds the session service's client port
+    /// (a SIGKILLed server's node is dead: it is cleaned up and counts as gone).
     fn server_present(&self) -> bool {
-        let _ = self.node.try_cleanup_dead_nodes();
-        self.session_service.dynamic_config().number_of_clients() > 0
+        node_state(self.node.config(), &self.server_name) == Some(true)
+            && self.session_service.dynamic_config().number_of_clients() > 0
     }
 
-    /// Serves episodes until the server shuts down, a signal arrives, or `max_episodes`
-    /// episodes ended. A vanished server is an error after `server_timeout`.
+    /// Serves episodes until the server shuts down, a signal arrives, or the end of the
+    /// `max_episodes`-th episode. A vanished server is an error after `server_timeout`.
     pub fn run_episodes(
         &mut self,
         planner: &mut dyn Planner,
@@ -329,6 +381,7 @@ impl Attachment {
             steps: 0,
         };
         let mut mode: Option<WaitMode> = None; // Some while an episode runs
+        let mut begun = 0u64; // headers accepted (an end message may be lost after a timeout)
         let mut last_check = Instant::now();
         let mut gone_since: Option<Instant> = None;
         let check_every = Duration::from_millis(50);
@@ -354,6 +407,7 @@ impl Attachment {
                             ack.error = e;
                         } else {
                             mode = Some(h.wait_mode);
+                            begun += 1;
                         }
                         tracing::info!(episode = h.episode_id, scenario = %h.scenario_name, "episode header");
                     }
@@ -362,7 +416,7 @@ impl Attachment {
                         mode = None;
                         sum.episodes += 1;
                         tracing::info!(episode = e.episode_id, outcome = %e.outcome, "episode end");
-                        if max_episodes.is_some_and(|m| sum.episodes >= m) {
+                        if max_episodes.is_some_and(|m| begun >= m) {
                             stop = Some(Stop::Episodes);
                         }
                     }
@@ -386,7 +440,10 @@ impl Attachment {
             // snapshots
             if let Some(req) = self.step.receive().map_err(ipc("step receive"))? {
                 let action = planner.act_wire(req.payload());
-                req.send_copy(action).map_err(ipc("step send"))?;
+                if let Err(e) = req.send_copy(action) {
+                    // the simulator gave up on this request (timeout); it is not fatal
+                    tracing::warn!("action for tick {} not delivered: {e:?}", action.tick);
+                }
                 drop(req);
                 if mode == Some(WaitMode::Event) {
                     let _ = self.action_notifier.notify();
@@ -440,6 +497,7 @@ type SliceClient = iceoryx2::port::client::Client<ipc::Service, [u8], (), [u8], 
 /// A control client of a server: start episodes, ask the status, shut it down.
 pub struct ControlClient {
     instance: String,
+    server_name: String,
     node: Node<ipc::Service>,
     service: ControlFactory,
     client: SliceClient,
@@ -462,8 +520,10 @@ impl ControlClient {
             .map_err(ipc("creating the node"))?;
         let start = Instant::now();
         let name = service_name(&wire::service::control(instance))?;
+        let server_name = format!("rulesim-server/{instance}");
         loop {
-            let _ = node.try_cleanup_dead_nodes();
+            // a dead server's services cannot be opened until it is cleaned up
+            let _ = node_state(&cfg, &server_name);
             let opened = node
                 .service_builder(&name)
                 .request_response::<[u8], [u8]>()
@@ -478,6 +538,7 @@ impl ControlClient {
                         .map_err(ipc("creating the control client"))?;
                     return Ok(Self {
                         instance: instance.to_string(),
+                        server_name,
                         node,
                         service,
                         client,
@@ -529,8 +590,9 @@ impl ControlClient {
             }
             if last_check.elapsed() >= Duration::from_millis(50) {
                 last_check = Instant::now();
-                let _ = self.node.try_cleanup_dead_nodes();
-                if self.service.dynamic_config().number_of_servers() == 0 {
+                if node_state(self.node.config(), &self.server_name) != Some(true)
+                    || self.service.dynamic_config().number_of_servers() == 0
+                {
                     // a reply may have landed just before the server left
                     if let Some(resp) = pending.receive().map_err(ipc("control receive"))? {
                         return wire::decode("control reply", resp.payload())

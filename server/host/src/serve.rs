@@ -105,16 +105,21 @@ fn service_name(s: &str) -> Result<ServiceName, ServeError> {
 }
 
 /// Removes the resources of dead nodes (processes that died without cleaning up) whose name
-/// belongs to `instance`. Returns how many were removed.
-pub fn cleanup_dead_nodes_of(cfg: &Config, instance: &str) -> usize {
-    let suffix = format!("/{instance}");
+/// satisfies `select`. Returns how many were removed.
+///
+/// Cleanup is always targeted, never `Node::try_cleanup_dead_nodes` while requests are held:
+/// once a dead client's port is removed, a new client may reuse its connection slot, and an
+/// `ActiveRequest` still held for the dead one would then alias the new client's request
+/// (same channel and request id: a reply lands at the wrong client, and dropping the stale
+/// request disconnects the new one). Measured with iceoryx2 0.10.0.
+pub fn cleanup_dead_nodes(cfg: &Config, select: &dyn Fn(&str) -> bool) -> usize {
     let mut dead = Vec::new();
     let _ = Node::<ipc::Service>::list(cfg, |state| {
         if let NodeState::Dead(view) = state
             && view
                 .details()
                 .as_ref()
-                .is_some_and(|d| d.name().as_str().ends_with(&suffix))
+                .is_some_and(|d| select(d.name().as_str()))
         {
             dead.push(view);
         }
@@ -129,6 +134,13 @@ pub fn cleanup_dead_nodes_of(cfg: &Config, instance: &str) -> usize {
     n
 }
 
+/// Removes the resources of every dead node of an instance (server, planners, control
+/// clients: node names `rulesim-*/<instance>`).
+pub fn cleanup_dead_nodes_of(cfg: &Config, instance: &str) -> usize {
+    let suffix = format!("/{instance}");
+    cleanup_dead_nodes(cfg, &|n| n.starts_with("rulesim-") && n.ends_with(&suffix))
+}
+
 type SliceServer = IoxServer<ipc::Service, [u8], (), [u8], ()>;
 type SliceClient = Client<ipc::Service, [u8], (), [u8], ()>;
 type StepClient = Client<ipc::Service, Snapshot, (), Action, ()>;
@@ -140,6 +152,7 @@ type ControlRequestPort = iceoryx2::active_request::ActiveRequest<ipc::Service, 
 pub struct SimServer {
     opts: ServeOptions,
     node: Node<ipc::Service>,
+    control_service: RrFactory<[u8], [u8]>,
     control: SliceServer,
     session_service: RrFactory<[u8], [u8]>,
     session: SliceClient,
@@ -150,6 +163,8 @@ pub struct SimServer {
     episodes_served: u64,
     next_episode: u64,
     shutdown: bool,
+    /// Episode requests that arrived while an episode ran, served in arrival order.
+    queue: std::collections::VecDeque<ControlRequestPort>,
 }
 
 /// Why the serving loop ended.
@@ -249,6 +264,7 @@ impl SimServer {
         Ok(Self {
             opts,
             node,
+            control_service,
             control,
             session_service,
             session,
@@ -259,6 +275,7 @@ impl SimServer {
             episodes_served: 0,
             next_episode: 1,
             shutdown: false,
+            queue: std::collections::VecDeque::new(),
         })
     }
 
@@ -272,8 +289,15 @@ impl SimServer {
             && self.step_service.dynamic_config().number_of_servers() > 0
     }
 
+    /// Removes dead planner nodes of this instance (safe while requests are held).
     fn cleanup(&self) {
-        let _ = self.node.try_cleanup_dead_nodes();
+        let name = format!("rulesim-planner/{}", self.opts.instance);
+        cleanup_dead_nodes(self.node.config(), &|n| n == name);
+    }
+
+    /// Removes every dead node of this instance; only while no control request is held.
+    fn cleanup_idle(&self) {
+        cleanup_dead_nodes_of(self.node.config(), &self.opts.instance);
     }
 
     /// Serves control requests until a shutdown request or SIGTERM/SIGINT; then tells an
@@ -284,6 +308,11 @@ impl SimServer {
             if self.shutdown {
                 break ServeStop::Shutdown;
             }
+            if let Some(req) = self.queue.pop_front() {
+                // a client that left meanwhile gets a reply nobody reads; that is harmless
+                self.handle_control(req);
+                continue;
+            }
             match self.control.receive() {
                 Ok(Some(req)) => {
                     self.handle_control(req);
@@ -293,7 +322,7 @@ impl SimServer {
                 Err(e) => tracing::warn!("control receive failed: {e:?}"),
             }
             if last_cleanup.elapsed() >= Duration::from_millis(500) {
-                self.cleanup();
+                self.cleanup_idle();
                 last_cleanup = Instant::now();
             }
             if let Err(NodeWaitFailure::Interrupt | NodeWaitFailure::TerminationRequest) =
@@ -302,8 +331,22 @@ impl SimServer {
                 break ServeStop::Signal;
             }
         };
+        for req in self.queue.drain(..) {
+            reply_to(
+                &req,
+                &ControlReply::Refused("the server is shutting down".into()),
+            );
+        }
         if self.planner_attached() {
             let _ = self.session_call(&SessionMsg::Shutdown, Duration::from_millis(500));
+        }
+        // a reply lives in this process's shared memory: linger (bounded) until the control
+        // clients have read it and left, or it may vanish with us
+        let linger = Instant::now();
+        while self.control_service.dynamic_config().number_of_clients() > 0
+            && linger.elapsed() < Duration::from_millis(300)
+        {
+            std::thread::sleep(Duration::from_millis(2));
         }
         tracing::info!(?stop, "server stops");
         Ok(stop)
@@ -567,8 +610,9 @@ impl SimServer {
         }
     }
 
-    /// While an episode runs: answers status requests, refuses new episodes, takes shutdown
-    /// requests (the running episode is then aborted). Returns true if the server must stop.
+    /// While an episode runs: answers status requests, queues new episode requests (one
+    /// episode at a time), takes shutdown requests (the running episode is then aborted).
+    /// Returns true if the server must stop.
     fn poll_control_busy(&mut self, episode_id: u64, tick: u64) -> bool {
         while let Ok(Some(req)) = self.control.receive() {
             let reply = match wire::decode::<ControlRequest>("control", req.payload()) {
@@ -580,9 +624,10 @@ impl SimServer {
                     self.shutdown = true;
                     ControlReply::ShuttingDown
                 }
-                Ok(ControlRequest::StartEpisode(_)) => ControlReply::Refused(format!(
-                    "busy: episode {episode_id} is running (one episode at a time)"
-                )),
+                Ok(ControlRequest::StartEpisode(_)) => {
+                    self.queue.push_back(req);
+                    continue;
+                }
             };
             reply_to(&req, &reply);
         }

@@ -61,6 +61,7 @@ pub fn episode(
     seed: u64,
     record: Option<&Path>,
     step_timeout_ms: Option<u32>,
+    attach_timeout_ms: Option<u32>,
     timeout_s: u64,
     json: bool,
 ) -> Result<()> {
@@ -71,7 +72,7 @@ pub fn episode(
         seed,
         ego: None,
         step_timeout_ms,
-        attach_timeout_ms: None,
+        attach_timeout_ms,
         record: record
             .map(absolute)
             .transpose()?
@@ -131,9 +132,12 @@ pub fn status(instance: &str, json: bool) -> Result<()> {
 /// `rulesim shutdown`.
 pub fn shutdown(instance: &str) -> Result<()> {
     let client = ControlClient::connect(instance, None, Duration::from_secs(5))?;
-    match client.request(&ControlRequest::Shutdown, Duration::from_secs(30))? {
-        ControlReply::ShuttingDown => Ok(()),
-        other => bail!("unexpected reply from the server: {other:?}"),
+    match client.request(&ControlRequest::Shutdown, Duration::from_secs(30)) {
+        Ok(ControlReply::ShuttingDown) => Ok(()),
+        // gone before its reply reached us: what was asked for
+        Err(rulesim_client::ClientError::ServerVanished { .. }) => Ok(()),
+        Ok(other) => bail!("unexpected reply from the server: {other:?}"),
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -232,15 +236,25 @@ impl Pair {
 
     /// Shuts the server down (which releases the planner) and waits for both to exit.
     pub fn close(self) -> Result<()> {
-        let reply = self
-            .client
-            .request(&ControlRequest::Shutdown, Duration::from_secs(10));
-        if !matches!(reply, Ok(ControlReply::ShuttingDown)) {
+        let Pair {
+            instance,
+            client,
+            server,
+            planner,
+        } = self;
+        let reply = client.request(&ControlRequest::Shutdown, Duration::from_secs(10));
+        if !matches!(
+            reply,
+            Ok(ControlReply::ShuttingDown)
+                | Err(rulesim_client::ClientError::ServerVanished { .. })
+        ) {
             tracing::warn!(?reply, "shutdown not confirmed");
         }
-        tracing::debug!(instance = %self.instance, "closing");
-        let s = self.server.finish(Duration::from_secs(5));
-        let p = self.planner.finish(Duration::from_secs(5));
+        tracing::debug!(%instance, "closing");
+        // the server lingers until its control clients left
+        drop(client);
+        let s = server.finish(Duration::from_secs(5));
+        let p = planner.finish(Duration::from_secs(5));
         s.and(p)
     }
 }

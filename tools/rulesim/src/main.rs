@@ -115,6 +115,9 @@ enum Command {
         /// Per-step planner timeout for this episode (ms; default: the server's).
         #[arg(long)]
         step_timeout_ms: Option<u32>,
+        /// How long the server waits for a planner to attach (ms; default: the server's).
+        #[arg(long)]
+        attach_timeout_ms: Option<u32>,
         /// How long to wait for the result (s).
         #[arg(long, default_value_t = 300)]
         timeout_s: u64,
@@ -272,6 +275,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             seed,
             record,
             step_timeout_ms,
+            attach_timeout_ms,
             timeout_s,
             json,
         } => control::episode(
@@ -280,6 +284,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             seed,
             record.as_deref(),
             step_timeout_ms,
+            attach_timeout_ms,
             timeout_s,
             json,
         ),

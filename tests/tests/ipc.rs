@@ -1,0 +1,425 @@
+//! The server and its planners over real processes and real shared memory: every test has its
+//! own instance names and iceoryx2 prefix, waits only with timeouts, and kills what it started.
+
+use std::time::Duration;
+
+use rulesim_e2e::{Ipc, Proc};
+use rulesim_schemas::recording::Recording;
+
+const ZIPPER: &str = "scenarios/hand/hand_03_zipper.toml";
+const T: Duration = Duration::from_secs(60);
+
+fn lines_json(s: &str) -> Vec<serde_json::Value> {
+    s.lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+/// Starts `rulesim serve` and waits until its control service answers.
+fn serve(ipc: &Ipc, instance: &str, extra: &[&str]) -> Proc {
+    let mut args = vec!["serve", "--instance", instance];
+    args.extend_from_slice(extra);
+    let p = ipc.spawn(&format!("serve-{instance}"), &args);
+    let st = ipc.run(
+        &format!("status-{instance}"),
+        &["status", "--instance", instance, "--json"],
+        T,
+    );
+    assert!(st.status.success(), "server did not come up: {}", st.stderr);
+    p
+}
+
+fn plan(ipc: &Ipc, label: &str, instance: &str, extra: &[&str]) -> Proc {
+    let mut args = vec!["plan", "--instance", instance];
+    args.extend_from_slice(extra);
+    ipc.spawn(label, &args)
+}
+
+fn episode(ipc: &Ipc, label: &str, instance: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["episode", "--instance", instance, "--json"];
+    args.extend_from_slice(extra);
+    ipc.run(label, &args, T).json()
+}
+
+fn in_process(ipc: &Ipc, scenario: &str, planner: &str) -> serde_json::Value {
+    ipc.run(
+        "inproc",
+        &[
+            "run",
+            "--in-process",
+            "--scenario",
+            scenario,
+            "--planner",
+            planner,
+            "--json",
+        ],
+        T,
+    )
+    .json()
+}
+
+fn shutdown(ipc: &Ipc, instance: &str, server: &mut Proc) {
+    let o = ipc.run(
+        &format!("shutdown-{instance}"),
+        &["shutdown", "--instance", instance],
+        T,
+    );
+    assert!(o.status.success(), "{}", o.stderr);
+    let st = server.expect_exit(Duration::from_secs(10));
+    assert!(st.success(), "server exit {st:?}: {}", server.stderr());
+}
+
+#[test]
+fn run_over_ipc_prints_the_in_process_results_and_recordings_replay() {
+    let ipc = Ipc::new("ipc_digests");
+    for planner in ["idm", "constant"] {
+        let over = ipc.run(
+            "run-ipc",
+            &[
+                "run",
+                "--scenario",
+                "scenarios/hand",
+                "--planner",
+                planner,
+                "--json",
+            ],
+            T,
+        );
+        assert!(over.status.success(), "{}", over.stderr);
+        let local = ipc.run(
+            "run-local",
+            &[
+                "run",
+                "--in-process",
+                "--scenario",
+                "scenarios/hand",
+                "--planner",
+                planner,
+                "--json",
+            ],
+            T,
+        );
+        assert!(local.status.success(), "{}", local.stderr);
+        let (a, b) = (lines_json(&over.stdout), lines_json(&local.stdout));
+        assert!(a.len() >= 10);
+        // the whole JSON, digests included, is the same
+        assert_eq!(a, b, "{planner}");
+    }
+    // a recording written by the server replays
+    let rec = ipc.dir.join("zipper.rsrec");
+    let r = ipc
+        .run(
+            "run-rec",
+            &[
+                "run",
+                "--scenario",
+                ZIPPER,
+                "--record",
+                rec.to_str().unwrap(),
+                "--json",
+            ],
+            T,
+        )
+        .json();
+    assert_eq!(r["recording"], rec.to_str().unwrap());
+    let rep = ipc
+        .run("replay", &["replay", rec.to_str().unwrap(), "--json"], T)
+        .json();
+    assert_eq!(rep["final_digest"], r["final_digest"]);
+    assert_eq!(rep["ticks"], r["steps"]);
+    // bad input in the default mode: the same one-line error, nothing spawned
+    let o = ipc.run("bad", &["run", "--scenario", "does/not/exist.toml"], T);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr.contains("cannot read does/not/exist.toml"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(o.stderr.trim().lines().count(), 1, "{}", o.stderr);
+}
+
+#[test]
+fn a_server_started_by_hand_serves_planners_swapped_between_episodes() {
+    let ipc = Ipc::new("ipc_swap");
+    let inst = "swap";
+    let mut server = serve(&ipc, inst, &[]);
+    // no planner yet: a clear refusal, not a hang
+    let o = ipc.run(
+        "no-planner",
+        &[
+            "episode",
+            "--instance",
+            inst,
+            "--scenario",
+            ZIPPER,
+            "--attach-timeout-ms",
+            "300",
+            "--json",
+        ],
+        T,
+    );
+    assert!(!o.status.success());
+    assert!(o.stderr.contains("no planner attached"), "{}", o.stderr);
+
+    let expect_idm = in_process(&ipc, ZIPPER, "idm");
+    let expect_const = in_process(&ipc, ZIPPER, "constant");
+    let mut p1 = plan(
+        &ipc,
+        "plan-idm",
+        inst,
+        &["--planner", "idm", "--episodes", "1"],
+    );
+    let r = episode(&ipc, "ep1", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r, expect_idm);
+    assert!(p1.expect_exit(Duration::from_secs(10)).success());
+
+    let mut p2 = plan(&ipc, "plan-const", inst, &["--planner", "constant"]);
+    let r = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r, expect_const);
+    let st = ipc
+        .run("status", &["status", "--instance", inst, "--json"], T)
+        .json();
+    assert_eq!(st["episodes_served"], 2);
+    assert_eq!(st["planner_attached"], true);
+
+    // a second server on the same instance is refused
+    let o = ipc.run("dup", &["serve", "--instance", inst], T);
+    assert!(!o.status.success());
+    assert!(o.stderr.contains("already running"), "{}", o.stderr);
+
+    shutdown(&ipc, inst, &mut server);
+    // the planner is told and exits cleanly
+    assert!(p2.expect_exit(Duration::from_secs(10)).success());
+}
+
+#[test]
+fn a_killed_planner_aborts_the_episode_keeps_the_recording_and_the_next_one_succeeds() {
+    let ipc = Ipc::new("ipc_kill");
+    let inst = "kill";
+    let mut server = serve(&ipc, inst, &["--step-timeout-ms", "30000"]);
+    let mut p = plan(
+        &ipc,
+        "plan-stall",
+        inst,
+        &["--planner", "idm", "--fault", "stall@20:600000"],
+    );
+    let rec = ipc.dir.join("aborted.rsrec");
+    let mut ep = ipc.spawn(
+        "ep-kill",
+        &[
+            "episode",
+            "--instance",
+            inst,
+            "--scenario",
+            ZIPPER,
+            "--record",
+            rec.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    p.wait_for_stderr("fault Stall", T);
+    p.kill();
+    assert!(ep.expect_exit(T).success(), "{}", ep.stderr());
+    let r: serde_json::Value = serde_json::from_str(ep.stdout().trim()).unwrap();
+    assert_eq!(r["outcome"], "aborted");
+    let reason = r["reason"].as_str().unwrap();
+    assert!(reason.contains("planner process vanished"), "{reason}");
+    assert!(reason.contains("at tick 20"), "{reason}");
+    assert_eq!(r["steps"], 20);
+    // the recording up to that tick is kept and replays
+    let back = Recording::decode(&std::fs::read(&rec).unwrap()).unwrap();
+    assert_eq!(back.ticks.len(), 20);
+    assert_eq!(
+        back.end.as_ref().map(|e| e.outcome),
+        Some(rulesim_schemas::Outcome::Aborted)
+    );
+    let rep = ipc
+        .run("replay", &["replay", rec.to_str().unwrap(), "--json"], T)
+        .json();
+    assert_eq!(rep["ticks"], 20);
+
+    // a new planner attaches to the same server and the next episode succeeds
+    let _p2 = plan(&ipc, "plan-new", inst, &["--planner", "idm"]);
+    let r = episode(&ipc, "ep-next", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r, in_process(&ipc, ZIPPER, "idm"));
+
+    // a control client that vanishes mid-request does not block the server
+    drop(_p2);
+    let p3 = plan(
+        &ipc,
+        "plan-slow",
+        inst,
+        &["--planner", "idm", "--fault", "stall@5:1500"],
+    );
+    let mut gone = ipc.spawn(
+        "ep-gone",
+        &["episode", "--instance", inst, "--scenario", ZIPPER],
+    );
+    p3.wait_for_stderr("fault Stall", T);
+    gone.kill();
+    // the server finishes that episode, then serves this one
+    let r = episode(&ipc, "ep-after", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r["outcome"], "timeout", "{r}");
+    let st = ipc
+        .run("status", &["status", "--instance", inst, "--json"], T)
+        .json();
+    assert_eq!(st["episodes_served"], 4, "{}", server.stderr());
+    shutdown(&ipc, inst, &mut server);
+}
+
+#[test]
+fn invalid_actions_wrong_ticks_and_stalls_abort_with_the_reason() {
+    let ipc = Ipc::new("ipc_faults");
+    let inst = "faults";
+    let mut server = serve(&ipc, inst, &["--step-timeout-ms", "300"]);
+    let expect = in_process(&ipc, ZIPPER, "idm");
+    let cases = [
+        ("nan@5", "invalid action: raw accel NaN", 5),
+        ("unknown@6", "invalid action: unknown macro primitive 99", 6),
+        ("wrong-tick@7", "planner answered for tick 6 at tick 7", 7),
+        ("wrong-episode@8", "planner answered for episode", 8),
+        (
+            "stall@9:1200",
+            "planner timed out after 300 ms at tick 9",
+            9,
+        ),
+    ];
+    for (i, (fault, reason, tick)) in cases.iter().enumerate() {
+        let mut p = plan(
+            &ipc,
+            &format!("plan-{i}"),
+            inst,
+            &["--planner", "idm", "--episodes", "2", "--fault", fault],
+        );
+        let r = episode(&ipc, &format!("ep-{i}"), inst, &["--scenario", ZIPPER]);
+        assert_eq!(r["outcome"], "aborted", "{fault}: {r}");
+        let got = r["reason"].as_str().unwrap();
+        assert!(got.contains(reason), "{fault}: {got}");
+        assert_eq!(r["steps"], *tick, "{fault}");
+        // the same planner process, fault spent, plays the next episode normally
+        let r = episode(&ipc, &format!("ep-{i}-next"), inst, &["--scenario", ZIPPER]);
+        assert_eq!(r, expect, "{fault}");
+        assert!(p.expect_exit(Duration::from_secs(20)).success(), "{fault}");
+    }
+    shutdown(&ipc, inst, &mut server);
+}
+
+#[test]
+fn two_servers_run_side_by_side_without_interfering() {
+    let ipc = Ipc::new("ipc_two");
+    let mut a = serve(&ipc, "left", &[]);
+    let mut b = serve(&ipc, "right", &["--wait", "event"]);
+    let _pa = plan(&ipc, "plan-left", "left", &["--planner", "idm"]);
+    let _pb = plan(&ipc, "plan-right", "right", &["--planner", "constant"]);
+    let mut ea = ipc.spawn(
+        "ep-left",
+        &[
+            "episode",
+            "--instance",
+            "left",
+            "--scenario",
+            "scenarios/hand/hand_01_single_merge.toml",
+            "--json",
+        ],
+    );
+    let mut eb = ipc.spawn(
+        "ep-right",
+        &[
+            "episode",
+            "--instance",
+            "right",
+            "--scenario",
+            "scenarios/hand/hand_01_single_merge.toml",
+            "--json",
+        ],
+    );
+    assert!(ea.expect_exit(T).success(), "{}", ea.stderr());
+    assert!(eb.expect_exit(T).success(), "{}", eb.stderr());
+    let ra: serde_json::Value = serde_json::from_str(ea.stdout().trim()).unwrap();
+    let rb: serde_json::Value = serde_json::from_str(eb.stdout().trim()).unwrap();
+    assert_eq!(
+        ra,
+        in_process(&ipc, "scenarios/hand/hand_01_single_merge.toml", "idm")
+    );
+    assert_eq!(
+        rb,
+        in_process(&ipc, "scenarios/hand/hand_01_single_merge.toml", "constant")
+    );
+    shutdown(&ipc, "left", &mut a);
+    // the other one is untouched
+    let st = ipc
+        .run("status", &["status", "--instance", "right", "--json"], T)
+        .json();
+    assert_eq!(st["episodes_served"], 1);
+    shutdown(&ipc, "right", &mut b);
+}
+
+#[test]
+fn server_death_makes_the_planner_exit_with_an_error_and_a_new_server_cleans_up() {
+    let ipc = Ipc::new("ipc_death");
+    let inst = "death";
+    let mut server = serve(&ipc, inst, &[]);
+    let mut p = plan(
+        &ipc,
+        "plan",
+        inst,
+        &["--planner", "idm", "--server-timeout-ms", "500"],
+    );
+    let r = episode(&ipc, "ep", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r["planner"], "idm");
+    server.kill();
+    let st = p.expect_exit(Duration::from_secs(20));
+    assert!(
+        !st.success(),
+        "the planner must fail when the server vanishes"
+    );
+    assert!(p.stderr().contains("vanished"), "{}", p.stderr());
+
+    // a planner started with no server gives up with an error, never hangs
+    let o = ipc.run(
+        "plan-none",
+        &["plan", "--instance", "nobody", "--attach-timeout-ms", "300"],
+        T,
+    );
+    assert!(!o.status.success());
+    assert!(o.stderr.contains("no rulesim server"), "{}", o.stderr);
+
+    // a new server on the instance removes the dead one's resources and serves again
+    let mut server = serve(&ipc, inst, &[]);
+    let _p = plan(&ipc, "plan2", inst, &["--planner", "idm"]);
+    let r2 = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r2, r);
+    shutdown(&ipc, inst, &mut server);
+}
+
+#[test]
+fn sigterm_stops_the_server_cleanly_and_releases_the_planner() {
+    let ipc = Ipc::new("ipc_sigterm");
+    let inst = "term";
+    let mut server = serve(&ipc, inst, &[]);
+    let mut p = plan(&ipc, "plan", inst, &["--planner", "constant"]);
+    let r = episode(&ipc, "ep", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r["planner"], "constant");
+    server.terminate();
+    let st = server.expect_exit(Duration::from_secs(10));
+    assert!(st.success(), "{st:?}: {}", server.stderr());
+    assert!(
+        p.expect_exit(Duration::from_secs(10)).success(),
+        "{}",
+        p.stderr()
+    );
+}
+
+#[test]
+fn bench_ipc_prints_its_figures() {
+    let ipc = Ipc::new("ipc_bench");
+    let r = ipc
+        .run("bench", &["bench", "ipc", "--steps", "2000", "--json"], T)
+        .json();
+    for mode in ["spin", "event", "in_process"] {
+        assert!(r[mode]["median_us"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r[mode]["p99_us"].as_f64().unwrap() >= r[mode]["median_us"].as_f64().unwrap());
+        assert!(r[mode]["steps_per_s"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    assert_eq!(r["steps"], 2000);
+}
