@@ -38,6 +38,9 @@ pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v1";
 /// iceoryx2 type name of [`Action`].
 pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v1";
 
+/// `Snapshot::status`: the episode is running.
+pub const STATUS_RUNNING: u32 = 0;
+
 /// `AgentState::flags` bit: the agent is changing lanes.
 pub const FLAG_CHANGING: u32 = 1;
 /// `AgentState::lane` / `corridor` value when unknown.
@@ -97,8 +100,9 @@ pub struct Snapshot {
     pub sim_time_s: f64,
     /// Evaluator status: minimum gap to the ego's leader so far (m), NaN if none yet.
     pub min_front_gap_m: f64,
-    /// Evaluator status: collisions among the other vehicles so far.
-    pub others_collisions: u32,
+    /// Evaluator status: [`STATUS_RUNNING`] (snapshots are only sent while the episode runs;
+    /// the outcome comes with the episode end).
+    pub status: u32,
     /// Evaluator status: other vehicles that left at the exit so far.
     pub others_exited: u32,
     /// Number of other active agents in the world (may exceed `n_others`).
@@ -123,7 +127,7 @@ impl Default for Snapshot {
             planner_seed: 0,
             sim_time_s: 0.0,
             min_front_gap_m: f64::NAN,
-            others_collisions: 0,
+            status: STATUS_RUNNING,
             others_exited: 0,
             n_others_total: 0,
             n_rules: 0,

@@ -68,6 +68,54 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A Python with the project's client requirements (`client-sdk/python/requirements.txt`,
+/// i.e. the PyPI `iceoryx2` binding), in a venv under the cargo target folder, created and
+/// filled on first use. Panics loudly when Python or PyPI is unavailable: the Python tests
+/// never pass silently.
+pub fn python() -> PathBuf {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        let target = std::env::var("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|_| root().join("target"));
+        let venv = target.join("rulesim-pyenv");
+        let py = venv.join("bin").join("python");
+        let req = root().join("client-sdk/python/requirements.txt");
+        let ready = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import iceoryx2"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if !ready(&py) {
+            let st = Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .status()
+                .expect("python3 must be installed for the Python client tests");
+            assert!(st.success(), "python3 -m venv {} failed", venv.display());
+            let o = Command::new(&py)
+                .args(["-m", "pip", "install", "-q", "-r"])
+                .arg(&req)
+                .output()
+                .expect("pip runs");
+            assert!(
+                o.status.success(),
+                "pip install -r {} failed (is PyPI reachable?): {}",
+                req.display(),
+                String::from_utf8_lossy(&o.stderr)
+            );
+            assert!(
+                ready(&py),
+                "iceoryx2 still not importable in {}",
+                venv.display()
+            );
+        }
+        py
+    })
+    .clone()
+}
+
 /// One test's iceoryx2 world: a unique file prefix (passed to every process it starts as
 /// `RULESIM_IOX_PREFIX`) and a scratch folder. Dropping it removes the shared-memory and
 /// `/tmp/iceoryx2` entries carrying its prefix, and nothing else.
@@ -106,10 +154,23 @@ impl Ipc {
     /// Starts a long-running `rulesim` process (killed when the guard drops); its stdout and
     /// stderr go to files in the scratch folder.
     pub fn spawn(&self, label: &str, args: &[&str]) -> Proc {
+        self.spawn_cmd(label, self.cmd(args))
+    }
+
+    /// Starts any program with this test's prefix (killed when the guard drops).
+    pub fn spawn_program(&self, label: &str, program: &Path, args: &[&str]) -> Proc {
+        let mut c = Command::new(program);
+        c.args(args)
+            .current_dir(root())
+            .env("RULESIM_IOX_PREFIX", &self.prefix)
+            .stdin(Stdio::null());
+        self.spawn_cmd(label, c)
+    }
+
+    fn spawn_cmd(&self, label: &str, mut cmd: Command) -> Proc {
         let out = self.dir.join(format!("{label}.out"));
         let err = self.dir.join(format!("{label}.err"));
-        let child = self
-            .cmd(args)
+        let child = cmd
             .stdout(std::fs::File::create(&out).expect("stdout file"))
             .stderr(std::fs::File::create(&err).expect("stderr file"))
             .spawn()

@@ -423,3 +423,77 @@ fn bench_ipc_prints_its_figures() {
     }
     assert_eq!(r["steps"], 2000);
 }
+
+#[test]
+fn python_layouts_match_rust() {
+    use core::mem::{align_of, offset_of, size_of};
+    use rulesim_schemas::wire::{self, Action, AgentState, Snapshot};
+    let ipc = Ipc::new("py_layout");
+    let py = rulesim_e2e::python();
+    let o = ipc.spawn_program("layout", &py, &["client-sdk/python/layout.py"]);
+    let mut o = o;
+    assert!(o.expect_exit(T).success(), "{}", o.stderr());
+    let got: serde_json::Value = serde_json::from_str(o.stdout().trim()).unwrap();
+    macro_rules! offsets {
+        ($t:ty; $($f:ident),*) => {
+            serde_json::json!({ $(stringify!($f): offset_of!($t, $f)),* })
+        };
+    }
+    let want = serde_json::json!({
+        wire::AGENT_STATE_TYPE_NAME: {
+            "size": size_of::<AgentState>(), "align": align_of::<AgentState>(),
+            "offsets": offsets!(AgentState; id, lane, corridor, flags, x, y, theta, v, accel,
+                steer, length, width, s, d),
+        },
+        wire::SNAPSHOT_TYPE_NAME: {
+            "size": size_of::<Snapshot>(), "align": align_of::<Snapshot>(),
+            "offsets": offsets!(Snapshot; schema_version, n_others, episode_id, tick,
+                planner_seed, sim_time_s, min_front_gap_m, status, others_exited,
+                n_others_total, n_rules, violations, ego, others),
+        },
+        wire::ACTION_TYPE_NAME: {
+            "size": size_of::<Action>(), "align": align_of::<Action>(),
+            "offsets": offsets!(Action; schema_version, kind, episode_id, tick, macro_action,
+                reserved, accel, steer),
+        },
+    });
+    assert_eq!(got, want);
+}
+
+#[test]
+fn the_python_planner_completes_episodes_like_the_rust_one() {
+    let ipc = Ipc::new("py_planner");
+    let py = rulesim_e2e::python();
+    let inst = "py";
+    let mut server = serve(&ipc, inst, &[]);
+    let mut p = ipc.spawn_program(
+        "py-planner",
+        &py,
+        &[
+            "client-sdk/python/examples/idm_planner.py",
+            "--instance",
+            inst,
+        ],
+    );
+    let r = episode(
+        &ipc,
+        "ep",
+        inst,
+        &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
+    );
+    assert_eq!(r, in_process(&ipc, ZIPPER, "idm"), "{}", p.stderr());
+    let r = episode(
+        &ipc,
+        "ep2",
+        inst,
+        &["--scenario", "scenarios/hand/hand_01_single_merge.toml"],
+    );
+    assert_eq!(
+        r,
+        in_process(&ipc, "scenarios/hand/hand_01_single_merge.toml", "idm")
+    );
+    shutdown(&ipc, inst, &mut server);
+    let st = p.expect_exit(Duration::from_secs(10));
+    assert!(st.success(), "{}", p.stderr());
+    assert!(p.stderr().contains("2 episodes"), "{}", p.stderr());
+}

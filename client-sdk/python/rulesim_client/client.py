@@ -1,0 +1,156 @@
+"""The planner session loop over iceoryx2 (the Python twin of the Rust `rulesim-client`)."""
+
+import ctypes
+import os
+import time
+
+import iceoryx2 as iox2
+
+from . import wire
+
+PREFIX_ENV = "RULESIM_IOX_PREFIX"
+
+
+class ServerVanished(RuntimeError):
+    """The server went away without a shutdown message."""
+
+
+def iox_config(prefix=None):
+    """The iceoryx2 config for a file prefix (default: $RULESIM_IOX_PREFIX or iceoryx2's)."""
+    cfg = iox2.config.default()
+    prefix = prefix or os.environ.get(PREFIX_ENV)
+    if prefix:
+        cfg.global_cfg.prefix = iox2.FileName.new(prefix)
+    return cfg
+
+
+def node_state(cfg, name):
+    """True if a node of that name is alive, False if only dead ones exist, None if none."""
+    found = None
+    for state in iox2.Node.list(iox2.ServiceType.Ipc, cfg):
+        view = state._0
+        details = getattr(view, "details", None)
+        if details is None or details.name.as_str() != name:
+            continue
+        if isinstance(state, iox2.NodeState.Alive):
+            return True
+        if isinstance(state, iox2.NodeState.Dead):
+            found = False
+            try:
+                view.try_remove_stale_resources()
+            except Exception:  # another process may be cleaning it up
+                pass
+    return found
+
+
+class Attachment:
+    """A planner attached to a server of an instance.
+
+    A planner object has a `name` attribute and an `act(snapshot) -> wire.Action` method;
+    optional `begin(header_bytes)` and `end(end_bytes)` see the bincode messages.
+    """
+
+    def __init__(self, instance, prefix=None, attach_timeout=10.0, server_timeout=2.0):
+        self.instance = instance
+        self.server_timeout = server_timeout
+        self.cfg = iox_config(prefix)
+        self.server_name = f"rulesim-server/{instance}"
+        self.node = (
+            iox2.NodeBuilder.new()
+            .config(self.cfg)
+            .name(iox2.NodeName.new(f"rulesim-planner/{instance}"))
+            .create(iox2.ServiceType.Ipc)
+        )
+        start = time.monotonic()
+        while True:
+            try:
+                self._open()
+                return
+            except Exception as e:  # service missing or another planner attached
+                node_state(self.cfg, self.server_name)
+                node_state(self.cfg, f"rulesim-planner/{instance}")
+                if time.monotonic() - start > attach_timeout:
+                    raise RuntimeError(
+                        f"no rulesim server for instance '{instance}' within "
+                        f"{attach_timeout:.1f} s ({e})"
+                    ) from e
+                time.sleep(0.02)
+
+    def _open(self):
+        name = lambda s: iox2.ServiceName.new(f"rulesim/{self.instance}/{s}")  # noqa: E731
+        self.session_service = (
+            self.node.service_builder(name("session"))
+            .request_response(iox2.Slice[ctypes.c_uint8], iox2.Slice[ctypes.c_uint8])
+            .open()
+        )
+        self.session = (
+            self.session_service.server_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(iox2.AllocationStrategy.PowerOfTwo)
+            .create()
+        )
+        step_service = (
+            self.node.service_builder(name("step"))
+            .request_response(wire.Snapshot, wire.Action)
+            .open()
+        )
+        self.step = step_service.server_builder().create()
+        action_ev = self.node.service_builder(name("action-ready")).event().open()
+        self.action_notifier = action_ev.notifier_builder().create()
+
+    def _server_present(self):
+        return (
+            node_state(self.cfg, self.server_name) is True
+            and self.session_service.dynamic_config.number_of_clients > 0
+        )
+
+    def _ack(self, req, planner, error=""):
+        data = wire.session_ack(planner, error)
+        resp = req.loan_slice_uninit(len(data))
+        ctypes.memmove(resp.payload().as_ptr(), data, len(data))
+        resp.assume_init().send()
+
+    def run(self, planner, max_episodes=None):
+        """Answers snapshots until the server shuts down (returns) or vanishes (raises)."""
+        episodes = 0
+        last_check = time.monotonic()
+        gone_since = None
+        while True:
+            req = self.session.receive()
+            if req is not None:
+                buf = bytes(req.payload().as_memory_view())
+                kind = wire.session_kind(buf)
+                error = ""
+                if kind == wire.SESSION_HEADER and hasattr(planner, "begin"):
+                    error = planner.begin(buf) or ""
+                if kind == wire.SESSION_END:
+                    episodes += 1
+                    if hasattr(planner, "end"):
+                        planner.end(buf)
+                self._ack(req, planner.name, error)
+                req.delete()
+                if kind == wire.SESSION_SHUTDOWN:
+                    return episodes
+                if kind == wire.SESSION_END and max_episodes and episodes >= max_episodes:
+                    return episodes
+                continue
+            req = self.step.receive()
+            if req is not None:
+                snapshot = req.payload().contents
+                req.send_copy(planner.act(snapshot))
+                req.delete()
+                # wakes a server that waits on events; a spinning one does not care
+                self.action_notifier.notify()
+                continue
+            now = time.monotonic()
+            if now - last_check > 0.05:
+                last_check = now
+                if self._server_present():
+                    gone_since = None
+                elif gone_since is None:
+                    gone_since = now
+                elif now - gone_since > self.server_timeout:
+                    raise ServerVanished(
+                        f"the rulesim server of instance '{self.instance}' vanished"
+                    )
+            os.sched_yield()

@@ -1,0 +1,174 @@
+"""ctypes mirrors of rulesim's wire types (schemas/src/wire.rs, layout in schemas/WIRE.md).
+
+Every fixed-size type declares the same iceoryx2 type name as the Rust type; size, alignment
+and field offsets must agree too (the end-to-end test `python_layouts_match_rust` checks it).
+"""
+
+import ctypes
+
+WIRE_SCHEMA_VERSION = 1
+MAX_AGENTS = 32
+MAX_RULES = 16
+
+FLAG_CHANGING = 1
+NO_INDEX = 0xFFFFFFFF
+
+ACTION_MACRO = 0
+ACTION_RAW = 1
+
+# macro action wire indices (schemas/src/action.rs)
+KEEP_0, KEEP_PLUS_1, KEEP_MINUS_2, KEEP_MINUS_8, CHANGE_LEFT, CHANGE_RIGHT, GAP_KEEPING = range(7)
+
+
+class AgentState(ctypes.Structure):
+    """One vehicle in a snapshot (96 bytes, alignment 8)."""
+
+    _fields_ = [
+        ("id", ctypes.c_uint32),
+        ("lane", ctypes.c_uint32),
+        ("corridor", ctypes.c_uint32),
+        ("flags", ctypes.c_uint32),
+        ("x", ctypes.c_double),
+        ("y", ctypes.c_double),
+        ("theta", ctypes.c_double),
+        ("v", ctypes.c_double),
+        ("accel", ctypes.c_double),
+        ("steer", ctypes.c_double),
+        ("length", ctypes.c_double),
+        ("width", ctypes.c_double),
+        ("s", ctypes.c_double),
+        ("d", ctypes.c_double),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name shared with Rust."""
+        return "rulesim::AgentState.v1"
+
+
+class Snapshot(ctypes.Structure):
+    """The per-tick request from the simulator (3296 bytes, alignment 8)."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),
+        ("n_others", ctypes.c_uint32),
+        ("episode_id", ctypes.c_uint64),
+        ("tick", ctypes.c_uint64),
+        ("planner_seed", ctypes.c_uint64),
+        ("sim_time_s", ctypes.c_double),
+        ("min_front_gap_m", ctypes.c_double),
+        ("status", ctypes.c_uint32),
+        ("others_exited", ctypes.c_uint32),
+        ("n_others_total", ctypes.c_uint32),
+        ("n_rules", ctypes.c_uint32),
+        ("violations", ctypes.c_uint32 * MAX_RULES),
+        ("ego", AgentState),
+        ("others", AgentState * MAX_AGENTS),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name shared with Rust."""
+        return "rulesim::Snapshot.v1"
+
+
+class Action(ctypes.Structure):
+    """The planner's reply (48 bytes, alignment 8)."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),
+        ("kind", ctypes.c_uint32),
+        ("episode_id", ctypes.c_uint64),
+        ("tick", ctypes.c_uint64),
+        ("macro_action", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("accel", ctypes.c_double),
+        ("steer", ctypes.c_double),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name shared with Rust."""
+        return "rulesim::Action.v1"
+
+
+def macro(snapshot: Snapshot, index: int) -> Action:
+    """A macro action answering a snapshot."""
+    return Action(
+        schema_version=WIRE_SCHEMA_VERSION,
+        kind=ACTION_MACRO,
+        episode_id=snapshot.episode_id,
+        tick=snapshot.tick,
+        macro_action=index,
+    )
+
+
+def raw(snapshot: Snapshot, accel: float, steer: float) -> Action:
+    """A raw control answering a snapshot."""
+    return Action(
+        schema_version=WIRE_SCHEMA_VERSION,
+        kind=ACTION_RAW,
+        episode_id=snapshot.episode_id,
+        tick=snapshot.tick,
+        accel=accel,
+        steer=steer,
+    )
+
+
+# --- the few bincode-2 pieces a planner needs (standard config: varint integers) ---
+
+SESSION_HEADER, SESSION_END, SESSION_SHUTDOWN = 0, 1, 2
+
+
+def read_varint(buf: bytes, pos: int = 0) -> tuple:
+    """Decodes one bincode-2 varint at `pos`; returns (value, next position)."""
+    b = buf[pos]
+    if b < 251:
+        return b, pos + 1
+    width = {251: 2, 252: 4, 253: 8, 254: 16}[b]
+    return int.from_bytes(buf[pos + 1 : pos + 1 + width], "little"), pos + 1 + width
+
+
+def write_varint(v: int) -> bytes:
+    """Encodes an unsigned integer as a bincode-2 varint."""
+    if v < 251:
+        return bytes([v])
+    for tag, width in ((251, 2), (252, 4), (253, 8), (254, 16)):
+        if v < 1 << (8 * width):
+            return bytes([tag]) + v.to_bytes(width, "little")
+    raise ValueError("integer too large")
+
+
+def write_string(s: str) -> bytes:
+    """Encodes a string: varint byte length, then UTF-8."""
+    b = s.encode("utf-8")
+    return write_varint(len(b)) + b
+
+
+def session_kind(buf: bytes) -> int:
+    """The variant index of a SessionMsg (0 header, 1 end, 2 shutdown)."""
+    return read_varint(buf)[0]
+
+
+def header_episode_id(buf: bytes) -> int:
+    """The episode id of a SessionMsg::Header (variant, schema_version, episode_id, ...)."""
+    _, pos = read_varint(buf)  # variant
+    _, pos = read_varint(buf, pos)  # schema_version
+    return read_varint(buf, pos)[0]
+
+
+def session_ack(planner: str, error: str = "") -> bytes:
+    """A SessionAck { schema_version, planner, error }."""
+    return write_varint(WIRE_SCHEMA_VERSION) + write_string(planner) + write_string(error)
+
+
+def layout() -> dict:
+    """Sizes, alignments, offsets and type names of the mirrors (for the layout test)."""
+    out = {}
+    for t in (AgentState, Snapshot, Action):
+        out[t.type_name()] = {
+            "size": ctypes.sizeof(t),
+            "align": ctypes.alignment(t),
+            "offsets": {name: getattr(t, name).offset for name, _ in t._fields_},
+        }
+    return out
