@@ -121,8 +121,16 @@ class Attachment:
                 buf = bytes(req.payload().as_memory_view())
                 kind = wire.session_kind(buf)
                 error = ""
-                if kind == wire.SESSION_HEADER and hasattr(planner, "begin"):
-                    error = planner.begin(buf) or ""
+                if kind == wire.SESSION_HEADER:
+                    _, pos = wire.read_varint(buf)
+                    version, _ = wire.read_varint(buf, pos)
+                    if version != wire.WIRE_SCHEMA_VERSION:
+                        error = (
+                            f"wire schema version {version} but this planner speaks "
+                            f"{wire.WIRE_SCHEMA_VERSION}"
+                        )
+                    elif hasattr(planner, "begin"):
+                        error = planner.begin(buf) or ""
                 if kind == wire.SESSION_END:
                     episodes += 1
                     if hasattr(planner, "end"):

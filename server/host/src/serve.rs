@@ -824,3 +824,40 @@ impl RemotePlanner<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rulesim_world::synthetic::dense_merge;
+
+    #[test]
+    fn snapshots_carry_the_world_and_the_nearest_others_in_id_order() {
+        let ep = dense_merge(10, 7);
+        let w = ep.world();
+        let s = snapshot_of(w, 4, 99, f64::NAN);
+        assert_eq!((s.episode_id, s.tick, s.planner_seed), (4, 0, 99));
+        assert_eq!(s.schema_version, WIRE_SCHEMA_VERSION);
+        assert_eq!(s.ego.id, w.ego_id());
+        assert_eq!(s.n_others as usize, w.vehicles().len() - 1);
+        assert_eq!(s.n_others_total, s.n_others);
+        let ids: Vec<u32> = s.others().iter().map(|a| a.id).collect();
+        assert!(ids.windows(2).all(|p| p[0] < p[1]), "{ids:?}");
+        assert!(!ids.contains(&s.ego.id));
+        assert_eq!((s.n_rules, s.violations), (0, [0; wire::MAX_RULES]));
+
+        // more agents than fit: the nearest ones are kept
+        let big = dense_merge(MAX_AGENTS + 8, 7);
+        let w = big.world();
+        let s = snapshot_of(w, 1, 0, 3.0);
+        assert_eq!(s.n_others as usize, MAX_AGENTS);
+        assert_eq!(s.n_others_total as usize, w.vehicles().len() - 1);
+        let dist = |a: &AgentState| (a.x - s.ego.x).hypot(a.y - s.ego.y);
+        let farthest_kept = s.others().iter().map(dist).fold(0.0, f64::max);
+        let kept: Vec<u32> = s.others().iter().map(|a| a.id).collect();
+        for (i, v) in w.vehicles().iter().enumerate() {
+            if v.id != s.ego.id && !kept.contains(&v.id) {
+                assert!(dist(&agent_state(w, i)) >= farthest_kept);
+            }
+        }
+    }
+}

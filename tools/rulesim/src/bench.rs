@@ -54,9 +54,12 @@ fn stats(rtts: &mut [u64], wall: std::time::Duration) -> serde_json::Value {
         let i = ((rtts.len() as f64 - 1.0) * q).round() as usize;
         rtts.get(i).copied().unwrap_or(0) as f64 / 1000.0
     };
+    let mean = rtts.iter().sum::<u64>() as f64 / rtts.len().max(1) as f64 / 1000.0;
     serde_json::json!({
         "median_us": pick(0.5),
         "p99_us": pick(0.99),
+        "mean_us": mean,
+        "max_us": pick(1.0),
         "steps_per_s": rtts.len() as f64 / wall.as_secs_f64(),
     })
 }
