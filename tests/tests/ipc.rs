@@ -384,11 +384,19 @@ fn server_death_makes_the_planner_exit_with_an_error_and_a_new_server_cleans_up(
     assert!(!o.status.success());
     assert!(o.stderr.contains("no rulesim server"), "{}", o.stderr);
 
-    // a new server on the instance removes the dead one's resources and serves again
+    // a new server on the instance serves again
     let mut server = serve(&ipc, inst, &[]);
-    let _p = plan(&ipc, "plan2", inst, &["--planner", "idm"]);
+    let mut p2 = plan(&ipc, "plan2", inst, &["--planner", "idm"]);
     let r2 = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
     assert_eq!(r2, r);
+
+    // both killed: nobody cleaned up; the next server removes the stale resources at start
+    server.kill();
+    p2.kill();
+    let mut server = serve(&ipc, inst, &[]);
+    let _p3 = plan(&ipc, "plan3", inst, &["--planner", "idm"]);
+    let r3 = episode(&ipc, "ep3", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r3, r);
     shutdown(&ipc, inst, &mut server);
 }
 

@@ -2,8 +2,8 @@
 //!
 //! Owns: attaching to a running simulator server (`rulesim serve --instance NAME`), the
 //! session loop (episode header -> lock-step snapshots -> episode end), the [`Planner`] trait a
-//! planner implements, and detecting a vanished server (an error after a timeout, never a
-//! hang). The wire itself (types, service names, layout) is `rulesim_schemas::wire`, documented
+//! planner implements, detecting a vanished server (an error after a timeout, never a hang),
+//! and the [`ControlClient`] that asks a server for episodes, its status or a shutdown. The wire itself (types, service names, layout) is `rulesim_schemas::wire`, documented
 //! in `schemas/WIRE.md`.
 //!
 //! Thin by design: no world model, no scenario parsing; a planner that needs them builds them
