@@ -371,6 +371,29 @@ pub enum ControlRequest {
     Shutdown,
 }
 
+/// A control request as sent on the control service: the request and an id the client
+/// chooses (unique per client process and request), echoed in the [`ControlReplyEnvelope`].
+///
+/// The id lets a client drop a reply that is not its own: with iceoryx2 0.10.0, a reply the
+/// server sent to a client that died can reach a new client that took over the dead one's
+/// connection slot (measured; the request ids of two fresh clients coincide).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControlEnvelope {
+    /// The client's id for this request.
+    pub request_id: u64,
+    /// The request.
+    pub request: ControlRequest,
+}
+
+/// A reply on the control service: the request's id and the reply.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControlReplyEnvelope {
+    /// The id of the request answered.
+    pub request_id: u64,
+    /// The reply.
+    pub reply: ControlReply,
+}
+
 /// The server's status.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ServerStatus {
@@ -403,8 +426,8 @@ pub enum ControlReply {
 
 /// Service names of an instance: `rulesim/<instance>/<service>`.
 pub mod service {
-    /// Control: request-response `[u8]` -> `[u8]` ([`super::ControlRequest`] ->
-    /// [`super::ControlReply`]); the simulator is the iceoryx2 server.
+    /// Control: request-response `[u8]` -> `[u8]` ([`super::ControlEnvelope`] ->
+    /// [`super::ControlReplyEnvelope`]); the simulator is the iceoryx2 server.
     pub fn control(instance: &str) -> String {
         format!("rulesim/{instance}/control")
     }

@@ -573,7 +573,14 @@ impl ControlClient {
         req: &wire::ControlRequest,
         timeout: Duration,
     ) -> Result<wire::ControlReply, ClientError> {
-        let bytes = wire::encode(req);
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static COUNTER: AtomicU32 = AtomicU32::new(1);
+        let request_id = (u64::from(std::process::id()) << 32)
+            | u64::from(COUNTER.fetch_add(1, Ordering::Relaxed));
+        let bytes = wire::encode(&wire::ControlEnvelope {
+            request_id,
+            request: req.clone(),
+        });
         let pending = self
             .client
             .loan_slice_uninit(bytes.len())
@@ -583,10 +590,26 @@ impl ControlClient {
             .map_err(ipc("control send"))?;
         let start = Instant::now();
         let mut last_check = Instant::now();
+        // a reply meant for another (dead) client can land here: skip it
+        let mine = |payload: &[u8]| -> Result<Option<wire::ControlReply>, ClientError> {
+            let env: wire::ControlReplyEnvelope = wire::decode("control reply", payload)
+                .map_err(|e| ClientError::Protocol(e.to_string()))?;
+            if env.request_id == request_id {
+                Ok(Some(env.reply))
+            } else {
+                tracing::warn!(
+                    got = env.request_id,
+                    want = request_id,
+                    "dropping a control reply meant for another request"
+                );
+                Ok(None)
+            }
+        };
         loop {
-            if let Some(resp) = pending.receive().map_err(ipc("control receive"))? {
-                return wire::decode("control reply", resp.payload())
-                    .map_err(|e| ClientError::Protocol(e.to_string()));
+            if let Some(resp) = pending.receive().map_err(ipc("control receive"))?
+                && let Some(reply) = mine(resp.payload())?
+            {
+                return Ok(reply);
             }
             if last_check.elapsed() >= Duration::from_millis(50) {
                 last_check = Instant::now();
@@ -594,9 +617,10 @@ impl ControlClient {
                     || self.service.dynamic_config().number_of_servers() == 0
                 {
                     // a reply may have landed just before the server left
-                    if let Some(resp) = pending.receive().map_err(ipc("control receive"))? {
-                        return wire::decode("control reply", resp.payload())
-                            .map_err(|e| ClientError::Protocol(e.to_string()));
+                    while let Some(resp) = pending.receive().map_err(ipc("control receive"))? {
+                        if let Some(reply) = mine(resp.payload())? {
+                            return Ok(reply);
+                        }
                     }
                     return Err(ClientError::ServerVanished {
                         instance: self.instance.clone(),

@@ -23,9 +23,9 @@ use iceoryx2::prelude::*;
 use rulesim_schemas::EpisodeResult;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::wire::{
-    self, Action, AgentHeader, AgentState, ControlReply, ControlRequest, EpisodeEnd, EpisodeHeader,
-    EpisodeRequest, FLAG_CHANGING, MAX_AGENTS, ServerStatus, SessionAck, SessionMsg, Snapshot,
-    WIRE_SCHEMA_VERSION, WaitMode,
+    self, Action, AgentHeader, AgentState, ControlEnvelope, ControlReply, ControlReplyEnvelope,
+    ControlRequest, EpisodeEnd, EpisodeHeader, EpisodeRequest, FLAG_CHANGING, MAX_AGENTS,
+    ServerStatus, SessionAck, SessionMsg, Snapshot, WIRE_SCHEMA_VERSION, WaitMode,
 };
 use rulesim_world::episode::PlanError;
 use rulesim_world::{Planner, World};
@@ -353,16 +353,18 @@ impl SimServer {
     }
 
     fn handle_control(&mut self, req: ControlRequestPort) {
-        let reply = match wire::decode::<ControlRequest>("control", req.payload()) {
+        let reply = match decode_control(&req) {
             Err(e) => ControlReply::Refused(e.to_string()),
-            Ok(ControlRequest::Status) => ControlReply::Status(self.status(None)),
-            Ok(ControlRequest::Shutdown) => {
-                self.shutdown = true;
-                ControlReply::ShuttingDown
-            }
-            Ok(ControlRequest::StartEpisode(r)) => match self.episode(&r) {
-                Ok(result) => ControlReply::Episode(result),
-                Err(msg) => ControlReply::Refused(msg),
+            Ok(env) => match env.request {
+                ControlRequest::Status => ControlReply::Status(self.status(None)),
+                ControlRequest::Shutdown => {
+                    self.shutdown = true;
+                    ControlReply::ShuttingDown
+                }
+                ControlRequest::StartEpisode(r) => match self.episode(&r) {
+                    Ok(result) => ControlReply::Episode(result),
+                    Err(msg) => ControlReply::Refused(msg),
+                },
             },
         };
         reply_to(&req, &reply);
@@ -615,7 +617,7 @@ impl SimServer {
     /// Returns true if the server must stop.
     fn poll_control_busy(&mut self, episode_id: u64, tick: u64) -> bool {
         while let Ok(Some(req)) = self.control.receive() {
-            let reply = match wire::decode::<ControlRequest>("control", req.payload()) {
+            let reply = match decode_control(&req).map(|e| e.request) {
                 Err(e) => ControlReply::Refused(e.to_string()),
                 Ok(ControlRequest::Status) => {
                     ControlReply::Status(self.status(Some((episode_id, tick))))
@@ -640,8 +642,17 @@ impl SimServer {
     }
 }
 
+fn decode_control(req: &ControlRequestPort) -> Result<ControlEnvelope, wire::DecodeError> {
+    wire::decode::<ControlEnvelope>("control", req.payload())
+}
+
+/// Replies to a control request, echoing its id (0 if it did not decode).
 fn reply_to(req: &ControlRequestPort, reply: &ControlReply) {
-    let bytes = wire::encode(reply);
+    let request_id = decode_control(req).map_or(0, |e| e.request_id);
+    let bytes = wire::encode(&ControlReplyEnvelope {
+        request_id,
+        reply: reply.clone(),
+    });
     let sent = req
         .loan_slice_uninit(bytes.len())
         .map_err(|e| format!("{e:?}"))
