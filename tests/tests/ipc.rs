@@ -504,4 +504,27 @@ fn the_python_planner_completes_episodes_like_the_rust_one() {
     let st = p.expect_exit(Duration::from_secs(10));
     assert!(st.success(), "{}", p.stderr());
     assert!(p.stderr().contains("2 episodes"), "{}", p.stderr());
+
+    // a vanished server makes the Python planner exit with an error too
+    let mut server = serve(&ipc, inst, &[]);
+    let mut p = ipc.spawn_program(
+        "py-planner-2",
+        &py,
+        &[
+            "client-sdk/python/examples/idm_planner.py",
+            "--instance",
+            inst,
+        ],
+    );
+    let r = episode(
+        &ipc,
+        "ep3",
+        inst,
+        &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
+    );
+    assert_eq!(r["planner"], "idm");
+    server.kill();
+    let st = p.expect_exit(Duration::from_secs(20));
+    assert!(!st.success());
+    assert!(p.stderr().contains("vanished"), "{}", p.stderr());
 }
