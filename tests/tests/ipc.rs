@@ -528,3 +528,28 @@ fn the_python_planner_completes_episodes_like_the_rust_one() {
     assert!(!st.success());
     assert!(p.stderr().contains("vanished"), "{}", p.stderr());
 }
+
+#[test]
+fn a_planner_rides_out_a_server_restart_within_its_timeout() {
+    let ipc = Ipc::new("ipc_restart");
+    let inst = "restart";
+    let mut server = serve(&ipc, inst, &[]);
+    let mut p = plan(
+        &ipc,
+        "plan",
+        inst,
+        &["--planner", "idm", "--server-timeout-ms", "20000"],
+    );
+    let r = episode(&ipc, "ep1", inst, &["--scenario", ZIPPER]);
+    server.kill();
+    // the planner still holds the session and step services: the new server opens them
+    let mut server = serve(&ipc, inst, &[]);
+    let r2 = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r2, r);
+    shutdown(&ipc, inst, &mut server);
+    assert!(
+        p.expect_exit(Duration::from_secs(10)).success(),
+        "{}",
+        p.stderr()
+    );
+}

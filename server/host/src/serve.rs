@@ -217,12 +217,14 @@ impl SimServer {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(ipc("creating the control server"))?;
+        // open_or_create: a planner of a crashed server may still hold these services while
+        // it waits out its server timeout; it then simply serves the new server
         let session_service = node
             .service_builder(&service_name(&wire::service::session(inst))?)
             .request_response::<[u8], [u8]>()
             .max_servers(1)
             .max_clients(1)
-            .create()
+            .open_or_create()
             .map_err(ipc("creating the session service"))?;
         let session = session_service
             .client_builder()
@@ -236,7 +238,7 @@ impl SimServer {
             .max_servers(1)
             .max_clients(1)
             .max_active_requests_per_client(4)
-            .create()
+            .open_or_create()
             .map_err(ipc("creating the step service"))?;
         let step = step_service
             .client_builder()
@@ -245,7 +247,7 @@ impl SimServer {
         let snap_ev = node
             .service_builder(&service_name(&wire::service::snapshot_ready(inst))?)
             .event()
-            .create()
+            .open_or_create()
             .map_err(ipc("creating the snapshot event"))?;
         let snapshot_notifier = snap_ev
             .notifier_builder()
@@ -254,7 +256,7 @@ impl SimServer {
         let act_ev = node
             .service_builder(&service_name(&wire::service::action_ready(inst))?)
             .event()
-            .create()
+            .open_or_create()
             .map_err(ipc("creating the action event"))?;
         let action_listener = act_ev
             .listener_builder()
