@@ -349,8 +349,8 @@ pub struct EpisodeRequest {
     pub scenario: String,
     /// Episode seed.
     pub seed: u64,
-    /// The ego agent; `None` = the scenario's. Must equal the scenario's for now (recordings
-    /// store the scenario text, so another ego would not replay).
+    /// The ego agent; `None` = the scenario's. Another agent (which must enter at tick 0)
+    /// becomes the ego as if the scenario file said `ego = N`; the recording carries that text.
     pub ego: Option<u32>,
     /// Per-step planner timeout (ms); `None` = the server's default.
     pub step_timeout_ms: Option<u32>,

@@ -553,3 +553,54 @@ fn a_planner_rides_out_a_server_restart_within_its_timeout() {
         p.stderr()
     );
 }
+
+#[test]
+fn another_ego_can_be_chosen_and_its_recording_replays() {
+    let ipc = Ipc::new("ipc_ego");
+    let inst = "ego";
+    let mut server = serve(&ipc, inst, &[]);
+    let _p = plan(&ipc, "plan", inst, &["--planner", "idm"]);
+    let usual = episode(&ipc, "ep7", inst, &["--scenario", ZIPPER]);
+    assert_eq!(usual["ego"], 7);
+    let rec = ipc.dir.join("ego1.rsrec");
+    let r = episode(
+        &ipc,
+        "ep1",
+        inst,
+        &[
+            "--scenario",
+            ZIPPER,
+            "--ego",
+            "1",
+            "--record",
+            rec.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(r["ego"], 1);
+    assert_ne!(r["final_digest"], usual["final_digest"]);
+    let rep = ipc
+        .run("replay", &["replay", rec.to_str().unwrap(), "--json"], T)
+        .json();
+    assert_eq!(rep["final_digest"], r["final_digest"]);
+    // an ego that is not an agent: the scenario's own check, with its position
+    let o = ipc.run(
+        "ep70",
+        &[
+            "episode",
+            "--instance",
+            inst,
+            "--scenario",
+            ZIPPER,
+            "--ego",
+            "70",
+        ],
+        T,
+    );
+    assert!(!o.status.success());
+    assert!(
+        o.stderr.contains("(ego 70):7:7") && o.stderr.contains("ego = 70 is not among"),
+        "{}",
+        o.stderr
+    );
+    shutdown(&ipc, inst, &mut server);
+}

@@ -46,6 +46,25 @@ pub struct Loaded {
 }
 
 impl Loaded {
+    /// The same scenario with another ego: the value of `ego = N` is replaced in the scenario
+    /// text (at its span, nothing else changes) and the text is checked again, so a recording,
+    /// which carries the text, replays the episode of the chosen ego. Messages then name the
+    /// scenario as "PATH (ego N)".
+    pub fn with_ego(self, ego: u32) -> Result<Loaded, LoadError> {
+        if *self.scenario.ego.get_ref() == ego {
+            return Ok(self);
+        }
+        let mut text = self.scenario_src.text.clone();
+        text.replace_range(self.scenario.ego.span(), &ego.to_string());
+        let scenario_src = SourceText::new(format!("{} (ego {ego})", self.scenario_src.name), text);
+        let scenario = ScenarioFile::parse(&scenario_src)?;
+        Ok(Loaded {
+            scenario_src,
+            scenario,
+            ..self
+        })
+    }
+
     /// Builds a fresh episode with a seed.
     pub fn episode(&self, seed: u64, params: SimParams) -> Result<Episode, BuildError> {
         build_episode_on(self.road.clone(), &self.scenario, seed, params).map_err(|e| {

@@ -437,16 +437,11 @@ impl SimServer {
     fn episode(&mut self, r: &EpisodeRequest) -> Result<EpisodeResult, String> {
         let inst = self.opts.instance.clone();
         let _span = tracing::info_span!("episode", scenario = %r.scenario, seed = r.seed).entered();
-        let loaded = load_scenario(Path::new(&r.scenario)).map_err(|e| e.to_string())?;
-        let scenario_ego = *loaded.scenario.ego.get_ref();
-        if let Some(ego) = r.ego
-            && ego != scenario_ego
-        {
-            return Err(format!(
-                "ego {ego} requested but the scenario's ego is {scenario_ego}; choosing another ego \
-                 needs it in the recording format and is not supported yet"
-            ));
+        let mut loaded = load_scenario(Path::new(&r.scenario)).map_err(|e| e.to_string())?;
+        if let Some(ego) = r.ego {
+            loaded = loaded.with_ego(ego).map_err(|e| e.to_string())?;
         }
+        let scenario_ego = *loaded.scenario.ego.get_ref();
         let params = SimParams::default();
         let probe = loaded.episode(r.seed, params).map_err(|e| e.to_string())?;
         let attach = r.attach_timeout_ms.map_or(self.opts.attach_timeout, |ms| {

@@ -59,6 +59,7 @@ pub fn episode(
     instance: &str,
     scenario: &Path,
     seed: u64,
+    ego: Option<u32>,
     record: Option<&Path>,
     step_timeout_ms: Option<u32>,
     attach_timeout_ms: Option<u32>,
@@ -70,7 +71,7 @@ pub fn episode(
     let req = EpisodeRequest {
         scenario: absolute(scenario)?.display().to_string(),
         seed,
-        ego: None,
+        ego,
         step_timeout_ms,
         attach_timeout_ms,
         record: record

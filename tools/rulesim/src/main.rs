@@ -109,6 +109,9 @@ enum Command {
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Another agent of the scenario as the ego (it must enter at tick 0).
+        #[arg(long)]
+        ego: Option<u32>,
         /// The server writes a recording here.
         #[arg(long)]
         record: Option<PathBuf>,
@@ -273,6 +276,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             instance,
             scenario,
             seed,
+            ego,
             record,
             step_timeout_ms,
             attach_timeout_ms,
@@ -282,6 +286,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             &instance,
             &scenario,
             seed,
+            ego,
             record.as_deref(),
             step_timeout_ms,
             attach_timeout_ms,
