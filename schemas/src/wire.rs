@@ -352,6 +352,9 @@ pub struct EpisodeRequest {
     /// The ego agent; `None` = the scenario's. Another agent (which must enter at tick 0)
     /// becomes the ego as if the scenario file said `ego = N`; the recording carries that text.
     pub ego: Option<u32>,
+    /// Episode time limit (s); `None` = the scenario's (as if the file said
+    /// `time_limit_s = T`; the recording carries that text).
+    pub time_limit_s: Option<f64>,
     /// Per-step planner timeout (ms); `None` = the server's default.
     pub step_timeout_ms: Option<u32>,
     /// How long to wait for a planner to attach (ms); `None` = the server's default.

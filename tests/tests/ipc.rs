@@ -582,6 +582,30 @@ fn another_ego_can_be_chosen_and_its_recording_replays() {
         .run("replay", &["replay", rec.to_str().unwrap(), "--json"], T)
         .json();
     assert_eq!(rep["final_digest"], r["final_digest"]);
+    // a shorter time limit (the bundled scenario has none: the key is added) also replays
+    let rec5 = ipc.dir.join("short.rsrec");
+    let r = episode(
+        &ipc,
+        "ep-short",
+        inst,
+        &[
+            "--scenario",
+            ZIPPER,
+            "--time-limit-s",
+            "5",
+            "--record",
+            rec5.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(
+        (r["outcome"].as_str(), r["steps"].as_u64()),
+        (Some("timeout"), Some(25))
+    );
+    let rep = ipc
+        .run("replay5", &["replay", rec5.to_str().unwrap(), "--json"], T)
+        .json();
+    assert_eq!(rep["final_digest"], r["final_digest"]);
+    assert_eq!(rep["outcome"], "timeout");
     // an ego that is not an agent: the scenario's own check, with its position
     let o = ipc.run(
         "ep70",

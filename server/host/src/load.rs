@@ -65,6 +65,43 @@ impl Loaded {
         })
     }
 
+    /// The same scenario with another time limit (s): `time_limit_s` is replaced at its span,
+    /// or added as a top-level key after the `ego` line, and the text is checked again (as
+    /// [`Loaded::with_ego`], so recordings replay). Messages then name the scenario as
+    /// "PATH (time limit Ts)".
+    pub fn with_time_limit(self, secs: f64) -> Result<Loaded, LoadError> {
+        if !(secs.is_finite() && secs > 0.0) {
+            return Err(LoadError::Located(format!(
+                "{}: time limit {secs} s requested, expected a finite number > 0",
+                self.scenario_src.name
+            )));
+        }
+        let mut text = self.scenario_src.text.clone();
+        let value = format!("{secs:?}");
+        match &self.scenario.time_limit_s {
+            Some(t) => text.replace_range(t.span(), &value),
+            None => {
+                let after_ego = self.scenario.ego.span().end;
+                match text[after_ego..].find('\n') {
+                    Some(nl) => {
+                        text.insert_str(after_ego + nl + 1, &format!("time_limit_s = {value}\n"))
+                    }
+                    None => text.push_str(&format!("\ntime_limit_s = {value}\n")),
+                }
+            }
+        }
+        let scenario_src = SourceText::new(
+            format!("{} (time limit {value}s)", self.scenario_src.name),
+            text,
+        );
+        let scenario = ScenarioFile::parse(&scenario_src)?;
+        Ok(Loaded {
+            scenario_src,
+            scenario,
+            ..self
+        })
+    }
+
     /// Builds a fresh episode with a seed.
     pub fn episode(&self, seed: u64, params: SimParams) -> Result<Episode, BuildError> {
         build_episode_on(self.road.clone(), &self.scenario, seed, params).map_err(|e| {
@@ -131,5 +168,41 @@ pub fn resolve_map(scenario_path: &Path, map: &str) -> PathBuf {
         m.to_path_buf()
     } else {
         scenario_path.parent().unwrap_or(Path::new(".")).join(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn zipper() -> Loaded {
+        let p =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/hand/hand_03_zipper.toml");
+        load_scenario(&p).expect("bundled scenario loads")
+    }
+
+    #[test]
+    fn ego_and_time_limit_overrides_rewrite_only_their_value() {
+        let base = zipper();
+        let n_lines = base.scenario_src.text.lines().count();
+        // no time_limit_s key in the file: it is added after the ego line
+        let l = base.with_time_limit(12.5).unwrap();
+        assert_eq!(l.scenario.time_limit(), 12.5);
+        assert_eq!(l.scenario_src.text.lines().count(), n_lines + 1);
+        // now the key exists: replaced at its span
+        let l = l.with_time_limit(7.0).unwrap();
+        assert_eq!(l.scenario.time_limit(), 7.0);
+        assert_eq!(l.scenario_src.text.lines().count(), n_lines + 1);
+        let l = l.with_ego(3).unwrap();
+        assert_eq!(*l.scenario.ego.get_ref(), 3);
+        assert!(
+            l.scenario_src
+                .name
+                .ends_with("(time limit 12.5s) (time limit 7.0s) (ego 3)")
+        );
+        let e = zipper().with_ego(99).err().unwrap().to_string();
+        assert!(e.contains("(ego 99):7:7") && e.contains("ego = 99"), "{e}");
+        assert!(zipper().with_time_limit(f64::NAN).is_err());
+        assert!(zipper().with_time_limit(-1.0).is_err());
     }
 }

@@ -441,6 +441,9 @@ impl SimServer {
         if let Some(ego) = r.ego {
             loaded = loaded.with_ego(ego).map_err(|e| e.to_string())?;
         }
+        if let Some(secs) = r.time_limit_s {
+            loaded = loaded.with_time_limit(secs).map_err(|e| e.to_string())?;
+        }
         let scenario_ego = *loaded.scenario.ego.get_ref();
         let params = SimParams::default();
         let probe = loaded.episode(r.seed, params).map_err(|e| e.to_string())?;

@@ -60,6 +60,7 @@ pub fn episode(
     scenario: &Path,
     seed: u64,
     ego: Option<u32>,
+    time_limit_s: Option<f64>,
     record: Option<&Path>,
     step_timeout_ms: Option<u32>,
     attach_timeout_ms: Option<u32>,
@@ -72,6 +73,7 @@ pub fn episode(
         scenario: absolute(scenario)?.display().to_string(),
         seed,
         ego,
+        time_limit_s,
         step_timeout_ms,
         attach_timeout_ms,
         record: record

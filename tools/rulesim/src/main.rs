@@ -112,6 +112,9 @@ enum Command {
         /// Another agent of the scenario as the ego (it must enter at tick 0).
         #[arg(long)]
         ego: Option<u32>,
+        /// Episode time limit in seconds (default: the scenario's).
+        #[arg(long)]
+        time_limit_s: Option<f64>,
         /// The server writes a recording here.
         #[arg(long)]
         record: Option<PathBuf>,
@@ -277,6 +280,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             scenario,
             seed,
             ego,
+            time_limit_s,
             record,
             step_timeout_ms,
             attach_timeout_ms,
@@ -287,6 +291,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             &scenario,
             seed,
             ego,
+            time_limit_s,
             record.as_deref(),
             step_timeout_ms,
             attach_timeout_ms,

@@ -100,6 +100,7 @@ fn request(scenario: &Path, seed: u64, record: Option<&Path>) -> EpisodeRequest 
         scenario: scenario.display().to_string(),
         seed,
         ego: None,
+        time_limit_s: None,
         step_timeout_ms: None,
         attach_timeout_ms: None,
         record: record.map(|p| p.display().to_string()),
