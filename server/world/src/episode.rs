@@ -65,6 +65,8 @@ pub trait Planner {
     fn iterations_per_decision(&self) -> Option<u32> {
         None
     }
+    /// Sees the episode after each step (its evaluators included), before the next decision.
+    fn observe(&mut self, _episode: &Episode) {}
 }
 
 /// Keeps the current speed in the current lane (macro action `keep_0`).
@@ -367,7 +369,10 @@ impl Episode {
                 }
             };
             match self.step(&action) {
-                Ok(report) => on_step(tick, &action, &report, self),
+                Ok(report) => {
+                    on_step(tick, &action, &report, self);
+                    planner.observe(self);
+                }
                 Err(e) => self.abort(format!("tick {tick}: {e}")),
             }
         }

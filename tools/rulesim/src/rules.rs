@@ -5,30 +5,18 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use rulesim_schemas::SourceText;
 use rulesim_world::RuleBook;
 
 use crate::out;
 
-/// Name shown for the bundled rule set.
-pub const BUNDLED_NAME: &str = "<bundled scenarios/rules/merge.toml>";
-/// The bundled merge rules (zipper, safe distance, collision).
-pub const BUNDLED_TEXT: &str = include_str!("../../../scenarios/rules/merge.toml");
-
 /// Loads a rule set file.
 pub fn load(path: &Path) -> Result<Arc<RuleBook>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read rule set {}", path.display()))?;
-    let src = SourceText::new(path.display().to_string(), text);
-    Ok(Arc::new(RuleBook::load(&src)?))
+    Ok(rulesim_server::load_rules(path)?)
 }
 
 /// The bundled merge rules.
 pub fn bundled() -> Result<Arc<RuleBook>> {
-    let src = SourceText::new(BUNDLED_NAME, BUNDLED_TEXT);
-    Ok(Arc::new(
-        RuleBook::load(&src).context("the bundled rule set does not load")?,
-    ))
+    rulesim_server::bundled_rules().context("the bundled rule set does not load")
 }
 
 /// The rules `rulesim run` uses: `--no-rules` none, `--rules FILE` that file, else the

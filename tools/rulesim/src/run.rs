@@ -1,20 +1,27 @@
-//! `rulesim run`: one episode in-process, optionally recorded.
+//! `rulesim run`: episodes of a scenario file or folder, with the LTL evaluators of a rule set,
+//! optionally recorded.
+//!
+//! Default mode: a server (`rulesim serve`) and a planner process (`rulesim plan`) are spawned
+//! from this binary on a fresh instance and the episodes go over iceoryx2. `--in-process`
+//! runs the same runner (`rulesim-server`) with an in-process planner. `--planner mobil` (it
+//! drives through the world model's raw controls), `--planner script:PATH` (a script that runs
+//! out must abort the episode with its reason) and `--trace-csv` (the states live in the
+//! server process) always run in-process. Both modes print the same JSON.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{Context, Result};
-use rulesim_schemas::recording::{
-    EndRecord, Frame, RecordingHeader, RulesSource, SimParams, TickRecord,
-};
-use rulesim_schemas::result::digest_hex;
+use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{ActionScript, EpisodeResult, Outcome, SourceText};
+use rulesim_server::{Loaded, TRACE_HEADER, load_scenario, run_episode};
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner, ScriptPlanner};
-use rulesim_world::{Episode, Planner, RuleBook, World};
+use rulesim_world::{Planner, RuleBook};
 
-use crate::load::{Loaded, load_scenario};
-use crate::record::RecordingWriter;
+use crate::control::{Pair, request_episode};
 use crate::{MctsArgs, PlannerArg, PlannerKind, out};
 
 /// Builds an in-process planner for an episode of `loaded` (a script is read and checked
@@ -30,24 +37,23 @@ pub fn planner(
         PlannerArg::Builtin(PlannerKind::Idm) => Box::new(IdmPlanner),
         PlannerArg::Builtin(PlannerKind::Constant) => Box::new(ConstantPlanner),
         PlannerArg::Builtin(PlannerKind::Mobil) => Box::new(MobilPlanner::default()),
-        PlannerArg::Script(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read action script {}", path.display()))?;
-            let script = ActionScript::parse(&SourceText::new(path.display().to_string(), text))?;
-            Box::new(ScriptPlanner::new(
-                format!("script:{}", path.display()),
-                script.actions,
-            ))
-        }
+        PlannerArg::Script(path) => Box::new(script_planner(path)?),
     })
 }
 
-/// The MCTS planner of the command-line options.
-pub fn mcts_planner(
-    mcts: &MctsArgs,
-    loaded: &Loaded,
-    rules: Option<&Arc<RuleBook>>,
-) -> Result<rulesim_mcts::MctsPlanner> {
+/// The scripted ego of an action script file.
+pub fn script_planner(path: &Path) -> Result<ScriptPlanner> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read action script {}", path.display()))?;
+    let script = ActionScript::parse(&SourceText::new(path.display().to_string(), text))?;
+    Ok(ScriptPlanner::new(
+        format!("script:{}", path.display()),
+        script.actions,
+    ))
+}
+
+/// The MCTS configuration of the command-line options.
+pub fn mcts_config(mcts: &MctsArgs) -> Result<rulesim_mcts::MctsConfig> {
     let text = match &mcts.mcts_config {
         Some(p) => Some((
             p.display().to_string(),
@@ -60,10 +66,19 @@ pub fn mcts_planner(
     if let Some(n) = mcts.iterations {
         sets.push(format!("iterations={n}"));
     }
-    let cfg = rulesim_mcts::MctsConfig::load(
+    Ok(rulesim_mcts::MctsConfig::load(
         text.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
         &sets,
-    )?;
+    )?)
+}
+
+/// The MCTS planner of the command-line options for an episode of `loaded`.
+pub fn mcts_planner(
+    mcts: &MctsArgs,
+    loaded: &Loaded,
+    rules: Option<&Arc<RuleBook>>,
+) -> Result<rulesim_mcts::MctsPlanner> {
+    let cfg = mcts_config(mcts)?;
     let goal = loaded.episode(0, SimParams::default())?.goal().clone();
     Ok(rulesim_mcts::MctsPlanner::new(
         cfg,
@@ -73,30 +88,49 @@ pub fn mcts_planner(
     )?)
 }
 
-/// Measures the wall time of every decision of the planner it wraps (the clock is read here,
-/// in the binary, never in the planner).
-struct Timed<'a> {
-    inner: &'a mut dyn Planner,
-    ms: Vec<f64>,
+/// The planner process's arguments, for planners that exist over the wire.
+fn wire_args(arg: &PlannerArg, mcts: &MctsArgs) -> Result<Option<Vec<String>>> {
+    Ok(match arg {
+        PlannerArg::Builtin(PlannerKind::Idm) => Some(vec!["--planner".into(), "idm".into()]),
+        PlannerArg::Builtin(PlannerKind::Constant) => {
+            Some(vec!["--planner".into(), "constant".into()])
+        }
+        PlannerArg::Builtin(PlannerKind::Mobil) => None,
+        // a script may run out, which a planner process cannot report over the wire
+        PlannerArg::Script(_) => None,
+        PlannerArg::Mcts => {
+            mcts_config(mcts)?;
+            let mut v = vec![
+                "--planner".into(),
+                "mcts".into(),
+                "--variant".into(),
+                mcts.variant.name().into(),
+            ];
+            if let Some(n) = mcts.iterations {
+                v.extend(["--iterations".into(), n.to_string()]);
+            }
+            if let Some(c) = &mcts.mcts_config {
+                let abs = std::path::absolute(c)
+                    .with_context(|| format!("cannot resolve {}", c.display()))?;
+                v.extend(["--config".into(), abs.display().to_string()]);
+            }
+            for s in &mcts.sets {
+                v.extend(["--set".into(), s.clone()]);
+            }
+            Some(v)
+        }
+    })
 }
 
-impl Planner for Timed<'_> {
-    fn name(&self) -> String {
-        self.inner.name()
-    }
-    fn decide(
-        &mut self,
-        w: &World,
-        seed: u64,
-    ) -> Result<rulesim_schemas::EgoAction, rulesim_world::episode::PlanError> {
-        let t0 = std::time::Instant::now();
-        let r = self.inner.decide(w, seed);
-        self.ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        r
-    }
-    fn iterations_per_decision(&self) -> Option<u32> {
-        self.inner.iterations_per_decision()
-    }
+/// How long `rulesim run` waits for one episode over IPC.
+const EPISODE_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// The rule set choice of the command line, as loaded here and as sent to a server.
+pub struct RulesChoice {
+    /// The loaded rules (`None` with `--no-rules`).
+    pub book: Option<Arc<RuleBook>>,
+    /// `--rules FILE`, if given.
+    pub path: Option<std::path::PathBuf>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -105,11 +139,17 @@ pub fn command(
     seed: u64,
     kind: &PlannerArg,
     mcts: &MctsArgs,
-    rules: Option<Arc<RuleBook>>,
+    rules: RulesChoice,
     record: Option<&Path>,
     trace_csv: Option<&Path>,
     json: bool,
+    in_process: bool,
 ) -> Result<()> {
+    let wire = if in_process || trace_csv.is_some() {
+        None
+    } else {
+        wire_args(kind, mcts)?
+    };
     if scenario.is_dir() {
         if trace_csv.is_some() {
             anyhow::bail!(
@@ -117,23 +157,41 @@ pub fn command(
                 scenario.display()
             );
         }
-        return command_dir(scenario, seed, kind, mcts, rules, record, json);
+        return command_dir(scenario, seed, kind, mcts, &rules, wire, record, json);
     }
     let _span = tracing::info_span!("run", scenario = %scenario.display(), seed).entered();
     let loaded = load_scenario(scenario)?;
-    let mut p = planner(kind, mcts, &loaded, rules.as_ref())?;
-    let mut trace = trace_csv.map(|_| String::from(TRACE_HEADER));
-    let result = run_episode(
-        &loaded,
-        seed,
-        p.as_mut(),
-        rules.as_ref(),
-        record,
-        trace.as_mut(),
-    )?;
-    if let (Some(path), Some(csv)) = (trace_csv, trace) {
-        std::fs::write(path, csv).with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    let result = match wire {
+        Some(args) => {
+            // the same checks as in-process before any process is spawned
+            check_episode(&loaded, seed, &rules)?;
+            let pair = Pair::spawn(&args)?;
+            let r = request_episode(
+                &pair.client,
+                &request(scenario, seed, record, &rules)?,
+                EPISODE_TIMEOUT,
+            )?;
+            pair.close()?;
+            r
+        }
+        None => {
+            let mut p = planner(kind, mcts, &loaded, rules.book.as_ref())?;
+            let mut trace = trace_csv.map(|_| String::from(TRACE_HEADER));
+            let r = run_episode(
+                &loaded,
+                seed,
+                p.as_mut(),
+                rules.book.as_ref(),
+                record,
+                trace.as_mut(),
+            )?;
+            if let (Some(path), Some(csv)) = (trace_csv, trace) {
+                std::fs::write(path, csv)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            r
+        }
+    };
     if json {
         out(&serde_json::to_string(&result)?)?;
     } else {
@@ -142,15 +200,60 @@ pub fn command(
     Ok(())
 }
 
+/// The checks the server will make, before any process is spawned.
+fn check_episode(loaded: &Loaded, seed: u64, rules: &RulesChoice) -> Result<()> {
+    let e = loaded.episode(seed, SimParams::default())?;
+    if let Some(b) = &rules.book {
+        e.with_rules(b.clone()).with_context(|| {
+            format!(
+                "rule set {} cannot be used on {}",
+                b.source().name,
+                loaded.scenario_src.name
+            )
+        })?;
+    }
+    Ok(())
+}
+
+fn request(
+    scenario: &Path,
+    seed: u64,
+    record: Option<&Path>,
+    rules: &RulesChoice,
+) -> Result<EpisodeRequest> {
+    let rules_path = match &rules.path {
+        Some(p) => Some(
+            std::path::absolute(p)
+                .with_context(|| format!("cannot resolve {}", p.display()))?
+                .display()
+                .to_string(),
+        ),
+        None => None,
+    };
+    Ok(EpisodeRequest {
+        scenario: scenario.display().to_string(),
+        seed,
+        ego: None,
+        time_limit_s: None,
+        step_timeout_ms: None,
+        attach_timeout_ms: None,
+        record: record.map(|p| p.display().to_string()),
+        rules: rules_path,
+        no_rules: rules.book.is_none(),
+    })
+}
+
 /// Runs every `*.toml` scenario of a folder (sorted by file name); with `--record DIR` each
 /// recording goes to `DIR/<scenario file stem>.rsrec`. Prints one result per scenario and,
 /// without `--json`, a closing tally.
+#[allow(clippy::too_many_arguments)]
 fn command_dir(
     dir: &Path,
     seed: u64,
     kind: &PlannerArg,
     mcts: &MctsArgs,
-    rules: Option<Arc<RuleBook>>,
+    rules: &RulesChoice,
+    wire: Option<Vec<String>>,
     record: Option<&Path>,
     json: bool,
 ) -> Result<()> {
@@ -163,7 +266,8 @@ fn command_dir(
     if files.is_empty() {
         anyhow::bail!("{} holds no *.toml scenario files", dir.display());
     }
-    let mut tally: std::collections::BTreeMap<Outcome, usize> = Default::default();
+    let pair = wire.as_deref().map(Pair::spawn).transpose()?;
+    let mut tally: BTreeMap<Outcome, usize> = Default::default();
     let mut others_collisions = 0;
     let mut violated: BTreeMap<String, usize> = BTreeMap::new();
     for f in &files {
@@ -173,15 +277,27 @@ fn command_dir(
             d.join(f.file_stem().unwrap_or_default())
                 .with_extension("rsrec")
         });
-        let mut p = planner(kind, mcts, &loaded, rules.as_ref())?;
-        let r = run_episode(
-            &loaded,
-            seed,
-            p.as_mut(),
-            rules.as_ref(),
-            rec.as_deref(),
-            None,
-        )?;
+        let r: EpisodeResult = match &pair {
+            Some(pair) => {
+                check_episode(&loaded, seed, rules)?;
+                request_episode(
+                    &pair.client,
+                    &request(f, seed, rec.as_deref(), rules)?,
+                    EPISODE_TIMEOUT,
+                )?
+            }
+            None => {
+                let mut p = planner(kind, mcts, &loaded, rules.book.as_ref())?;
+                run_episode(
+                    &loaded,
+                    seed,
+                    p.as_mut(),
+                    rules.book.as_ref(),
+                    rec.as_deref(),
+                    None,
+                )?
+            }
+        };
         *tally.entry(r.outcome).or_default() += 1;
         for (rule, n) in &r.violations {
             *violated.entry(rule.clone()).or_default() += usize::from(*n > 0);
@@ -193,16 +309,20 @@ fn command_dir(
             summary(&r)
         })?;
     }
+    if let Some(pair) = pair {
+        pair.close()?;
+    }
     if !json {
         let parts: Vec<String> = tally.iter().map(|(o, n)| format!("{n} {o}")).collect();
-        let rules_part = if violated.is_empty() {
-            String::new()
-        } else {
-            let v: Vec<String> = violated
-                .iter()
-                .map(|(r, n)| format!("{r} in {n}"))
-                .collect();
-            format!("; rules violated: {}", v.join(", "))
+        let v: Vec<String> = violated
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(r, n)| format!("{r} in {n}"))
+            .collect();
+        let rules_part = match (rules.book.is_some(), v.is_empty()) {
+            (false, _) => String::new(),
+            (true, true) => "; no rule violated".to_string(),
+            (true, false) => format!("; rules violated: {}", v.join(", ")),
         };
         out(&format!(
             "{} scenarios: {}; {others_collisions} collisions among the other vehicles{rules_part}",
@@ -211,168 +331,6 @@ fn command_dir(
         ))?;
     }
     Ok(())
-}
-
-/// Runs one episode, writing the recording frame by frame when asked.
-pub fn run_episode(
-    loaded: &Loaded,
-    seed: u64,
-    planner: &mut dyn Planner,
-    rules: Option<&Arc<RuleBook>>,
-    record: Option<&Path>,
-    mut trace: Option<&mut String>,
-) -> Result<EpisodeResult> {
-    let params = SimParams::default();
-    let mut episode = loaded.episode(seed, params)?;
-    if let Some(book) = rules {
-        episode = episode.with_rules(book.clone()).with_context(|| {
-            format!(
-                "rule set {} cannot be used on {}",
-                book.source().name,
-                loaded.scenario_src.name
-            )
-        })?;
-    }
-    let mut writer = match record {
-        Some(path) => {
-            let mut w = RecordingWriter::create(path)?;
-            w.write(&Frame::Header(RecordingHeader {
-                tool_version: env!("CARGO_PKG_VERSION").to_string(),
-                scenario_path: loaded.scenario_src.name.clone(),
-                scenario_text: loaded.scenario_src.text.clone(),
-                map_path: loaded.map_src.name.clone(),
-                map_text: loaded.map_src.text.clone(),
-                seed,
-                params,
-                planner: planner.name(),
-                initial_digest: episode.world().digest(),
-                rules: rules.map(|b| RulesSource {
-                    path: b.source().name.clone(),
-                    text: b.source().text.clone(),
-                }),
-            }))?;
-            Some(w)
-        }
-        None => None,
-    };
-    if let Some(csv) = trace.as_deref_mut() {
-        trace_rows(episode.world(), csv);
-    }
-    let mut write_error = None;
-    let mut written = 0;
-    let mut timed = Timed {
-        inner: planner,
-        ms: Vec::new(),
-    };
-    episode.run(&mut timed, &mut |tick, action, report, ep| {
-        written += report.violations;
-        if let Some(csv) = trace.as_deref_mut() {
-            trace_rows(ep.world(), csv);
-        }
-        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref()) {
-            let mut res = w.write(&Frame::Tick(TickRecord {
-                tick,
-                action: *action,
-                digest: report.digest,
-            }));
-            // this step's violations follow its tick frame
-            if let (Ok(()), Some(l)) = (&res, ep.ltl())
-                && report.violations > 0
-            {
-                let ev = l.events();
-                res = w.write(&Frame::Violations(
-                    ev[ev.len() - report.violations..].to_vec(),
-                ));
-            }
-            if let Err(e) = res {
-                write_error = Some(e);
-            }
-        }
-    });
-    if let Some(e) = write_error {
-        return Err(
-            e.context("the recording could not be written; the episode result is not reported")
-        );
-    }
-    let mut result = result_of(loaded, &episode, &timed.name(), record);
-    if !timed.ms.is_empty() {
-        let total: f64 = timed.ms.iter().sum();
-        result.planning_ms_mean = Some(total / timed.ms.len() as f64);
-        result.planning_ms_max = Some(timed.ms.iter().copied().fold(0.0, f64::max));
-        result.iterations_per_s = timed
-            .iterations_per_decision()
-            .filter(|_| total > 0.0)
-            .map(|n| f64::from(n) * timed.ms.len() as f64 / (total / 1e3));
-    }
-    if let Some(mut w) = writer {
-        // final transits of an episode that ended outside a step (an abort)
-        if let Some(l) = episode.ltl()
-            && l.events().len() > written
-        {
-            w.write(&Frame::Violations(l.events()[written..].to_vec()))?;
-        }
-        w.write(&Frame::End(EndRecord {
-            outcome: result.outcome,
-            reason: result.reason.clone(),
-            steps: result.steps,
-            final_digest: episode.world().digest(),
-        }))?;
-        w.finish().context("closing the recording")?;
-    }
-    Ok(result)
-}
-
-/// The result of a finished episode.
-pub fn result_of(
-    loaded: &Loaded,
-    e: &Episode,
-    planner: &str,
-    record: Option<&Path>,
-) -> EpisodeResult {
-    let w = e.world();
-    let outcome = e.outcome().unwrap_or(Outcome::Aborted);
-    EpisodeResult {
-        scenario: loaded.scenario.name.clone(),
-        ego: w.ego_id(),
-        seed: e.seed(),
-        planner: planner.to_string(),
-        outcome,
-        reason: e.reason().map(str::to_string),
-        steps: w.tick(),
-        sim_time_s: w.time(),
-        collided: outcome == Outcome::Collision,
-        reached_goal: outcome == Outcome::Goal,
-        final_digest: digest_hex(w.digest()),
-        recording: record.map(|p| p.display().to_string()),
-        evaluators: e.evaluators().clone(),
-        rule_set: e.ltl().map(|l| l.book().name().to_string()),
-        violations: e
-            .ltl()
-            .map(|l| {
-                l.book()
-                    .rules()
-                    .iter()
-                    .zip(l.tallies())
-                    .map(|(r, t)| (r.name().to_string(), t.count))
-                    .collect()
-            })
-            .unwrap_or_default(),
-        violation_first_tick: e
-            .ltl()
-            .map(|l| {
-                l.book()
-                    .rules()
-                    .iter()
-                    .zip(l.tallies())
-                    .map(|(r, t)| (r.name().to_string(), t.first_tick))
-                    .collect()
-            })
-            .unwrap_or_default(),
-        violation_events: e.ltl().map(|l| l.events().to_vec()).unwrap_or_default(),
-        planning_ms_mean: None,
-        planning_ms_max: None,
-        iterations_per_s: None,
-    }
 }
 
 /// One human line.
@@ -398,33 +356,11 @@ pub fn summary(r: &EpisodeResult) -> String {
             r.evaluators.others_collisions.len()
         ));
     }
+    if let Some(ms) = r.planning_ms_mean {
+        s.push_str(&format!(", planning {ms:.1} ms/step"));
+    }
     if let Some(p) = &r.recording {
         s.push_str(&format!(", recording {p}"));
     }
     s
-}
-
-/// CSV header of `--trace-csv`.
-pub const TRACE_HEADER: &str = "tick,id,ego,x,y,theta,v,accel,steer,corridor,changing\n";
-
-/// Appends every active vehicle's state as CSV rows.
-pub fn trace_rows(w: &World, csv: &mut String) {
-    use std::fmt::Write as _;
-    for v in w.vehicles() {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{:.4},{:.4},{:.5},{:.4},{:.4},{:.5},{},{}",
-            w.tick(),
-            v.id,
-            u8::from(v.id == w.ego_id()),
-            v.state.x,
-            v.state.y,
-            v.state.theta,
-            v.state.v,
-            v.last_accel,
-            v.last_steer,
-            v.corridor,
-            u8::from(v.changing)
-        );
-    }
 }

@@ -1,0 +1,259 @@
+//! The episode runner shared by the server and `rulesim run --in-process`: builds an episode
+//! (with the LTL evaluators of a rule set), drives it with a [`Planner`] to its end, writes the
+//! recording frame by frame (each tick's violations after its tick frame) and returns the
+//! [`EpisodeResult`] with violations and planning-time statistics (wall time around each
+//! decision: this crate may read the clock, the world and the planners may not).
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rulesim_schemas::recording::{
+    EndRecord, Frame, RecordingHeader, RulesSource, SimParams, TickRecord,
+};
+use rulesim_schemas::result::digest_hex;
+use rulesim_schemas::{EgoAction, EpisodeResult, Outcome};
+use rulesim_world::episode::PlanError;
+use rulesim_world::ltl::RoadMismatch;
+use rulesim_world::{Episode, Planner, RuleBook, World};
+
+use crate::load::{BuildError, Loaded};
+use crate::record::{RecordError, RecordingWriter};
+
+/// Why an episode could not be run (planner faults are not errors: they abort the episode).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario does not build on its map.
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    /// The rule set reads a label the map cannot provide.
+    #[error("rule set {rules} cannot be used on {scenario}: {source}")]
+    Rules {
+        /// The rule set's name (path).
+        rules: String,
+        /// The scenario's path.
+        scenario: String,
+        /// What is missing.
+        source: RoadMismatch,
+    },
+    /// The recording could not be created or finished.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// A tick frame could not be written.
+    #[error("the recording could not be written; the episode result is not reported: {0}")]
+    RecordingLost(RecordError),
+    /// The end frame could not be written or the file not be synced.
+    #[error("closing the recording: {0}")]
+    Closing(RecordError),
+}
+
+/// Measures the wall time of every decision of the planner it wraps.
+struct Timed<'a> {
+    inner: &'a mut dyn Planner,
+    ms: Vec<f64>,
+}
+
+impl Planner for Timed<'_> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn decide(&mut self, w: &World, seed: u64) -> Result<EgoAction, PlanError> {
+        let t0 = Instant::now();
+        let r = self.inner.decide(w, seed);
+        self.ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        r
+    }
+    fn iterations_per_decision(&self) -> Option<u32> {
+        self.inner.iterations_per_decision()
+    }
+    fn observe(&mut self, e: &Episode) {
+        self.inner.observe(e);
+    }
+}
+
+/// Runs one episode, writing the recording frame by frame when asked.
+pub fn run_episode(
+    loaded: &Loaded,
+    seed: u64,
+    planner: &mut dyn Planner,
+    rules: Option<&Arc<RuleBook>>,
+    record: Option<&Path>,
+    mut trace: Option<&mut String>,
+) -> Result<EpisodeResult, RunError> {
+    let params = SimParams::default();
+    let mut episode = loaded.episode(seed, params)?;
+    if let Some(book) = rules {
+        episode = episode
+            .with_rules(book.clone())
+            .map_err(|source| RunError::Rules {
+                rules: book.source().name.clone(),
+                scenario: loaded.scenario_src.name.clone(),
+                source,
+            })?;
+    }
+    let mut writer = match record {
+        Some(path) => {
+            let mut w = RecordingWriter::create(path)?;
+            w.write(&Frame::Header(RecordingHeader {
+                tool_version: env!("CARGO_PKG_VERSION").to_string(),
+                scenario_path: loaded.scenario_src.name.clone(),
+                scenario_text: loaded.scenario_src.text.clone(),
+                map_path: loaded.map_src.name.clone(),
+                map_text: loaded.map_src.text.clone(),
+                seed,
+                params,
+                planner: planner.name(),
+                initial_digest: episode.world().digest(),
+                rules: rules.map(|b| RulesSource {
+                    path: b.source().name.clone(),
+                    text: b.source().text.clone(),
+                }),
+            }))?;
+            Some(w)
+        }
+        None => None,
+    };
+    if let Some(csv) = trace.as_deref_mut() {
+        trace_rows(episode.world(), csv);
+    }
+    let mut write_error = None;
+    let mut written = 0;
+    let mut timed = Timed {
+        inner: planner,
+        ms: Vec::new(),
+    };
+    episode.run(&mut timed, &mut |tick, action, report, ep| {
+        written += report.violations;
+        if let Some(csv) = trace.as_deref_mut() {
+            trace_rows(ep.world(), csv);
+        }
+        if let (Some(w), None) = (writer.as_mut(), write_error.as_ref()) {
+            let mut res = w.write(&Frame::Tick(TickRecord {
+                tick,
+                action: *action,
+                digest: report.digest,
+            }));
+            // this step's violations follow its tick frame
+            if let (Ok(()), Some(l)) = (&res, ep.ltl())
+                && report.violations > 0
+            {
+                let ev = l.events();
+                res = w.write(&Frame::Violations(
+                    ev[ev.len() - report.violations..].to_vec(),
+                ));
+            }
+            if let Err(e) = res {
+                write_error = Some(e);
+            }
+        }
+    });
+    if let Some(e) = write_error {
+        return Err(RunError::RecordingLost(e));
+    }
+    let mut result = result_of(loaded, &episode, &timed.name(), record);
+    if !timed.ms.is_empty() {
+        let total: f64 = timed.ms.iter().sum();
+        result.planning_ms_mean = Some(total / timed.ms.len() as f64);
+        result.planning_ms_max = Some(timed.ms.iter().copied().fold(0.0, f64::max));
+        result.iterations_per_s = timed
+            .iterations_per_decision()
+            .filter(|_| total > 0.0)
+            .map(|n| f64::from(n) * timed.ms.len() as f64 / (total / 1e3));
+    }
+    if let Some(mut w) = writer {
+        // final transits of an episode that ended outside a step (an abort)
+        if let Some(l) = episode.ltl()
+            && l.events().len() > written
+        {
+            w.write(&Frame::Violations(l.events()[written..].to_vec()))
+                .map_err(RunError::Closing)?;
+        }
+        w.write(&Frame::End(EndRecord {
+            outcome: result.outcome,
+            reason: result.reason.clone(),
+            steps: result.steps,
+            final_digest: episode.world().digest(),
+        }))
+        .map_err(RunError::Closing)?;
+        w.finish().map_err(RunError::Closing)?;
+    }
+    Ok(result)
+}
+
+/// The result of a finished episode.
+pub fn result_of(
+    loaded: &Loaded,
+    e: &Episode,
+    planner: &str,
+    record: Option<&Path>,
+) -> EpisodeResult {
+    let w = e.world();
+    let outcome = e.outcome().unwrap_or(Outcome::Aborted);
+    EpisodeResult {
+        scenario: loaded.scenario.name.clone(),
+        ego: w.ego_id(),
+        seed: e.seed(),
+        planner: planner.to_string(),
+        outcome,
+        reason: e.reason().map(str::to_string),
+        steps: w.tick(),
+        sim_time_s: w.time(),
+        collided: outcome == Outcome::Collision,
+        reached_goal: outcome == Outcome::Goal,
+        final_digest: digest_hex(w.digest()),
+        recording: record.map(|p| p.display().to_string()),
+        evaluators: e.evaluators().clone(),
+        rule_set: e.ltl().map(|l| l.book().name().to_string()),
+        violations: e
+            .ltl()
+            .map(|l| {
+                l.book()
+                    .rules()
+                    .iter()
+                    .zip(l.tallies())
+                    .map(|(r, t)| (r.name().to_string(), t.count))
+                    .collect()
+            })
+            .unwrap_or_default(),
+        violation_first_tick: e
+            .ltl()
+            .map(|l| {
+                l.book()
+                    .rules()
+                    .iter()
+                    .zip(l.tallies())
+                    .map(|(r, t)| (r.name().to_string(), t.first_tick))
+                    .collect()
+            })
+            .unwrap_or_default(),
+        violation_events: e.ltl().map(|l| l.events().to_vec()).unwrap_or_default(),
+        planning_ms_mean: None,
+        planning_ms_max: None,
+        iterations_per_s: None,
+    }
+}
+
+/// CSV header of `--trace-csv`.
+pub const TRACE_HEADER: &str = "tick,id,ego,x,y,theta,v,accel,steer,corridor,changing\n";
+
+/// Appends every active vehicle's state as CSV rows.
+pub fn trace_rows(w: &World, csv: &mut String) {
+    use std::fmt::Write as _;
+    for v in w.vehicles() {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{:.4},{:.4},{:.5},{:.4},{:.4},{:.5},{},{}",
+            w.tick(),
+            v.id,
+            u8::from(v.id == w.ego_id()),
+            v.state.x,
+            v.state.y,
+            v.state.theta,
+            v.state.v,
+            v.last_accel,
+            v.last_steer,
+            v.corridor,
+            u8::from(v.changing)
+        );
+    }
+}
