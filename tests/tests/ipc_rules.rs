@@ -1,0 +1,106 @@
+//! Rules and MCTS over IPC: snapshots carry the violation counts, and the MCTS planner process
+//! plays exactly the in-process planner's actions.
+
+use std::time::Duration;
+
+use rulesim_client::{Attachment, ClientOptions, Planner};
+use rulesim_e2e::{Ipc, without_timing};
+use rulesim_schemas::recording::Recording;
+use rulesim_schemas::wire::Snapshot;
+use rulesim_schemas::{EgoAction, MacroAction};
+
+const T: Duration = Duration::from_secs(120);
+
+/// Keeps its lane and speed and remembers what the snapshots said about the rules.
+struct Recorder {
+    seen: Vec<(u64, u32, Vec<u32>)>,
+}
+
+impl Planner for Recorder {
+    fn name(&self) -> String {
+        "recorder".into()
+    }
+    fn act(&mut self, s: &Snapshot) -> EgoAction {
+        let n = s.n_rules as usize;
+        self.seen.push((s.tick, s.n_rules, s.violations[..n].to_vec()));
+        EgoAction::Macro(MacroAction::KeepAccel0)
+    }
+}
+
+#[test]
+fn snapshots_carry_the_violation_counts_so_far() {
+    let ipc = Ipc::new("ipc_rules_counts");
+    let inst = "counts";
+    let mut server = ipc.spawn("serve", &["serve", "--instance", inst]);
+    // this test process is the planner
+    let mut opts = ClientOptions::new(inst);
+    opts.prefix = Some(ipc.prefix.clone());
+    opts.attach_timeout = Duration::from_secs(30);
+    let planner = std::thread::spawn(move || {
+        let mut att = Attachment::attach(&opts).expect("attach");
+        let mut p = Recorder { seen: Vec::new() };
+        att.run_episodes(&mut p, Some(1)).expect("one episode");
+        p.seen
+    });
+    let r = ipc
+        .run(
+            "episode",
+            &[
+                "episode",
+                "--instance",
+                inst,
+                "--scenario",
+                "scenarios/scripted/tailgating.toml",
+                "--attach-timeout-ms",
+                "30000",
+                "--json",
+            ],
+            T,
+        )
+        .result();
+    let seen = planner.join().expect("planner thread");
+    assert_eq!(r["planner"], "recorder");
+    // the ego keeps 10 m/s 3.8 m behind its leader: every state is a safe-distance violation
+    assert!(seen.len() > 20, "{} snapshots", seen.len());
+    for (tick, n, v) in &seen {
+        assert_eq!(*n, 3, "three rules at tick {tick}");
+        assert_eq!(v[1] as u64, *tick, "safe distance violated at ticks 1..={tick}");
+        assert_eq!(v[2], 0, "no collision yet");
+    }
+    let total = r["violations"]["safe_distance"].as_u64().unwrap();
+    assert!(total >= seen.last().unwrap().2[1] as u64);
+    let _ = ipc.run("shutdown", &["shutdown", "--instance", inst], T);
+    assert!(server.expect_exit(T).success(), "{}", server.stderr());
+}
+
+#[test]
+fn mcts_over_ipc_plays_the_in_process_actions() {
+    let ipc = Ipc::new("ipc_rules_mcts");
+    let scenario = "scenarios/hand/hand_03_zipper.toml";
+    let mut results = Vec::new();
+    for (label, mode) in [("ipc", None), ("local", Some("--in-process"))] {
+        let rec = ipc.dir.join(format!("{label}.rsrec"));
+        let rec_s = rec.to_str().unwrap().to_string();
+        let mut args = vec![
+            "run", "--scenario", scenario, "--planner", "mcts", "--variant", "sa-lex-sd-zip",
+            "--iterations", "40", "--seed", "11", "--record", &rec_s, "--json",
+        ];
+        args.extend(mode);
+        let r = ipc.run(label, &args, T).json();
+        assert_eq!(r["planner"], "mcts:sa-lex-sd-zip:40");
+        assert!(r["iterations_per_s"].as_f64().unwrap() > 0.0, "{label}: {r}");
+        let back = Recording::decode(&std::fs::read(&rec).unwrap()).unwrap();
+        let actions: Vec<EgoAction> = back.ticks.iter().map(|t| t.action).collect();
+        results.push((without_timing(r), actions, back.violations));
+    }
+    let (ipc_r, local_r) = (&results[0], &results[1]);
+    assert_eq!(ipc_r.1, local_r.1, "the same action sequence");
+    assert_eq!(ipc_r.2, local_r.2, "the same violation timeline");
+    // the results differ only in the recording path
+    let strip = |v: &serde_json::Value| {
+        let mut v = v.clone();
+        v.as_object_mut().unwrap().remove("recording");
+        v
+    };
+    assert_eq!(strip(&ipc_r.0), strip(&local_r.0));
+}
