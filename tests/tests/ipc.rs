@@ -628,3 +628,33 @@ fn another_ego_can_be_chosen_and_its_recording_replays() {
     );
     shutdown(&ipc, inst, &mut server);
 }
+
+#[test]
+fn a_server_spawned_by_run_does_not_outlive_its_parent() {
+    let ipc = Ipc::new("ipc_orphan");
+    let bin = rulesim_e2e::rulesim_bin();
+    // a parent that starts the server the way `rulesim run` does, then dies
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "'{}' serve --instance orphan --parent-pid $$ >/dev/null 2>&1 & echo $!",
+            bin.display()
+        ))
+        .env("RULESIM_IOX_PREFIX", &ipc.prefix)
+        .current_dir(rulesim_e2e::root())
+        .output()
+        .unwrap();
+    let pid: u32 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap();
+    let gone = |pid: u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map_or(true, |s| s.split_whitespace().nth(2) == Some("Z"))
+    };
+    let start = std::time::Instant::now();
+    while !gone(pid) {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "server {pid} outlived its parent"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

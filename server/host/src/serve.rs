@@ -69,6 +69,10 @@ pub struct ServeOptions {
     pub attach_timeout: Duration,
     /// Timeout for the planner's acknowledgement of a header or an end message.
     pub session_timeout: Duration,
+    /// Stop (as on a shutdown request) once this process's parent is no longer the process
+    /// with this id: for servers that a `rulesim run` spawned, so that they do not outlive it
+    /// if it is killed.
+    pub parent_pid: Option<u32>,
 }
 
 impl ServeOptions {
@@ -81,6 +85,7 @@ impl ServeOptions {
             step_timeout: Duration::from_millis(2000),
             attach_timeout: Duration::from_secs(10),
             session_timeout: Duration::from_secs(5),
+            parent_pid: None,
         }
     }
 }
@@ -326,6 +331,12 @@ impl SimServer {
             if last_cleanup.elapsed() >= Duration::from_millis(500) {
                 self.cleanup_idle();
                 last_cleanup = Instant::now();
+                if let Some(parent) = self.opts.parent_pid
+                    && std::os::unix::process::parent_id() != parent
+                {
+                    tracing::warn!("the parent process {parent} is gone: stopping");
+                    break ServeStop::Shutdown;
+                }
             }
             if let Err(NodeWaitFailure::Interrupt | NodeWaitFailure::TerminationRequest) =
                 self.node.wait(Duration::from_millis(1))

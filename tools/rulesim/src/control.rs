@@ -20,8 +20,10 @@ pub fn serve(
     wait: WaitMode,
     step_timeout_ms: u64,
     attach_timeout_ms: u64,
+    parent_pid: Option<u32>,
 ) -> Result<()> {
     let mut opts = ServeOptions::new(instance);
+    opts.parent_pid = parent_pid;
     opts.wait_mode = wait;
     opts.step_timeout = Duration::from_millis(step_timeout_ms);
     opts.attach_timeout = Duration::from_millis(attach_timeout_ms);
@@ -222,7 +224,11 @@ impl Pair {
             .map(|d| d.subsec_nanos())
             .unwrap_or(0);
         let instance = format!("run-{}-{nanos:08x}", std::process::id());
-        let server = ChildGuard::spawn_self("server", &["serve", "--instance", &instance])?;
+        let me = std::process::id().to_string();
+        let server = ChildGuard::spawn_self(
+            "server",
+            &["serve", "--instance", &instance, "--parent-pid", &me],
+        )?;
         let client = ControlClient::connect(&instance, None, Duration::from_secs(10))
             .context("the spawned server did not come up")?;
         let planner = ChildGuard::spawn_self(

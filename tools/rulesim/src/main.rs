@@ -75,6 +75,9 @@ enum Command {
         /// How long an episode request waits for a planner to attach (ms).
         #[arg(long, default_value_t = 10_000)]
         attach_timeout_ms: u64,
+        /// Stop once the parent process is no longer this one (used by `rulesim run`).
+        #[arg(long, hide = true)]
+        parent_pid: Option<u32>,
     },
     /// Attach a planner process to a server and plan until the server shuts down.
     Plan {
@@ -251,6 +254,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             wait,
             step_timeout_ms,
             attach_timeout_ms,
+            parent_pid,
         } => control::serve(
             &instance,
             match wait {
@@ -259,6 +263,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             },
             step_timeout_ms,
             attach_timeout_ms,
+            parent_pid,
         ),
         Command::Plan {
             instance,
