@@ -25,7 +25,12 @@ fn serve(ipc: &Ipc, instance: &str, extra: &[&str]) -> Proc {
         &["status", "--instance", instance, "--json"],
         T,
     );
-    assert!(st.status.success(), "server did not come up: {}", st.stderr);
+    assert!(
+        st.status.success(),
+        "server did not come up: {} / server: {}",
+        st.stderr,
+        p.stderr()
+    );
     p
 }
 

@@ -394,17 +394,22 @@ impl SimServer {
         }
     }
 
-    /// Sends a session message and waits for the planner's acknowledgement.
+    /// Sends a session message and waits for the planner's acknowledgement. If the port that
+    /// took the message goes away (a dead planner whose ports were still registered, cleaned
+    /// up meanwhile) while another planner is attached, the message is sent again to it.
     fn session_call(&self, msg: &SessionMsg, timeout: Duration) -> Result<SessionAck, String> {
         let bytes = wire::encode(msg);
-        let pending = self
-            .session
-            .loan_slice_uninit(bytes.len())
-            .map_err(|e| format!("session loan failed: {e:?}"))?
-            .write_from_slice(&bytes)
-            .send()
-            .map_err(|e| format!("session send failed: {e:?}"))?;
+        let send = || {
+            self.session
+                .loan_slice_uninit(bytes.len())
+                .map_err(|e| format!("session loan failed: {e:?}"))?
+                .write_from_slice(&bytes)
+                .send()
+                .map_err(|e| format!("session send failed: {e:?}"))
+        };
+        let mut pending = send()?;
         let start = Instant::now();
+        let mut next_check = Duration::from_millis(5);
         loop {
             match pending.receive() {
                 Ok(Some(resp)) => {
@@ -414,16 +419,27 @@ impl SimServer {
                 Ok(None) => {}
                 Err(e) => return Err(format!("session receive failed: {e:?}")),
             }
-            if start.elapsed() >= timeout {
+            let waited = start.elapsed();
+            if waited >= timeout {
                 return Err(format!(
                     "the planner did not acknowledge within {} ms",
                     timeout.as_millis()
                 ));
             }
-            if !pending.is_connected() {
+            if waited >= next_check {
+                next_check = waited + Duration::from_millis(5);
                 self.cleanup();
-                if !self.planner_attached() {
-                    return Err("planner process vanished".into());
+                if !pending.is_connected() {
+                    // an answer may have landed between the receive above and this check
+                    if let Ok(Some(resp)) = pending.receive() {
+                        return wire::decode::<SessionAck>("session ack", resp.payload())
+                            .map_err(|e| e.to_string());
+                    }
+                    if !self.planner_attached() {
+                        return Err("planner process vanished".into());
+                    }
+                    tracing::info!("the session message went to a planner that is gone: resending");
+                    pending = send()?;
                 }
             }
             std::thread::sleep(Duration::from_micros(200));
