@@ -167,7 +167,8 @@ impl Ipc {
         self.spawn_cmd(label, c)
     }
 
-    fn spawn_cmd(&self, label: &str, mut cmd: Command) -> Proc {
+    /// Starts a prepared command (killed when the guard drops).
+    pub fn spawn_cmd(&self, label: &str, mut cmd: Command) -> Proc {
         let out = self.dir.join(format!("{label}.out"));
         let err = self.dir.join(format!("{label}.err"));
         let child = cmd

@@ -19,7 +19,10 @@ fn lines_json(s: &str) -> Vec<serde_json::Value> {
 fn serve(ipc: &Ipc, instance: &str, extra: &[&str]) -> Proc {
     let mut args = vec!["serve", "--instance", instance];
     args.extend_from_slice(extra);
-    let p = ipc.spawn(&format!("serve-{instance}"), &args);
+    // servers log what they do: a failing test shows it
+    let mut cmd = ipc.cmd(&args);
+    cmd.env("RULESIM_LOG", "info");
+    let p = ipc.spawn_cmd(&format!("serve-{instance}"), cmd);
     let st = ipc.run(
         &format!("status-{instance}"),
         &["status", "--instance", instance, "--json"],
@@ -260,7 +263,17 @@ fn a_killed_planner_aborts_the_episode_keeps_the_recording_and_the_next_one_succ
         "ep-gone",
         &["episode", "--instance", inst, "--scenario", ZIPPER],
     );
-    p3.wait_for_stderr("fault Stall", T);
+    let start = std::time::Instant::now();
+    while !p3.stderr().contains("fault Stall") {
+        assert!(
+            start.elapsed() < T,
+            "no stall: planner {} / client {} / server {}",
+            p3.stderr(),
+            gone.stderr(),
+            server.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     gone.kill();
     // the server finishes that episode, then serves this one
     let r = episode(&ipc, "ep-after", inst, &["--scenario", ZIPPER]);

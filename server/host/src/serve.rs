@@ -146,6 +146,17 @@ pub fn cleanup_dead_nodes_of(cfg: &Config, instance: &str) -> usize {
     cleanup_dead_nodes(cfg, &|n| n.starts_with("rulesim-") && n.ends_with(&suffix))
 }
 
+/// Why a session message was not acknowledged.
+#[derive(Debug, thiserror::Error)]
+enum SessionError {
+    /// No live planner holds the session service any more.
+    #[error("planner process vanished")]
+    Vanished,
+    /// Anything else (timeout, iceoryx2 failure, undecodable ack).
+    #[error("{0}")]
+    Other(String),
+}
+
 type SliceServer = IoxServer<ipc::Service, [u8], (), [u8], ()>;
 type SliceClient = Client<ipc::Service, [u8], (), [u8], ()>;
 type StepClient = Client<ipc::Service, Snapshot, (), Action, ()>;
@@ -204,18 +215,41 @@ impl SimServer {
             .map_err(ipc("creating the node"))?;
         // installs the SIGTERM/SIGINT handlers now rather than at the first wait
         let _ = node.wait(Duration::ZERO);
-        let control_service = node
-            .service_builder(&service_name(&wire::service::control(inst))?)
-            .request_response::<[u8], [u8]>()
-            .max_servers(1)
-            .max_clients(16)
-            .create()
-            .map_err(|e| match e {
-                iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
-                    ServeError::AlreadyRunning(inst.to_string())
+        // a dead server's control service goes with its node; another process may be cleaning
+        // it up right now (a planner that noticed the death): retry for a while, and call the
+        // instance taken only while a live server node other than ours exists
+        let control_name = service_name(&wire::service::control(inst))?;
+        let started = Instant::now();
+        let control_service = loop {
+            let created = node
+                .service_builder(&control_name)
+                .request_response::<[u8], [u8]>()
+                .max_servers(1)
+                .max_clients(16)
+                .create();
+            match created {
+                Ok(s) => break s,
+                Err(iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists) => {
+                    let server_name = format!("rulesim-server/{inst}");
+                    let mut other_alive = false;
+                    let _ = Node::<ipc::Service>::list(&cfg, |state| {
+                        if let NodeState::Alive(v) = &state
+                            && v.id() != node.id()
+                            && v.details().as_ref().is_some_and(|d| d.name().as_str() == server_name)
+                        {
+                            other_alive = true;
+                        }
+                        CallbackProgression::Continue
+                    });
+                    if other_alive || started.elapsed() >= Duration::from_secs(3) {
+                        return Err(ServeError::AlreadyRunning(inst.to_string()));
+                    }
+                    cleanup_dead_nodes_of(&cfg, inst);
+                    std::thread::sleep(Duration::from_millis(20));
                 }
-                e => ServeError::Ipc(format!("creating the control service: {e:?}")),
-            })?;
+                Err(e) => return Err(ServeError::Ipc(format!("creating the control service: {e:?}"))),
+            }
+        };
         let control = control_service
             .server_builder()
             .initial_max_slice_len(4096)
@@ -291,9 +325,25 @@ impl SimServer {
         &self.opts.instance
     }
 
+    /// True if a planner's ports are on the session and step services and the node that owns
+    /// the session port is alive (a SIGKILLed planner's ports stay registered until cleanup).
     fn planner_attached(&self) -> bool {
-        self.session_service.dynamic_config().number_of_servers() > 0
-            && self.step_service.dynamic_config().number_of_servers() > 0
+        if self.session_service.dynamic_config().number_of_servers() == 0
+            || self.step_service.dynamic_config().number_of_servers() == 0
+        {
+            return false;
+        }
+        let mut nodes = Vec::new();
+        self.session_service.dynamic_config().list_servers(|d| {
+            nodes.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        nodes.iter().all(|id| {
+            matches!(
+                Node::<ipc::Service>::state_of(self.node.config(), *id),
+                Ok(Some(NodeState::Alive(_)))
+            )
+        })
     }
 
     /// Removes dead planner nodes of this instance (safe while requests are held).
@@ -398,14 +448,23 @@ impl SimServer {
     /// took the message goes away (a dead planner whose ports were still registered, cleaned
     /// up meanwhile) while another planner is attached, the message is sent again to it.
     fn session_call(&self, msg: &SessionMsg, timeout: Duration) -> Result<SessionAck, String> {
+        self.session_call_typed(msg, timeout)
+            .map_err(|e| e.to_string())
+    }
+
+    fn session_call_typed(
+        &self,
+        msg: &SessionMsg,
+        timeout: Duration,
+    ) -> Result<SessionAck, SessionError> {
         let bytes = wire::encode(msg);
         let send = || {
             self.session
                 .loan_slice_uninit(bytes.len())
-                .map_err(|e| format!("session loan failed: {e:?}"))?
+                .map_err(|e| SessionError::Other(format!("session loan failed: {e:?}")))?
                 .write_from_slice(&bytes)
                 .send()
-                .map_err(|e| format!("session send failed: {e:?}"))
+                .map_err(|e| SessionError::Other(format!("session send failed: {e:?}")))
         };
         let mut pending = send()?;
         let start = Instant::now();
@@ -414,17 +473,21 @@ impl SimServer {
             match pending.receive() {
                 Ok(Some(resp)) => {
                     return wire::decode::<SessionAck>("session ack", resp.payload())
-                        .map_err(|e| e.to_string());
+                        .map_err(|e| SessionError::Other(e.to_string()));
                 }
                 Ok(None) => {}
-                Err(e) => return Err(format!("session receive failed: {e:?}")),
+                Err(e) => {
+                    return Err(SessionError::Other(format!(
+                        "session receive failed: {e:?}"
+                    )));
+                }
             }
             let waited = start.elapsed();
             if waited >= timeout {
-                return Err(format!(
+                return Err(SessionError::Other(format!(
                     "the planner did not acknowledge within {} ms",
                     timeout.as_millis()
-                ));
+                )));
             }
             if waited >= next_check {
                 next_check = waited + Duration::from_millis(5);
@@ -433,10 +496,10 @@ impl SimServer {
                     // an answer may have landed between the receive above and this check
                     if let Ok(Some(resp)) = pending.receive() {
                         return wire::decode::<SessionAck>("session ack", resp.payload())
-                            .map_err(|e| e.to_string());
+                            .map_err(|e| SessionError::Other(e.to_string()));
                     }
                     if !self.planner_attached() {
-                        return Err("planner process vanished".into());
+                        return Err(SessionError::Vanished);
                     }
                     tracing::info!("the session message went to a planner that is gone: resending");
                     pending = send()?;
@@ -477,12 +540,7 @@ impl SimServer {
         let attach = r.attach_timeout_ms.map_or(self.opts.attach_timeout, |ms| {
             Duration::from_millis(ms.into())
         });
-        if !self.wait_for_planner(attach) {
-            return Err(format!(
-                "no planner attached to instance '{inst}' within {} ms",
-                attach.as_millis()
-            ));
-        }
+        let attach_deadline = Instant::now() + attach;
         let step_timeout = r.step_timeout_ms.map_or(self.opts.step_timeout, |ms| {
             Duration::from_millis(ms.into())
         });
@@ -521,9 +579,22 @@ impl SimServer {
             rules_text: String::new(),
         };
         drop(probe);
-        let ack = self
-            .session_call(&SessionMsg::Header(header), self.opts.session_timeout)
-            .map_err(|e| format!("the planner did not take the episode header: {e}"))?;
+        let header = SessionMsg::Header(header);
+        let ack = loop {
+            let left = attach_deadline.saturating_duration_since(Instant::now());
+            if !self.wait_for_planner(left) {
+                return Err(format!(
+                    "no planner attached to instance '{inst}' within {} ms",
+                    attach.as_millis()
+                ));
+            }
+            match self.session_call_typed(&header, self.opts.session_timeout) {
+                Ok(ack) => break ack,
+                // the planner seen was one that just died: wait for the next one
+                Err(SessionError::Vanished) if Instant::now() < attach_deadline => {}
+                Err(e) => return Err(format!("the planner did not take the episode header: {e}")),
+            }
+        };
         if !ack.error.is_empty() {
             return Err(format!(
                 "planner '{}' refused the episode: {}",
