@@ -20,13 +20,21 @@ fn lines_json(s: &str) -> Vec<serde_json::Value> {
 fn serve(ipc: &Ipc, instance: &str, extra: &[&str]) -> Proc {
     let mut args = vec!["serve", "--instance", instance];
     args.extend_from_slice(extra);
-    let p = ipc.spawn(&format!("serve-{instance}"), &args);
+    // servers log what they do: a failing test shows it
+    let mut cmd = ipc.cmd(&args);
+    cmd.env("RULESIM_LOG", "info");
+    let p = ipc.spawn_cmd(&format!("serve-{instance}"), cmd);
     let st = ipc.run(
         &format!("status-{instance}"),
         &["status", "--instance", instance, "--json"],
         T,
     );
-    assert!(st.status.success(), "server did not come up: {}", st.stderr);
+    assert!(
+        st.status.success(),
+        "server did not come up: {} / server: {}",
+        st.stderr,
+        p.stderr()
+    );
     p
 }
 
@@ -256,7 +264,17 @@ fn a_killed_planner_aborts_the_episode_keeps_the_recording_and_the_next_one_succ
         "ep-gone",
         &["episode", "--instance", inst, "--scenario", ZIPPER],
     );
-    p3.wait_for_stderr("fault Stall", T);
+    let start = std::time::Instant::now();
+    while !p3.stderr().contains("fault Stall") {
+        assert!(
+            start.elapsed() < T,
+            "no stall: planner {} / client {} / server {}",
+            p3.stderr(),
+            gone.stderr(),
+            server.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     gone.kill();
     // the server finishes that episode, then serves this one
     let r = episode(&ipc, "ep-after", inst, &["--scenario", ZIPPER]);
@@ -628,4 +646,34 @@ fn another_ego_can_be_chosen_and_its_recording_replays() {
         o.stderr
     );
     shutdown(&ipc, inst, &mut server);
+}
+
+#[test]
+fn a_server_spawned_by_run_does_not_outlive_its_parent() {
+    let ipc = Ipc::new("ipc_orphan");
+    let bin = rulesim_e2e::rulesim_bin();
+    // a parent that starts the server the way `rulesim run` does, then dies
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "'{}' serve --instance orphan --parent-pid $$ >/dev/null 2>&1 & echo $!",
+            bin.display()
+        ))
+        .env("RULESIM_IOX_PREFIX", &ipc.prefix)
+        .current_dir(rulesim_e2e::root())
+        .output()
+        .unwrap();
+    let pid: u32 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap();
+    let gone = |pid: u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map_or(true, |s| s.split_whitespace().nth(2) == Some("Z"))
+    };
+    let start = std::time::Instant::now();
+    while !gone(pid) {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "server {pid} outlived its parent"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }

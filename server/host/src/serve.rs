@@ -69,6 +69,10 @@ pub struct ServeOptions {
     pub attach_timeout: Duration,
     /// Timeout for the planner's acknowledgement of a header or an end message.
     pub session_timeout: Duration,
+    /// Stop (as on a shutdown request) once this process's parent is no longer the process
+    /// with this id: for servers that a `rulesim run` spawned, so that they do not outlive it
+    /// if it is killed.
+    pub parent_pid: Option<u32>,
 }
 
 impl ServeOptions {
@@ -81,6 +85,7 @@ impl ServeOptions {
             step_timeout: Duration::from_millis(2000),
             attach_timeout: Duration::from_secs(10),
             session_timeout: Duration::from_secs(5),
+            parent_pid: None,
         }
     }
 }
@@ -141,6 +146,17 @@ pub fn cleanup_dead_nodes_of(cfg: &Config, instance: &str) -> usize {
     cleanup_dead_nodes(cfg, &|n| n.starts_with("rulesim-") && n.ends_with(&suffix))
 }
 
+/// Why a session message was not acknowledged.
+#[derive(Debug, thiserror::Error)]
+enum SessionError {
+    /// No live planner holds the session service any more.
+    #[error("planner process vanished")]
+    Vanished,
+    /// Anything else (timeout, iceoryx2 failure, undecodable ack).
+    #[error("{0}")]
+    Other(String),
+}
+
 type SliceServer = IoxServer<ipc::Service, [u8], (), [u8], ()>;
 type SliceClient = Client<ipc::Service, [u8], (), [u8], ()>;
 type StepClient = Client<ipc::Service, Snapshot, (), Action, ()>;
@@ -199,18 +215,41 @@ impl SimServer {
             .map_err(ipc("creating the node"))?;
         // installs the SIGTERM/SIGINT handlers now rather than at the first wait
         let _ = node.wait(Duration::ZERO);
-        let control_service = node
-            .service_builder(&service_name(&wire::service::control(inst))?)
-            .request_response::<[u8], [u8]>()
-            .max_servers(1)
-            .max_clients(16)
-            .create()
-            .map_err(|e| match e {
-                iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists => {
-                    ServeError::AlreadyRunning(inst.to_string())
+        // a dead server's control service goes with its node; another process may be cleaning
+        // it up right now (a planner that noticed the death): retry for a while, and call the
+        // instance taken only while a live server node other than ours exists
+        let control_name = service_name(&wire::service::control(inst))?;
+        let started = Instant::now();
+        let control_service = loop {
+            let created = node
+                .service_builder(&control_name)
+                .request_response::<[u8], [u8]>()
+                .max_servers(1)
+                .max_clients(16)
+                .create();
+            match created {
+                Ok(s) => break s,
+                Err(iceoryx2::service::builder::request_response::RequestResponseCreateError::AlreadyExists) => {
+                    let server_name = format!("rulesim-server/{inst}");
+                    let mut other_alive = false;
+                    let _ = Node::<ipc::Service>::list(&cfg, |state| {
+                        if let NodeState::Alive(v) = &state
+                            && v.id() != node.id()
+                            && v.details().as_ref().is_some_and(|d| d.name().as_str() == server_name)
+                        {
+                            other_alive = true;
+                        }
+                        CallbackProgression::Continue
+                    });
+                    if other_alive || started.elapsed() >= Duration::from_secs(3) {
+                        return Err(ServeError::AlreadyRunning(inst.to_string()));
+                    }
+                    cleanup_dead_nodes_of(&cfg, inst);
+                    std::thread::sleep(Duration::from_millis(20));
                 }
-                e => ServeError::Ipc(format!("creating the control service: {e:?}")),
-            })?;
+                Err(e) => return Err(ServeError::Ipc(format!("creating the control service: {e:?}"))),
+            }
+        };
         let control = control_service
             .server_builder()
             .initial_max_slice_len(4096)
@@ -286,9 +325,25 @@ impl SimServer {
         &self.opts.instance
     }
 
+    /// True if a planner's ports are on the session and step services and the node that owns
+    /// the session port is alive (a SIGKILLed planner's ports stay registered until cleanup).
     fn planner_attached(&self) -> bool {
-        self.session_service.dynamic_config().number_of_servers() > 0
-            && self.step_service.dynamic_config().number_of_servers() > 0
+        if self.session_service.dynamic_config().number_of_servers() == 0
+            || self.step_service.dynamic_config().number_of_servers() == 0
+        {
+            return false;
+        }
+        let mut nodes = Vec::new();
+        self.session_service.dynamic_config().list_servers(|d| {
+            nodes.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        nodes.iter().all(|id| {
+            matches!(
+                Node::<ipc::Service>::state_of(self.node.config(), *id),
+                Ok(Some(NodeState::Alive(_)))
+            )
+        })
     }
 
     /// Removes dead planner nodes of this instance (safe while requests are held).
@@ -326,6 +381,12 @@ impl SimServer {
             if last_cleanup.elapsed() >= Duration::from_millis(500) {
                 self.cleanup_idle();
                 last_cleanup = Instant::now();
+                if let Some(parent) = self.opts.parent_pid
+                    && std::os::unix::process::parent_id() != parent
+                {
+                    tracing::warn!("the parent process {parent} is gone: stopping");
+                    break ServeStop::Shutdown;
+                }
             }
             if let Err(NodeWaitFailure::Interrupt | NodeWaitFailure::TerminationRequest) =
                 self.node.wait(Duration::from_millis(1))
@@ -383,36 +444,65 @@ impl SimServer {
         }
     }
 
-    /// Sends a session message and waits for the planner's acknowledgement.
+    /// Sends a session message and waits for the planner's acknowledgement. If the port that
+    /// took the message goes away (a dead planner whose ports were still registered, cleaned
+    /// up meanwhile) while another planner is attached, the message is sent again to it.
     fn session_call(&self, msg: &SessionMsg, timeout: Duration) -> Result<SessionAck, String> {
+        self.session_call_typed(msg, timeout)
+            .map_err(|e| e.to_string())
+    }
+
+    fn session_call_typed(
+        &self,
+        msg: &SessionMsg,
+        timeout: Duration,
+    ) -> Result<SessionAck, SessionError> {
         let bytes = wire::encode(msg);
-        let pending = self
-            .session
-            .loan_slice_uninit(bytes.len())
-            .map_err(|e| format!("session loan failed: {e:?}"))?
-            .write_from_slice(&bytes)
-            .send()
-            .map_err(|e| format!("session send failed: {e:?}"))?;
+        let send = || {
+            self.session
+                .loan_slice_uninit(bytes.len())
+                .map_err(|e| SessionError::Other(format!("session loan failed: {e:?}")))?
+                .write_from_slice(&bytes)
+                .send()
+                .map_err(|e| SessionError::Other(format!("session send failed: {e:?}")))
+        };
+        let mut pending = send()?;
         let start = Instant::now();
+        let mut next_check = Duration::from_millis(5);
         loop {
             match pending.receive() {
                 Ok(Some(resp)) => {
                     return wire::decode::<SessionAck>("session ack", resp.payload())
-                        .map_err(|e| e.to_string());
+                        .map_err(|e| SessionError::Other(e.to_string()));
                 }
                 Ok(None) => {}
-                Err(e) => return Err(format!("session receive failed: {e:?}")),
+                Err(e) => {
+                    return Err(SessionError::Other(format!(
+                        "session receive failed: {e:?}"
+                    )));
+                }
             }
-            if start.elapsed() >= timeout {
-                return Err(format!(
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(SessionError::Other(format!(
                     "the planner did not acknowledge within {} ms",
                     timeout.as_millis()
-                ));
+                )));
             }
-            if !pending.is_connected() {
+            if waited >= next_check {
+                next_check = waited + Duration::from_millis(5);
                 self.cleanup();
-                if !self.planner_attached() {
-                    return Err("planner process vanished".into());
+                if !pending.is_connected() {
+                    // an answer may have landed between the receive above and this check
+                    if let Ok(Some(resp)) = pending.receive() {
+                        return wire::decode::<SessionAck>("session ack", resp.payload())
+                            .map_err(|e| SessionError::Other(e.to_string()));
+                    }
+                    if !self.planner_attached() {
+                        return Err(SessionError::Vanished);
+                    }
+                    tracing::info!("the session message went to a planner that is gone: resending");
+                    pending = send()?;
                 }
             }
             std::thread::sleep(Duration::from_micros(200));
@@ -467,12 +557,7 @@ impl SimServer {
         let attach = r.attach_timeout_ms.map_or(self.opts.attach_timeout, |ms| {
             Duration::from_millis(ms.into())
         });
-        if !self.wait_for_planner(attach) {
-            return Err(format!(
-                "no planner attached to instance '{inst}' within {} ms",
-                attach.as_millis()
-            ));
-        }
+        let attach_deadline = Instant::now() + attach;
         let step_timeout = r.step_timeout_ms.map_or(self.opts.step_timeout, |ms| {
             Duration::from_millis(ms.into())
         });
@@ -514,9 +599,22 @@ impl SimServer {
                 .unwrap_or_default(),
         };
         drop(probe);
-        let ack = self
-            .session_call(&SessionMsg::Header(header), self.opts.session_timeout)
-            .map_err(|e| format!("the planner did not take the episode header: {e}"))?;
+        let header = SessionMsg::Header(header);
+        let ack = loop {
+            let left = attach_deadline.saturating_duration_since(Instant::now());
+            if !self.wait_for_planner(left) {
+                return Err(format!(
+                    "no planner attached to instance '{inst}' within {} ms",
+                    attach.as_millis()
+                ));
+            }
+            match self.session_call_typed(&header, self.opts.session_timeout) {
+                Ok(ack) => break ack,
+                // the planner seen was one that just died: wait for the next one
+                Err(SessionError::Vanished) if Instant::now() < attach_deadline => {}
+                Err(e) => return Err(format!("the planner did not take the episode header: {e}")),
+            }
+        };
         if !ack.error.is_empty() {
             return Err(format!(
                 "planner '{}' refused the episode: {}",
