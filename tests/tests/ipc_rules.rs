@@ -22,7 +22,8 @@ impl Planner for Recorder {
     }
     fn act(&mut self, s: &Snapshot) -> EgoAction {
         let n = s.n_rules as usize;
-        self.seen.push((s.tick, s.n_rules, s.violations[..n].to_vec()));
+        self.seen
+            .push((s.tick, s.n_rules, s.violations[..n].to_vec()));
         EgoAction::Macro(MacroAction::KeepAccel0)
     }
 }
@@ -64,7 +65,10 @@ fn snapshots_carry_the_violation_counts_so_far() {
     assert!(seen.len() > 20, "{} snapshots", seen.len());
     for (tick, n, v) in &seen {
         assert_eq!(*n, 3, "three rules at tick {tick}");
-        assert_eq!(v[1] as u64, *tick, "safe distance violated at ticks 1..={tick}");
+        assert_eq!(
+            v[1] as u64, *tick,
+            "safe distance violated at ticks 1..={tick}"
+        );
         assert_eq!(v[2], 0, "no collision yet");
     }
     let total = r["violations"]["safe_distance"].as_u64().unwrap();
@@ -82,13 +86,28 @@ fn mcts_over_ipc_plays_the_in_process_actions() {
         let rec = ipc.dir.join(format!("{label}.rsrec"));
         let rec_s = rec.to_str().unwrap().to_string();
         let mut args = vec![
-            "run", "--scenario", scenario, "--planner", "mcts", "--variant", "sa-lex-sd-zip",
-            "--iterations", "40", "--seed", "11", "--record", &rec_s, "--json",
+            "run",
+            "--scenario",
+            scenario,
+            "--planner",
+            "mcts",
+            "--variant",
+            "sa-lex-sd-zip",
+            "--iterations",
+            "40",
+            "--seed",
+            "11",
+            "--record",
+            &rec_s,
+            "--json",
         ];
         args.extend(mode);
         let r = ipc.run(label, &args, T).json();
         assert_eq!(r["planner"], "mcts:sa-lex-sd-zip:40");
-        assert!(r["iterations_per_s"].as_f64().unwrap() > 0.0, "{label}: {r}");
+        assert!(
+            r["iterations_per_s"].as_f64().unwrap() > 0.0,
+            "{label}: {r}"
+        );
         let back = Recording::decode(&std::fs::read(&rec).unwrap()).unwrap();
         let actions: Vec<EgoAction> = back.ticks.iter().map(|t| t.action).collect();
         results.push((without_timing(r), actions, back.violations));
@@ -103,4 +122,39 @@ fn mcts_over_ipc_plays_the_in_process_actions() {
         v
     };
     assert_eq!(strip(&ipc_r.0), strip(&local_r.0));
+}
+
+#[test]
+fn all_six_variants_run_as_planner_processes() {
+    let ipc = Ipc::new("ipc_rules_variants");
+    for v in [
+        "sa",
+        "sa-lex",
+        "sa-lex-zip",
+        "sa-lex-sd",
+        "sa-lex-zip-sd",
+        "sa-lex-sd-zip",
+    ] {
+        let r = ipc
+            .run(
+                v,
+                &[
+                    "run",
+                    "--scenario",
+                    "scenarios/hand/hand_09_side_by_side.toml",
+                    "--planner",
+                    "mcts",
+                    "--variant",
+                    v,
+                    "--iterations",
+                    "20",
+                    "--json",
+                ],
+                T,
+            )
+            .json();
+        assert_eq!(r["planner"], format!("mcts:{v}:20"));
+        assert_ne!(r["outcome"], "aborted", "{v}: {}", r["reason"]);
+        assert!(r["violations"]["zipper"].is_u64());
+    }
 }
