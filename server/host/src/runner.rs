@@ -207,22 +207,16 @@ pub fn result_of(
         violations: e
             .ltl()
             .map(|l| {
-                l.book()
-                    .rules()
-                    .iter()
-                    .zip(l.tallies())
-                    .map(|(r, t)| (r.name().to_string(), t.count))
+                l.named_tallies()
+                    .map(|(n, t)| (n.to_string(), t.count))
                     .collect()
             })
             .unwrap_or_default(),
         violation_first_tick: e
             .ltl()
             .map(|l| {
-                l.book()
-                    .rules()
-                    .iter()
-                    .zip(l.tallies())
-                    .map(|(r, t)| (r.name().to_string(), t.first_tick))
+                l.named_tallies()
+                    .map(|(n, t)| (n.to_string(), t.first_tick))
                     .collect()
             })
             .unwrap_or_default(),

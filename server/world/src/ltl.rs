@@ -377,6 +377,15 @@ impl LtlEvaluators {
         &self.tallies
     }
 
+    /// Per rule (file order): its name and tally.
+    pub fn named_tallies(&self) -> impl Iterator<Item = (&str, &RuleTally)> {
+        self.book
+            .rules
+            .iter()
+            .map(BoundRule::name)
+            .zip(&self.tallies)
+    }
+
     /// Every violation so far, in order.
     pub fn events(&self) -> &[ViolationEvent] {
         &self.events
