@@ -1,6 +1,7 @@
 //! Planner variants and parameters, and the MCTS config file (TOML, `format = "rulesim-mcts"`,
-//! `version = 1`). Every key is optional; `rulesim ... --set key=value` overrides one (the
-//! value in TOML syntax). The defaults and why (DESIGN.md §5 gives the reference values):
+//! `version = 1`; `scenarios/mcts/default.toml` is the defaults as a file, with the reasons).
+//! Every key is optional; `rulesim ... --set key=value` overrides one (the value in TOML
+//! syntax). The defaults and why (DESIGN.md §5 gives the reference values):
 //!
 //! ```toml
 //! format = "rulesim-mcts"
@@ -366,6 +367,13 @@ mod tests {
         assert!(e.to_string().contains("expected key=value"), "{e}");
         assert!("sa-lex-zip-sd".parse::<Variant>().is_ok());
         assert!("sa-lex-zipsd".parse::<Variant>().is_err());
+    }
+
+    #[test]
+    fn the_bundled_config_file_is_the_defaults() {
+        let text = include_str!("../../../scenarios/mcts/default.toml");
+        let c = MctsConfig::load(Some(("default.toml", text)), &[]).unwrap();
+        assert_eq!(c, MctsConfig::default());
     }
 
     #[test]
