@@ -3,14 +3,16 @@
 //! Owns: the map file and scenario file formats (TOML, versioned, with source spans so that
 //! validation errors can name file, line and column), the ego action vocabulary, the binary
 //! recording format (framed bincode, readable up to the last complete frame), and the episode
-//! result type, the rule set file format, the action script format, and the iceoryx2 wire
-//! messages and service names ([`wire`], documented byte by byte in `schemas/WIRE.md`). Parsing
-//! and encoding live here because they *are* the format; there is no simulation logic here.
+//! result type, the batch grid and result rows ([`batch`]), the rule set file format, the action
+//! script format, and the iceoryx2 wire messages and service names ([`wire`], documented byte
+//! by byte in `schemas/WIRE.md`). Parsing and encoding live here because they *are* the format;
+//! there is no simulation logic here.
 //!
 //! May depend on: no project crate (external: serde, serde_spanned, toml, bincode, thiserror,
 //! and iceoryx2's `ZeroCopySend` derive and trait crates only, not iceoryx2 itself).
 
 pub mod action;
+pub mod batch;
 pub mod map;
 pub mod recording;
 pub mod result;

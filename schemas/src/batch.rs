@@ -1,0 +1,202 @@
+//! Batch evaluation formats: the grid file (`rulesim batch --grid FILE`) and the result rows
+//! (one per episode, written to Parquet and a CSV twin with the columns in field order).
+//!
+//! ```toml
+//! format = "rulesim-grid"
+//! version = 1
+//! name = "paper"
+//! scenario_sets = ["scenarios/merge100"]     # folders of *.toml scenarios (relative to the grid file)
+//! variants = ["sa", "sa-lex", "sa-lex-zip", "sa-lex-sd", "sa-lex-zip-sd", "sa-lex-sd-zip"]
+//! iterations = [200, 500, 1000]
+//! seeds = [0]
+//! limit = 20          # optional: only the first N scenarios of each set (sorted by file name)
+//! rules = "scenarios/rules/merge.toml"   # optional; default the bundled merge rules
+//! ```
+
+use serde::{Deserialize, Serialize};
+use serde_spanned::Spanned;
+
+use crate::source::{FormatError, SourceText, check_header};
+
+/// The grid file's format tag.
+pub const GRID_FORMAT: &str = "rulesim-grid";
+/// The grid format version this build reads.
+pub const GRID_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGrid {
+    format: Spanned<String>,
+    version: Spanned<u32>,
+    name: String,
+    scenario_sets: Spanned<Vec<String>>,
+    variants: Spanned<Vec<String>>,
+    iterations: Spanned<Vec<u32>>,
+    #[serde(default)]
+    seeds: Option<Spanned<Vec<u64>>>,
+    #[serde(default)]
+    limit: Option<Spanned<usize>>,
+    #[serde(default)]
+    rules: Option<String>,
+}
+
+/// A parsed grid file (paths as written: relative to the grid file's folder).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridFile {
+    /// The grid's name.
+    pub name: String,
+    /// Folders of scenario files.
+    pub scenario_sets: Vec<String>,
+    /// MCTS variant names (checked by the planner crate when the batch starts).
+    pub variants: Vec<String>,
+    /// Iteration budgets.
+    pub iterations: Vec<u32>,
+    /// Episode seeds (default `[0]`).
+    pub seeds: Vec<u64>,
+    /// Only the first N scenarios of each set.
+    pub limit: Option<usize>,
+    /// A rule set file; `None` = the bundled merge rules.
+    pub rules: Option<String>,
+}
+
+impl GridFile {
+    /// Parses and checks a grid file.
+    pub fn parse(src: &SourceText) -> Result<GridFile, FormatError> {
+        let raw: RawGrid =
+            toml::from_str(&src.text).map_err(|e| FormatError::from_toml(src, &e))?;
+        check_header(src, &raw.format, &raw.version, GRID_FORMAT, GRID_VERSION)?;
+        let nonempty = |n: &str, len: usize, span| {
+            if len == 0 {
+                Err(FormatError::at_span(
+                    src,
+                    Some(span),
+                    format!("{n} must list at least one entry"),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        nonempty(
+            "scenario_sets",
+            raw.scenario_sets.get_ref().len(),
+            raw.scenario_sets.span(),
+        )?;
+        nonempty("variants", raw.variants.get_ref().len(), raw.variants.span())?;
+        nonempty(
+            "iterations",
+            raw.iterations.get_ref().len(),
+            raw.iterations.span(),
+        )?;
+        if raw.iterations.get_ref().contains(&0) {
+            return Err(FormatError::at_span(
+                src,
+                Some(raw.iterations.span()),
+                "iterations must be at least 1",
+            ));
+        }
+        let seeds = match &raw.seeds {
+            Some(s) => {
+                nonempty("seeds", s.get_ref().len(), s.span())?;
+                s.get_ref().clone()
+            }
+            None => vec![0],
+        };
+        if let Some(l) = &raw.limit
+            && *l.get_ref() == 0
+        {
+            return Err(FormatError::at_span(
+                src,
+                Some(l.span()),
+                "limit must be at least 1",
+            ));
+        }
+        Ok(GridFile {
+            name: raw.name,
+            scenario_sets: raw.scenario_sets.into_inner(),
+            variants: raw.variants.into_inner(),
+            iterations: raw.iterations.into_inner(),
+            seeds,
+            limit: raw.limit.map(Spanned::into_inner),
+            rules: raw.rules,
+        })
+    }
+}
+
+/// One episode of a batch: every metric, flat (one CSV/Parquet column per field, in this
+/// order). Failed episodes (a scenario that does not load, a planner that crashed) are rows
+/// with `status = "failed"` and the reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BatchRow {
+    /// Unique job key: `set/scenario-file-stem/variant/iterations/seed`; finished keys are
+    /// skipped when a batch resumes.
+    pub key: String,
+    /// The scenario set (its folder as written in the grid).
+    pub scenario_set: String,
+    /// The scenario file's stem.
+    pub scenario: String,
+    /// The ego's agent id.
+    pub ego: u32,
+    /// The MCTS variant name.
+    pub variant: String,
+    /// Iterations per planning step.
+    pub iterations: u32,
+    /// Episode seed.
+    pub seed: u64,
+    /// `ok` or `failed`.
+    pub status: String,
+    /// `goal`, `collision`, `off_road`, `timeout`, `aborted` (empty when failed).
+    pub outcome: String,
+    /// Why it was aborted or failed (empty otherwise).
+    pub reason: String,
+    /// The ego collided.
+    pub collided: bool,
+    /// The ego reached its goal within the time limit.
+    pub reached_goal: bool,
+    /// World steps.
+    pub steps: u64,
+    /// Simulated seconds.
+    pub sim_time_s: f64,
+    /// Zipper rule violations (0 when the rule set has none).
+    pub violations_zipper: u32,
+    /// Safe-distance rule violations.
+    pub violations_safe_distance: u32,
+    /// Collision rule violations.
+    pub violations_collision: u32,
+    /// Every rule's count as JSON (`{"rule": n, ...}`).
+    pub violations_json: String,
+    /// Mean planning time per step (ms).
+    pub planning_ms_mean: f64,
+    /// Longest planning step (ms).
+    pub planning_ms_max: f64,
+    /// Search iterations per second.
+    pub iterations_per_s: f64,
+    /// Final state digest (16 hex digits).
+    pub final_digest: String,
+    /// The recording's path (empty without one).
+    pub recording: String,
+    /// The rule set's name.
+    pub rule_set: String,
+    /// rulesim's version.
+    pub tool_version: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_parses_with_defaults_and_positions() {
+        let t = "format = \"rulesim-grid\"\nversion = 1\nname = \"g\"\nscenario_sets = [\"s\"]\nvariants = [\"sa\"]\niterations = [200, 500]\n";
+        let g = GridFile::parse(&SourceText::new("g.toml", t)).unwrap();
+        assert_eq!(g.seeds, vec![0]);
+        assert_eq!(g.iterations, vec![200, 500]);
+        let bad = t.replace("[200, 500]", "[0]");
+        let e = GridFile::parse(&SourceText::new("g.toml", bad)).unwrap_err();
+        assert_eq!(e.to_string(), "g.toml:6:14: iterations must be at least 1");
+        let bad = t.replace("variants = [\"sa\"]", "variants = []");
+        let e = GridFile::parse(&SourceText::new("g.toml", bad)).unwrap_err();
+        assert!(e.to_string().contains("variants must list at least one"), "{e}");
+        let bad = t.replace("name", "nme");
+        assert!(GridFile::parse(&SourceText::new("g.toml", bad)).is_err());
+    }
+}
