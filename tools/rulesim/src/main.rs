@@ -15,6 +15,7 @@
 mod bench;
 mod control;
 mod plan;
+mod render;
 mod replay;
 mod rules;
 mod run;
@@ -175,6 +176,12 @@ enum Command {
         /// Print the result as one JSON object.
         #[arg(long)]
         json: bool,
+        /// Also draw the episode: OUT.html (animated viewer) or OUT.svg (one frame).
+        #[arg(long, value_name = "OUT")]
+        render: Option<PathBuf>,
+        /// The tick to draw (.svg, default the last) or to open at (.html, default 0).
+        #[arg(long, requires = "render")]
+        frame: Option<u64>,
     },
     /// Rule set tools.
     Rules {
@@ -424,7 +431,12 @@ fn dispatch(cli: Cli) -> Result<()> {
         ),
         Command::Status { instance, json } => control::status(&instance, json),
         Command::Shutdown { instance } => control::shutdown(&instance),
-        Command::Replay { path, json } => replay::command(&path, json),
+        Command::Replay {
+            path,
+            json,
+            render,
+            frame,
+        } => replay::command(&path, json, render.as_deref(), frame),
         Command::Bench {
             what:
                 BenchCommand::World {

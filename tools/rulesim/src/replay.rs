@@ -11,7 +11,7 @@ use rulesim_server::load_texts;
 use crate::out;
 
 /// What a successful replay found.
-#[derive(Debug, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct ReplayReport {
     pub recording: String,
     pub scenario: String,
@@ -22,11 +22,17 @@ pub struct ReplayReport {
     pub final_digest: String,
     /// Violations re-found by the LTL evaluators (all equal to the recorded ones).
     pub violations: usize,
+    /// The violation timeline itself (equal to the recorded one; not printed).
+    #[serde(skip)]
+    pub events: Vec<rulesim_schemas::ViolationEvent>,
 }
 
-pub fn command(path: &Path, json: bool) -> Result<()> {
+pub fn command(path: &Path, json: bool, render: Option<&Path>, frame: Option<u64>) -> Result<()> {
     let _span = tracing::info_span!("replay", path = %path.display()).entered();
-    let report = replay(path)?;
+    let report = match render {
+        Some(out) => crate::render::render_recording_at(path, out, frame)?,
+        None => replay(path)?,
+    };
     if json {
         out(&serde_json::to_string(&report)?)?;
     } else {
@@ -47,12 +53,24 @@ pub fn command(path: &Path, json: bool) -> Result<()> {
             },
             report.final_digest
         ))?;
+        if let Some(file) = render {
+            out(&format!("rendered to {}", file.display()))?;
+        }
     }
     Ok(())
 }
 
 /// Replays a recording file.
 pub fn replay(path: &Path) -> Result<ReplayReport> {
+    replay_observed(path, |_| {})
+}
+
+/// Replays a recording file like [`replay`], showing the re-simulated episode to `on_state`
+/// at its initial state and after every step (each state digest-checked before it is shown).
+pub fn replay_observed(
+    path: &Path,
+    mut on_state: impl FnMut(&rulesim_world::Episode),
+) -> Result<ReplayReport> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let rec = Recording::decode(&bytes)
         .with_context(|| format!("{} is not a readable recording", path.display()))?;
@@ -84,6 +102,7 @@ pub fn replay(path: &Path) -> Result<ReplayReport> {
             digest_hex(initial)
         );
     }
+    on_state(&episode);
     for t in &rec.ticks {
         if t.tick != episode.world().tick() {
             bail!(
@@ -107,6 +126,7 @@ pub fn replay(path: &Path) -> Result<ReplayReport> {
                 digest_hex(report.digest)
             );
         }
+        on_state(&episode);
     }
     let final_digest = episode.world().digest();
     if let Some(end) = &rec.end
@@ -164,5 +184,6 @@ pub fn replay(path: &Path) -> Result<ReplayReport> {
         truncated: rec.truncated,
         final_digest: digest_hex(final_digest),
         violations: rec.violations.len(),
+        events: rec.violations,
     })
 }
