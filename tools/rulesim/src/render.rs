@@ -312,6 +312,9 @@ fn involved(view: &EpisodeView, tick: u64) -> Vec<u32> {
     ids
 }
 
+/// How far a vehicle's id label's baseline lies below the box centre (m): centres 1.3 m text.
+const LABEL_DROP: f64 = 0.45;
+
 /// Every active vehicle of a tick as a box with its id.
 fn vehicle_layer(view: &EpisodeView, tick: u64) -> String {
     let hot = involved(view, tick);
@@ -335,7 +338,7 @@ fn vehicle_layer(view: &EpisodeView, tick: u64) -> String {
             v.id,
             num(v.v, 1),
             num(v.x, 2),
-            num(-v.y, 2),
+            num(-v.y + LABEL_DROP, 2),
             v.id
         );
     }
@@ -371,7 +374,7 @@ const STYLE_SVG: &str = "\
 .vehicle{fill:#f2a541;stroke:#3a2a10;stroke-width:0.12}\
 .vehicle.ego{fill:#2f7cf6;stroke:#0d2a5c}\
 .vehicle.violating{stroke:#e0201b;stroke-width:0.45}\
-.vid{font:bold 1.3px sans-serif;fill:#111;text-anchor:middle;dominant-baseline:central;pointer-events:none}\
+.vid{font:bold 1.3px sans-serif;fill:#111;text-anchor:middle;pointer-events:none}\
 .caption{font:1.6px sans-serif;fill:#222}\
 .caption .bad{fill:#c01010}";
 
@@ -480,6 +483,7 @@ fn data_json(view: &EpisodeView, start: u64) -> String {
         "dt": view.dt,
         "ego": view.ego,
         "start": start,
+        "label_drop": LABEL_DROP,
         "vehicles": view.sizes.iter().map(|(id, (l, w))| json!({"id": id, "length": l, "width": w})).collect::<Vec<Value>>(),
         "violations": view.violations,
         "frame_fields": ["id", "x", "y", "theta", "v"],
@@ -535,7 +539,7 @@ function draw(t){
     const c=Math.cos(th),sn=Math.sin(th),fx=c*s.length/2,fy=sn*s.length/2,lx=-sn*s.width/2,ly=c*s.width/2;
     const P=[[x-fx-lx,y-fy-ly],[x+fx-lx,y+fy-ly],[x+fx+lx,y+fy+ly],[x-fx+lx,y-fy+ly]].map(p=>f(p[0])+','+f(-p[1])).join(' ');
     const cl='vehicle'+(id===D.ego?' ego':'')+(hot.has(id)?' violating':'');
-    h+='<g><polygon class="'+cl+'" data-id="'+id+'" points="'+P+'"><title>vehicle '+id+': '+v.toFixed(1)+' m/s</title></polygon><text class="vid" x="'+f(x)+'" y="'+f(-y)+'">'+id+'</text></g>';
+    h+='<g><polygon class="'+cl+'" data-id="'+id+'" points="'+P+'"><title>vehicle '+id+': '+v.toFixed(1)+' m/s</title></polygon><text class="vid" x="'+f(x)+'" y="'+f(-y+D.label_drop)+'">'+id+'</text></g>';
   }
   layer.innerHTML=h;
   clock.textContent='tick '+t+' / '+(N-1)+'   t = '+(t*D.dt).toFixed(1)+' s';
