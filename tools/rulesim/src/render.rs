@@ -500,16 +500,15 @@ body{font:14px/1.4 system-ui,sans-serif;margin:0;padding:12px 18px;background:#f
 h1{font-size:18px;margin:0 0 4px}\
 .meta{color:#555;margin-bottom:8px}\
 #view{width:100%;height:auto;background:#eef1ee;border:1px solid #ccc;display:block}\
-#controls{display:flex;align-items:center;gap:10px;margin:8px 0 2px}\
-#slider{flex:1}\
-#clock{font-family:monospace;min-width:15em}\
-#now{min-height:1.4em;color:#c01010}\
-.timeline{margin-left:calc(5.2em + 20px)}\
-.row{position:relative;height:14px;border-bottom:1px solid #ddd}\
-.row .name{position:absolute;right:100%;margin-right:6px;font-size:11px;white-space:nowrap;color:#444}\
+#controls{display:flex;align-items:center;gap:10px;margin:8px 0 4px}\
+#clock{font-family:monospace;white-space:pre}\
+#now{min-height:1.4em;color:#c01010;margin-top:4px}\
+#tl{display:grid;grid-template-columns:max-content 1fr;column-gap:8px;align-items:center}\
+#tl .name{font-size:11px;color:#444;text-align:right}\
+#slider{width:100%;margin:0;display:block}\
+.row{position:relative;height:14px;margin:0 8px;border-bottom:1px solid #ddd}\
 .mark{position:absolute;top:1px;width:3px;height:12px;margin-left:-1px;cursor:pointer;opacity:.85}\
-.cursor{position:absolute;top:0;bottom:0;width:1px;background:#000}\
-#tl{position:relative}\
+.cursor{position:absolute;top:0;bottom:0;width:1px;background:#000;pointer-events:none}\
 #violations{max-height:18em;overflow:auto;padding-left:2.2em}\
 #violations li{cursor:pointer}\
 #violations li:hover{text-decoration:underline}\
@@ -525,7 +524,7 @@ const at={}; D.violations.forEach((e,i)=>{(at[e.tick]=at[e.tick]||[]).push(i);})
 const layer=document.getElementById('vehicles'), slider=document.getElementById('slider');
 const clock=document.getElementById('clock'), now=document.getElementById('now');
 const play=document.getElementById('play'), speed=document.getElementById('speed');
-const items=[...document.querySelectorAll('#violations li')], cursor=document.getElementById('cursor');
+const items=[...document.querySelectorAll('#violations li')], cursors=[...document.querySelectorAll('.cursor')];
 let tick=D.start, timer=null;
 function f(x){return Math.round(x*100)/100;}
 function desc(e){const a=e.agents.length?(' with vehicle'+(e.agents.length>1?'s ':' ')+e.agents.join(', ')):'';return e.rule+a+(e.at_end?' (final transit)':'');}
@@ -543,9 +542,9 @@ function draw(t){
   }
   layer.innerHTML=h;
   clock.textContent='tick '+t+' / '+(N-1)+'   t = '+(t*D.dt).toFixed(1)+' s';
-  now.textContent=(at[t]||[]).map(i=>desc(D.violations[i])).join('; ');
+  now.textContent=at[t]?'at this tick: '+at[t].map(i=>desc(D.violations[i])).join('; '):'';
   items.forEach(li=>li.classList.toggle('current',+li.dataset.tick===t));
-  if(cursor) cursor.style.left=(N>1?100*t/(N-1):0)+'%';
+  cursors.forEach(c=>c.style.left=(N>1?100*t/(N-1):0)+'%');
 }
 function stop(){if(timer){clearInterval(timer);timer=null;}play.textContent='\u25B6 play';}
 function start(){
@@ -634,15 +633,18 @@ pub fn html(view: &EpisodeView, start: u64) -> String {
          <select id=\"speed\" title=\"playback speed\"><option value=\"0.25\">0.25x</option>\
          <option value=\"0.5\">0.5x</option><option value=\"1\" selected>1x</option>\
          <option value=\"2\">2x</option><option value=\"4\">4x</option></select>\
-         <input id=\"slider\" type=\"range\" min=\"0\" max=\"{last}\" step=\"1\" value=\"{start}\">\
          <span id=\"clock\">tick {start} / {last}</span></div>"
     );
-    // the timeline: one row of marks per rule, aligned with the slider's range
-    let _ = writeln!(s, "<div class=\"timeline\" id=\"tl\">");
+    // the slider and under it one row of violation marks per rule, on the same time axis
+    let _ = writeln!(
+        s,
+        "<div id=\"tl\"><span class=\"name\">tick</span><div>\
+         <input id=\"slider\" type=\"range\" min=\"0\" max=\"{last}\" step=\"1\" value=\"{start}\"></div>"
+    );
     for (ri, rule) in rules.iter().enumerate() {
         let _ = write!(
             s,
-            "<div class=\"row\" data-rule=\"{}\"><span class=\"name\">{}</span>",
+            "<span class=\"name\">{}</span><div class=\"row\" data-rule=\"{}\">",
             esc(rule),
             esc(rule)
         );
@@ -662,9 +664,9 @@ pub fn html(view: &EpisodeView, start: u64) -> String {
                 esc(&describe(e))
             );
         }
-        s.push_str("</div>\n");
+        s.push_str("<span class=\"cursor\"></span></div>\n");
     }
-    s.push_str("<div class=\"cursor\" id=\"cursor\"></div></div>\n");
+    s.push_str("</div>\n");
     s.push_str("<div id=\"now\"></div>\n");
     if view.violations.is_empty() {
         s.push_str("<h2>Rule violations</h2>\n<p id=\"no-violations\">No rule violations.</p>\n");
