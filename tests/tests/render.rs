@@ -112,7 +112,7 @@ fn check_xml(s: &str) -> Result<String, String> {
         }
         let end = start + s[start..].find('>').ok_or("unclosed tag")?;
         let tag = &s[start + 1..end];
-        if tag.matches('"').count() % 2 != 0 {
+        if !tag.matches('"').count().is_multiple_of(2) {
             return Err(format!("unbalanced quotes in <{tag}>"));
         }
         check_text(tag)?;

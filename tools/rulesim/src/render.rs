@@ -679,11 +679,11 @@ pub fn html(view: &EpisodeView, start: u64) -> String {
         for e in &view.violations {
             let _ = writeln!(
                 s,
-                "<li data-tick=\"{}\" data-rule=\"{}\">tick {} (t = {} s): <b>{}</b>{}</li>",
+                "<li data-tick=\"{}\" data-rule=\"{}\">tick {} (t = {:.1} s): <b>{}</b>{}</li>",
                 e.tick,
                 esc(&e.rule),
                 e.tick,
-                format!("{:.1}", e.tick as f64 * view.dt),
+                e.tick as f64 * view.dt,
                 esc(&e.rule),
                 esc(describe(e).strip_prefix(e.rule.as_str()).unwrap_or(""))
             );
@@ -707,7 +707,7 @@ mod tests {
     fn numbers_are_short() {
         assert_eq!(num(1.0, 2), "1");
         assert_eq!(num(-0.001, 2), "0");
-        assert_eq!(num(3.14159, 3), "3.142");
+        assert_eq!(num(2.71349, 3), "2.713");
         assert_eq!(num(10.5, 2), "10.5");
     }
 
