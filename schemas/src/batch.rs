@@ -81,7 +81,11 @@ impl GridFile {
             raw.scenario_sets.get_ref().len(),
             raw.scenario_sets.span(),
         )?;
-        nonempty("variants", raw.variants.get_ref().len(), raw.variants.span())?;
+        nonempty(
+            "variants",
+            raw.variants.get_ref().len(),
+            raw.variants.span(),
+        )?;
         nonempty(
             "iterations",
             raw.iterations.get_ref().len(),
@@ -195,7 +199,10 @@ mod tests {
         assert_eq!(e.to_string(), "g.toml:6:14: iterations must be at least 1");
         let bad = t.replace("variants = [\"sa\"]", "variants = []");
         let e = GridFile::parse(&SourceText::new("g.toml", bad)).unwrap_err();
-        assert!(e.to_string().contains("variants must list at least one"), "{e}");
+        assert!(
+            e.to_string().contains("variants must list at least one"),
+            "{e}"
+        );
         let bad = t.replace("name", "nme");
         assert!(GridFile::parse(&SourceText::new("g.toml", bad)).is_err());
     }

@@ -5,7 +5,7 @@
 //! macro actions ([`world`]), collision with parry2d ([`collision`]), traffic labels
 //! ([`labels`]), rule books and LTL evaluators ([`ltl`]), evaluators and in-process episodes
 //! ([`episode`]), scenario files to worlds ([`scenario`]) and state digests
-//! ([`digest`]).
+//! ([`digest`]), and seeded human-like traffic recordings ([`traffic`]).
 //!
 //! Pure and deterministic: no I/O, no IPC, no clock reads, no hashed iteration; randomness
 //! only from seeded `rand_chacha` streams.
@@ -22,6 +22,7 @@ pub mod ltl;
 pub mod road;
 pub mod scenario;
 pub mod synthetic;
+pub mod traffic;
 pub mod world;
 
 pub use episode::{Episode, EpisodeLimits, Planner, StepReport};

@@ -716,15 +716,33 @@ impl World {
         Ok(())
     }
 
+    /// Adds a vehicle that enters now (between steps), keeping the active vehicles in
+    /// ascending id; used by generators that decide entries from the current traffic. The id
+    /// must not be in use.
+    pub fn insert_vehicle(&mut self, mut v: Vehicle) {
+        debug_assert!(
+            self.index_of(v.id).is_none(),
+            "agent {} already present",
+            v.id
+        );
+        v.entry_tick = self.tick;
+        let at = self.vehicles.partition_point(|x| x.id < v.id);
+        self.vehicles.insert(at, v);
+        self.refresh_frames();
+    }
+
     fn remove_exited(&mut self) {
         let nc = self.road.corridors.len();
+        // `frames` is indexed by the position before any removal: keep that index apart
         let mut i = 0;
+        let mut orig = 0;
         let mut removed = false;
         while i < self.vehicles.len() {
             let v = &self.vehicles[i];
             let c = v.corridor;
             let cor = &self.road.corridors[usize::from(c)];
-            let f = self.frames[i * nc + usize::from(c)];
+            let f = self.frames[orig * nc + usize::from(c)];
+            orig += 1;
             if v.id != self.ego && cor.exit && f.s - v.length / 2.0 > cor.length() {
                 self.vehicles.remove(i);
                 self.exited += 1;
@@ -887,6 +905,29 @@ mod tests {
         w.refresh_frames();
         assert_eq!(w.follower_on(0, c).map(|f| f.0), brute_follower(&w, 0, c));
         assert_eq!(w.follower_on(0, c).map(|f| f.0), Some(1));
+    }
+
+    #[test]
+    fn only_vehicles_past_the_exit_leave() {
+        // two vehicles on the exit corridor: the first (lower id) past the end, the second
+        // far before it; only the first may leave
+        let mut w = dense_merge(3, 1).world().clone();
+        let c = w.vehicles[1].corridor;
+        let len = w.road.corridors[usize::from(c)].length();
+        let line = w.road.corridors[usize::from(c)].line.clone();
+        for (k, s) in [(1, len + 2.9), (2, 20.0)] {
+            let p = line.to_cartesian(s.min(len), 0.0);
+            w.vehicles[k].state.x = p.x + (s - len).max(0.0);
+            w.vehicles[k].state.y = p.y;
+            w.vehicles[k].state.theta = line.heading_at(s.min(len));
+            w.vehicles[k].corridor = c;
+        }
+        w.refresh_frames();
+        let ids: Vec<AgentId> = w.vehicles.iter().map(|v| v.id).collect();
+        w.step(&EgoAction::Macro(MacroAction::KeepAccel0)).unwrap();
+        let after: Vec<AgentId> = w.vehicles.iter().map(|v| v.id).collect();
+        assert_eq!(after, vec![ids[0], ids[2]]);
+        assert_eq!(w.exited(), 1);
     }
 
     #[test]

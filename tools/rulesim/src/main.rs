@@ -18,6 +18,7 @@ mod plan;
 mod replay;
 mod rules;
 mod run;
+mod scenarios;
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -180,6 +181,11 @@ enum Command {
     Rules {
         #[command(subcommand)]
         what: RulesCommand,
+    },
+    /// Synthetic recordings (INTERACTION track format) and scenarios built from recordings.
+    Scenarios {
+        #[command(subcommand)]
+        what: scenarios::ScenariosCommand,
     },
     /// Quick benchmarks (the criterion suites are the reference).
     Bench {
@@ -425,6 +431,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Status { instance, json } => control::status(&instance, json),
         Command::Shutdown { instance } => control::shutdown(&instance),
         Command::Replay { path, json } => replay::command(&path, json),
+        Command::Scenarios { what } => scenarios::command(what),
         Command::Bench {
             what:
                 BenchCommand::World {
