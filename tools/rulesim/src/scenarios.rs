@@ -597,11 +597,11 @@ mod tests {
     fn reads_the_interaction_fixture_format() {
         let text = "track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy,psi_rad,length,width\n\
                     1,1,100,car,1,2.5,10,0,0,4,1.8\n1,2,200,car,2,2.5,10,0,0,4,1.8\n\
-                    2,98,9800,car,33,5.5,10,0,3.1415,4,1.8\n";
+                    2,98,9800,car,33,5.5,10,0,3.1,4,1.8\n";
         let t = parse_tracks("f.csv", text).unwrap();
         assert_eq!(t.len(), 2);
         assert_eq!(t[0].points[1].x, 2.0);
-        assert_eq!(t[1].points[0].psi, 3.1415);
+        assert_eq!(t[1].points[0].psi, 3.1);
         assert_eq!(t[1].length, 4.0);
     }
 
@@ -677,6 +677,25 @@ mod tests {
             assert!((g[2][1] - g[1][1] - GOAL_SIDE).abs() < 1e-9);
             assert_eq!(file.time_limit(), TIME_LIMIT_S);
         }
+    }
+
+    #[test]
+    fn the_bundled_set_loads_with_the_loader() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/merge100");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_none_or(|x| x != "toml") {
+                continue;
+            }
+            let loaded = rulesim_server::load_scenario(&p)
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            loaded
+                .episode(0, rulesim_schemas::recording::SimParams::default())
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += 1;
+        }
+        assert!(n >= 90, "{n} scenarios");
     }
 
     #[test]
