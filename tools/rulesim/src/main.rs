@@ -19,6 +19,7 @@ mod render;
 mod replay;
 mod rules;
 mod run;
+mod scenarios;
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -187,6 +188,11 @@ enum Command {
     Rules {
         #[command(subcommand)]
         what: RulesCommand,
+    },
+    /// Synthetic recordings (INTERACTION track format) and scenarios built from recordings.
+    Scenarios {
+        #[command(subcommand)]
+        what: scenarios::ScenariosCommand,
     },
     /// Quick benchmarks (the criterion suites are the reference).
     Bench {
@@ -437,6 +443,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             render,
             frame,
         } => replay::command(&path, json, render.as_deref(), frame),
+        Command::Scenarios { what } => scenarios::command(what),
         Command::Bench {
             what:
                 BenchCommand::World {
