@@ -16,6 +16,8 @@ mod bench;
 mod control;
 mod plan;
 mod replay;
+mod report;
+mod rows;
 mod rules;
 mod run;
 
@@ -175,6 +177,15 @@ enum Command {
         /// Print the result as one JSON object.
         #[arg(long)]
         json: bool,
+    },
+    /// Summarise batch result files (CSV or Parquet shards) as report.md and report.svg.
+    Report {
+        /// Result files (.csv or .parquet); rows are merged by key.
+        #[arg(required = true)]
+        results: Vec<PathBuf>,
+        /// Output folder (default: the folder of the first file).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Rule set tools.
     Rules {
@@ -425,6 +436,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Status { instance, json } => control::status(&instance, json),
         Command::Shutdown { instance } => control::shutdown(&instance),
         Command::Replay { path, json } => replay::command(&path, json),
+        Command::Report { results, out } => report::command(&results, out.as_deref()),
         Command::Bench {
             what:
                 BenchCommand::World {
