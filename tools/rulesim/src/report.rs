@@ -475,7 +475,7 @@ pub fn svg(stats: &[GroupStats]) -> String {
     let (ml, mr, mt, mb) = (56.0, 12.0, 34.0, 78.0); // plot margins inside a panel
     let (top, gap) = (56.0, 16.0);
     let width = 2.0 * pw + 3.0 * gap;
-    let height = top + 2.0 * ph + 2.0 * gap;
+    let height = top + 2.0 * ph + 2.0 * gap + 14.0;
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -592,6 +592,12 @@ pub fn svg(stats: &[GroupStats]) -> String {
         }
         let _ = writeln!(s, "</g>");
     }
+    let n_ok: usize = stats.iter().map(|g| g.ok).sum();
+    let _ = writeln!(
+        s,
+        r##"<text x="{gap}" y="{:.1}" fill="#444">Bars: share of the episodes that ran (status ok; {n_ok} in all); whiskers: 95 % Wilson score interval.</text>"##,
+        height - 10.0
+    );
     s.push_str("</svg>\n");
     s
 }

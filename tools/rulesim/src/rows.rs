@@ -300,14 +300,14 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan> {
         .has_headers(false)
         .flexible(true)
         .from_reader(data);
-    let mut rec = csv::StringRecord::new();
-    let mut records = Vec::new();
+    let mut rec = csv::ByteRecord::new();
+    let mut records: Vec<(u64, csv::ByteRecord)> = Vec::new();
     let mut ends = Vec::new();
     let mut first = true;
     loop {
         let start_line = rdr.position().line();
         let more = rdr
-            .read_record(&mut rec)
+            .read_byte_record(&mut rec)
             .with_context(|| format!("{}:{start_line}: not CSV", path.display()))?;
         if !more {
             break;
@@ -315,7 +315,7 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan> {
         let line = rec.position().map_or(start_line, csv::Position::line);
         if first {
             first = false;
-            if rec.iter().ne(CSV_COLUMNS.iter().copied()) {
+            if rec.iter().ne(CSV_COLUMNS.iter().map(|c| c.as_bytes())) {
                 bail!(
                     "{}:1: not a rulesim results file: the header must be the columns {}",
                     path.display(),
@@ -333,7 +333,14 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan> {
     let mut partial = None;
     if let Some((line, last)) = records.last() {
         let starts = ends[ends.len() - 2];
-        if !data.ends_with(b"\n") || last.len() < CSV_COLUMNS.len() {
+        // a cut inside a quoted field that contains a newline can end at a newline and still
+        // give every field: then the last record's text has an odd number of quotes (a
+        // well-formed record has an even number: each quoted field opens and closes, inner
+        // quotes are doubled)
+        let tail = usize::try_from(starts).map_or(&[][..], |s| &data[s.min(data.len())..]);
+        let open_quote = tail.iter().filter(|&&b| b == b'"').count() % 2 == 1;
+        let cut_char = std::str::from_utf8(last.as_slice()).is_err();
+        if !data.ends_with(b"\n") || last.len() < CSV_COLUMNS.len() || open_quote || cut_char {
             partial = Some(Partial {
                 line: *line,
                 fields: last.len(),
@@ -347,6 +354,14 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan> {
         // header without its newline: keep it and end the line
         complete_len = total;
     }
+    let records = records
+        .into_iter()
+        .map(|(line, r)| {
+            csv::StringRecord::from_byte_record(r)
+                .map(|r| (line, r))
+                .map_err(|e| anyhow!("{}:{line}: invalid UTF-8 ({e})", path.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
     Ok(Scan {
         records,
         complete_len,
@@ -677,6 +692,37 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
+        /// A crash at any byte: the reader gives a prefix of the rows, and after
+        /// `CsvAppender::open` the next append is a well-formed row after that prefix.
+        #[test]
+        fn csv_cut_anywhere_reads_a_prefix_and_repairs(
+            rows in proptest::collection::vec(any_row(), 1..5),
+            extra in any_row(),
+            cut in 0.0..1.0f64,
+        ) {
+            let d = tmpdir("cut");
+            let c = d.join("r.csv");
+            let _ = std::fs::remove_file(&c);
+            let mut a = CsvAppender::open(&c).unwrap();
+            for r in &rows {
+                a.append(r).unwrap();
+            }
+            drop(a);
+            let len = std::fs::metadata(&c).unwrap().len();
+            let h = header_line().len() as u64;
+            let at = h + ((len - h) as f64 * cut) as u64;
+            OpenOptions::new().write(true).open(&c).unwrap().set_len(at).unwrap();
+            let got = read_csv(&c).unwrap();
+            prop_assert!(got.len() <= rows.len());
+            prop_assert_eq!(&got[..], &rows[..got.len()]);
+            let mut a = CsvAppender::open(&c).unwrap();
+            a.append(&extra).unwrap();
+            drop(a);
+            let mut want = got.clone();
+            want.push(extra);
+            prop_assert_eq!(read_csv(&c).unwrap(), want);
+        }
+
         #[test]
         fn csv_and_parquet_round_trip(rows in proptest::collection::vec(any_row(), 0..6)) {
             let d = tmpdir("prop");
