@@ -17,6 +17,8 @@ mod control;
 mod plan;
 mod render;
 mod replay;
+mod report;
+mod rows;
 mod rules;
 mod run;
 mod scenarios;
@@ -183,6 +185,15 @@ enum Command {
         /// The tick to draw (.svg, default the last) or to open at (.html, default 0).
         #[arg(long, requires = "render")]
         frame: Option<u64>,
+    },
+    /// Summarise batch result files (CSV or Parquet shards) as report.md and report.svg.
+    Report {
+        /// Result files (.csv or .parquet); rows are merged by key.
+        #[arg(required = true)]
+        results: Vec<PathBuf>,
+        /// Output folder (default: the folder of the first file).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Rule set tools.
     Rules {
@@ -444,6 +455,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             frame,
         } => replay::command(&path, json, render.as_deref(), frame),
         Command::Scenarios { what } => scenarios::command(what),
+        Command::Report { results, out } => report::command(&results, out.as_deref()),
         Command::Bench {
             what:
                 BenchCommand::World {
