@@ -234,16 +234,20 @@ impl Pair {
     /// Spawns `rulesim serve` and `rulesim plan` with the planner arguments `planner`
     /// (`--planner NAME` and its options).
     pub fn spawn(planner: &[String]) -> Result<Self> {
+        Self::spawn_with(&[], planner)
+    }
+
+    /// [`Pair::spawn`] with extra `rulesim serve` arguments (e.g. `--wait event`).
+    pub fn spawn_with(server_args: &[&str], planner: &[String]) -> Result<Self> {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.subsec_nanos())
             .unwrap_or(0);
         let instance = format!("run-{}-{nanos:08x}", std::process::id());
         let me = std::process::id().to_string();
-        let server = ChildGuard::spawn_self(
-            "server",
-            &["serve", "--instance", &instance, "--parent-pid", &me],
-        )?;
+        let mut sargs = vec!["serve", "--instance", &instance, "--parent-pid", &me];
+        sargs.extend_from_slice(server_args);
+        let server = ChildGuard::spawn_self("server", &sargs)?;
         let client = ControlClient::connect(&instance, None, Duration::from_secs(10))
             .context("the spawned server did not come up")?;
         let mut args: Vec<&str> = vec!["plan", "--instance", &instance];

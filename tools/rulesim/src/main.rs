@@ -12,6 +12,7 @@
 //!
 //! May depend on: every rulesim crate.
 
+mod batch;
 mod bench;
 mod control;
 mod plan;
@@ -194,6 +195,46 @@ enum Command {
         /// Output folder (default: the folder of the first file).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// The paper's experiment: six variants x 200/500/1000 iterations on the bundled scenarios,
+    /// then the report and viewer files, under results/experiment/ (resumable).
+    Experiment {
+        /// Run every bundled scenario instead of the default subset (about 10 minutes).
+        #[arg(long)]
+        full: bool,
+        /// Output folder.
+        #[arg(long, default_value = "results/experiment")]
+        out: PathBuf,
+        /// Parallel server/planner pairs.
+        #[arg(long, default_value_t = 2)]
+        workers: usize,
+    },
+    /// Run a grid of scenario sets x variants x iteration budgets x seeds (resumable).
+    Batch {
+        /// The grid file (TOML, format "rulesim-grid").
+        #[arg(long)]
+        grid: PathBuf,
+        /// Output folder: results*.csv, results*.parquet, recordings/.
+        #[arg(long, default_value = "results/batch")]
+        out: PathBuf,
+        /// Parallel server/planner pairs.
+        #[arg(long, default_value_t = 1)]
+        workers: usize,
+        /// Run the slice INDEX/COUNT of the grid.
+        #[arg(long, conflicts_with = "shards")]
+        shard: Option<String>,
+        /// Run one of COUNT slices, the index from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID.
+        #[arg(long)]
+        shards: Option<usize>,
+        /// Write a recording per episode under OUT/recordings/.
+        #[arg(long)]
+        record: bool,
+        /// Testing aid: inject this fault (see `plan --fault`) into the first planner process.
+        #[arg(long, hide = true)]
+        fault_first: Option<String>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Rule set tools.
     Rules {
@@ -386,6 +427,45 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Rules {
             what: RulesCommand::Check { path, json },
         } => rules::check(&path, json),
+        Command::Experiment { full, out, workers } => batch::experiment(full, &out, workers, true),
+        Command::Batch {
+            grid,
+            out: out_dir,
+            workers,
+            shard,
+            shards,
+            record,
+            fault_first,
+            json,
+        } => {
+            let shard = match (shard, shards) {
+                (Some(s), _) => batch::Shard::parse(&s)?,
+                (None, Some(n)) => batch::Shard::from_env(Some(n))?,
+                (None, None) => batch::Shard::ALL,
+            };
+            let summary = batch::run(&batch::BatchOptions {
+                grid,
+                out: out_dir,
+                workers,
+                shard,
+                record,
+                fault_first,
+                progress: !json,
+            })?;
+            if json {
+                out(&serde_json::to_string(&summary)?)
+            } else {
+                out(&format!(
+                    "{} jobs: {} run now ({} failed), {} done before; results in {} and {}",
+                    summary.jobs,
+                    summary.ran,
+                    summary.failed,
+                    summary.skipped,
+                    summary.csv,
+                    summary.parquet
+                ))
+            }
+        }
         Command::Serve {
             instance,
             wait,

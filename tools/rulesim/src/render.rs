@@ -155,7 +155,6 @@ pub fn load_view(recording: &Path) -> Result<EpisodeView> {
 
 /// Renders a recording to `out` (`.html`: the viewer; `.svg`: the last tick): the entry point
 /// for the report and batch code (viewer files for episodes with violations).
-#[allow(dead_code)] // called by the report/batch code of issue 7
 pub fn render_recording(recording: &Path, out: &Path) -> Result<()> {
     render_recording_at(recording, out, None).map(|_| ())
 }

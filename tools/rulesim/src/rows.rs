@@ -10,10 +10,6 @@
 //! writes whole rows and flushes them, so a crash leaves at most one partial last line, which
 //! [`read_csv`] ignores (with a warning) and [`CsvAppender::open`] cuts off before appending.
 
-// The writers are the batch runner's API (`rulesim batch`, merged from another branch); until
-// it lands only `rulesim report` and the tests use this module.
-#![allow(dead_code)]
-
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};

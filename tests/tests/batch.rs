@@ -1,0 +1,205 @@
+//! `rulesim batch` over real server and planner processes: resumption after a kill loses and
+//! repeats nothing, shards partition the grid, a crashing planner gives a failure row and the
+//! batch goes on.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use rulesim_e2e::{Ipc, root};
+
+const T: Duration = Duration::from_secs(300);
+
+fn grid(dir: &Path, seeds: &str) -> String {
+    let g = dir.join("grid.toml");
+    std::fs::write(
+        &g,
+        format!(
+            "format = \"rulesim-grid\"\nversion = 1\nname = \"t\"\nscenario_sets = [\"{}\"]\n\
+             variants = [\"idm\"]\niterations = [1]\nseeds = {seeds}\n",
+            root().join("scenarios/hand").display()
+        ),
+    )
+    .unwrap();
+    g.display().to_string()
+}
+
+/// The data rows' keys (first column) of a results CSV.
+fn keys(csv: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(csv).unwrap_or_default();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().map(|h| h.split(',').next()), Some(Some("key")));
+    lines
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn a_killed_batch_resumes_without_losing_or_repeating_rows() {
+    let ipc = Ipc::new("batch_resume");
+    let g = grid(&ipc.dir, "[0, 1, 2]");
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    let csv = out.join("results.csv");
+    let mut p = ipc.spawn("batch1", &["batch", "--grid", &g, "--out", &out_s]);
+    let start = Instant::now();
+    while keys_or_none(&csv) < 3 {
+        assert!(start.elapsed() < T, "no rows appeared");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    p.kill();
+    let before = keys(&csv);
+    assert!(
+        before.len() >= 3 && before.len() < 30,
+        "{} rows at the kill",
+        before.len()
+    );
+    let o = ipc.run(
+        "batch2",
+        &["batch", "--grid", &g, "--out", &out_s, "--json"],
+        T,
+    );
+    let s = o.json();
+    assert_eq!(s["jobs"], 30);
+    assert_eq!(s["skipped"].as_u64().unwrap() as usize, before.len());
+    let after = keys(&csv);
+    let unique: BTreeSet<&String> = after.iter().collect();
+    assert_eq!(after.len(), 30, "every job once");
+    assert_eq!(unique.len(), 30, "no repeats");
+    assert_eq!(
+        &after[..before.len()],
+        &before[..],
+        "the rows before the kill are kept"
+    );
+    assert!(out.join("results.parquet").exists());
+    // a third run has nothing to do
+    let s = ipc
+        .run(
+            "batch3",
+            &["batch", "--grid", &g, "--out", &out_s, "--json"],
+            T,
+        )
+        .json();
+    assert_eq!(
+        (s["ran"].as_u64(), s["skipped"].as_u64()),
+        (Some(0), Some(30))
+    );
+}
+
+fn keys_or_none(csv: &Path) -> usize {
+    std::fs::read_to_string(csv)
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+#[test]
+fn shards_partition_the_grid_exactly() {
+    let ipc = Ipc::new("batch_shards");
+    let g = grid(&ipc.dir, "[0, 1]");
+    let full = ipc.dir.join("full");
+    let parts = ipc.dir.join("parts");
+    let (full_s, parts_s) = (full.display().to_string(), parts.display().to_string());
+    ipc.run(
+        "full",
+        &[
+            "batch",
+            "--grid",
+            &g,
+            "--out",
+            &full_s,
+            "--workers",
+            "2",
+            "--json",
+        ],
+        T,
+    )
+    .json();
+    let all: BTreeSet<String> = keys(&full.join("results.csv")).into_iter().collect();
+    assert_eq!(all.len(), 20);
+    let mut union = BTreeSet::new();
+    let mut total = 0;
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        ipc.run(
+            &format!("s{i}"),
+            &[
+                "batch", "--grid", &g, "--out", &parts_s, "--shard", &shard, "--json",
+            ],
+            T,
+        )
+        .json();
+        let k = keys(&parts.join(format!("results-shard-{i}-of-3.csv")));
+        total += k.len();
+        union.extend(k);
+    }
+    assert_eq!(total, 20, "disjoint");
+    assert_eq!(union, all, "complete");
+    // the index can come from a Kubernetes Indexed Job's environment
+    let mut c = ipc.cmd(&[
+        "batch", "--grid", &g, "--out", &parts_s, "--shards", "3", "--json",
+    ]);
+    c.env("JOB_COMPLETION_INDEX", "1");
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(s["ran"], 0, "shard 1 of 3 is done already");
+    assert!(
+        s["csv"]
+            .as_str()
+            .unwrap()
+            .ends_with("results-shard-1-of-3.csv")
+    );
+}
+
+#[test]
+fn a_crashing_planner_is_a_failure_row_and_the_batch_goes_on() {
+    let ipc = Ipc::new("batch_crash");
+    let g = grid(&ipc.dir, "[0]");
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    let s = ipc
+        .run(
+            "batch",
+            &[
+                "batch",
+                "--grid",
+                &g,
+                "--out",
+                &out_s,
+                "--fault-first",
+                "abort@3",
+                "--json",
+            ],
+            T,
+        )
+        .json();
+    assert_eq!(
+        (s["jobs"].as_u64(), s["ran"].as_u64()),
+        (Some(10), Some(10))
+    );
+    assert_eq!(s["failed"], 1);
+    let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let failed: Vec<&str> = text.lines().filter(|l| l.contains(",failed,")).collect();
+    assert_eq!(failed.len(), 1, "{text}");
+    assert!(failed[0].contains("vanished"), "{}", failed[0]);
+    assert_eq!(text.lines().filter(|l| l.contains(",ok,")).count(), 9);
+}
+
+#[test]
+fn bad_grids_are_reported_with_positions() {
+    let ipc = Ipc::new("batch_bad");
+    let g = ipc.dir.join("g.toml");
+    std::fs::write(
+        &g,
+        "format = \"rulesim-grid\"\nversion = 1\nname = \"t\"\nscenario_sets = [\"x\"]\nvariants = [\"sa\"]\niterations = [0]\n",
+    )
+    .unwrap();
+    let o = ipc.run("bad", &["batch", "--grid", g.to_str().unwrap()], T);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr
+            .contains("g.toml:6:14: iterations must be at least 1"),
+        "{}",
+        o.stderr
+    );
+}
