@@ -463,7 +463,7 @@ pub fn run_grid(grid: &GridFile, base: &Path, opts: &BatchOptions) -> Result<Bat
 
 /// The default subset of `rulesim experiment`: this many scenarios of the bundled set, sized to
 /// finish in about ten minutes on two cores (18 episodes each: six variants x three budgets).
-pub const EXPERIMENT_SCENARIOS: usize = 60;
+pub const EXPERIMENT_SCENARIOS: usize = 30;
 
 /// `rulesim experiment [--full]`: the paper's grid (six variants x 200, 500, 1000 iterations) on
 /// the bundled scenario set (the first [`EXPERIMENT_SCENARIOS`] scenarios, or all with
