@@ -40,11 +40,8 @@ fn scripted(scenario: &str, script: &str) -> (Episode, Vec<(String, u32)>) {
     e.run(&mut p, &mut |_, _, _, _| {});
     let l = e.ltl().unwrap();
     let counts = l
-        .book()
-        .rules()
-        .iter()
-        .zip(l.tallies())
-        .map(|(r, t)| (r.name().to_string(), t.count))
+        .named_tallies()
+        .map(|(n, t)| (n.to_string(), t.count))
         .collect();
     (e, counts)
 }

@@ -203,18 +203,28 @@ pub struct BatchSummary {
     pub parquet: String,
 }
 
-fn planner_args(job: &Job) -> Vec<String> {
-    if matches!(job.variant.as_str(), "idm" | "constant") {
-        return vec!["--planner".into(), job.variant.clone()];
-    }
-    vec![
-        "--planner".into(),
-        "mcts".into(),
-        "--variant".into(),
-        job.variant.clone(),
-        "--iterations".into(),
-        job.iterations.to_string(),
-    ]
+/// The planner process's arguments for a job (the same as `rulesim run` would pass).
+fn planner_args(job: &Job) -> Result<Vec<String>> {
+    use crate::{MctsArgs, PlannerArg, PlannerKind};
+    let (arg, variant) = match job.variant.as_str() {
+        "idm" => (
+            PlannerArg::Builtin(PlannerKind::Idm),
+            rulesim_mcts::Variant::Sa,
+        ),
+        "constant" => (
+            PlannerArg::Builtin(PlannerKind::Constant),
+            rulesim_mcts::Variant::Sa,
+        ),
+        v => (PlannerArg::Mcts, v.parse()?),
+    };
+    let mcts = MctsArgs {
+        variant,
+        iterations: Some(job.iterations),
+        mcts_config: None,
+        sets: Vec::new(),
+    };
+    crate::run::wire_args(&arg, &mcts)?
+        .with_context(|| format!("planner '{}' cannot run as a planner process", job.variant))
 }
 
 fn row_of(job: &Job, r: Result<EpisodeResult>, rule_set: &str) -> BatchRow {
@@ -372,7 +382,7 @@ pub fn run_grid(grid: &GridFile, base: &Path, opts: &BatchOptions) -> Result<Bat
                     else {
                         break;
                     };
-                    let mut args = planner_args(&job);
+                    let mut args = planner_args(&job)?;
                     if let Some(f) = fault.take() {
                         args.extend(["--fault".into(), f]);
                     }

@@ -89,7 +89,7 @@ pub fn mcts_planner(
 }
 
 /// The planner process's arguments, for planners that exist over the wire.
-fn wire_args(arg: &PlannerArg, mcts: &MctsArgs) -> Result<Option<Vec<String>>> {
+pub fn wire_args(arg: &PlannerArg, mcts: &MctsArgs) -> Result<Option<Vec<String>>> {
     Ok(match arg {
         PlannerArg::Builtin(PlannerKind::Idm) => Some(vec!["--planner".into(), "idm".into()]),
         PlannerArg::Builtin(PlannerKind::Constant) => {
