@@ -18,6 +18,17 @@
 //! successors = ["down"]            # lanes that continue this one (at most one)
 //! exit = false                     # true: vehicles leave the map at this lane's end;
 //!                                  # false with no successor: the lane ends (vehicles must merge)
+//! lanelet = 1200                   # optional: the Lanelet2 lanelet it was imported from
+//! ```
+//!
+//! A map imported from Lanelet2 (`rulesim map import`) also carries where it came from:
+//!
+//! ```toml
+//! [source]
+//! file = "DR_DEU_Merging_MT.osm"
+//! format = "lanelet2-osm"          # or "lanelet2-osm-xy" for .osm_xy copies (local x/y)
+//! origin = [0.0, 0.0]              # lat, lon of the projection origin (UTM zone of it)
+//! zone = "31N"
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -49,6 +60,25 @@ pub struct MapFile {
     pub merge_point: Option<Spanned<[f64; 2]>>,
     /// The lanes.
     pub lanes: Vec<Spanned<LaneSpec>>,
+    /// Where an imported map came from (not read by the road builder).
+    #[serde(default)]
+    pub source: Option<MapSource>,
+}
+
+/// Where an imported map came from.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapSource {
+    /// The file it was imported from (its name).
+    pub file: String,
+    /// `lanelet2-osm` (lat/lon nodes, projected) or `lanelet2-osm-xy` (local x/y nodes).
+    pub format: String,
+    /// The projection origin, `[lat, lon]` in degrees, for projected maps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<[f64; 2]>,
+    /// The UTM zone all nodes were projected into (`31N`), for projected maps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zone: Option<String>,
 }
 
 /// One lane of a map file.
@@ -62,10 +92,10 @@ pub struct LaneSpec {
     /// Lane width at each centerline point.
     pub widths: Vec<f64>,
     /// Left neighbour lane id.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub left: Option<String>,
     /// Right neighbour lane id.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub right: Option<String>,
     /// Lanes continuing this one.
     #[serde(default)]
@@ -73,6 +103,9 @@ pub struct LaneSpec {
     /// Vehicles leave the map at the end of this lane.
     #[serde(default)]
     pub exit: bool,
+    /// The Lanelet2 lanelet this lane was imported from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lanelet: Option<i64>,
 }
 
 impl MapFile {

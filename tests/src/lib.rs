@@ -9,6 +9,7 @@
 // end-to-end tests wait for real processes with timeouts
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::OnceLock;
@@ -127,6 +128,70 @@ pub fn python() -> PathBuf {
         py
     })
     .clone()
+}
+
+/// A Python with the reference tools of `tests/oracles/requirements.txt` (the `lanelet2` wheel),
+/// in its own venv under the cargo target folder, created and filled on first use. `None`, with
+/// the reason printed, when Python or the wheel cannot be installed here: the oracle tests then
+/// skip, saying so.
+pub fn oracle_python() -> Option<PathBuf> {
+    static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    let r = PY.get_or_init(|| {
+        let target = std::env::var("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|_| root().join("target"));
+        let venv = target.join("rulesim-oracle-env");
+        let py = venv.join("bin").join("python");
+        let req = root().join("tests/oracles/requirements.txt");
+        let ready = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import lanelet2"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if ready(&py) {
+            return Ok(py);
+        }
+        let st = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .output()
+            .map_err(|e| format!("python3 cannot be started: {e}"))?;
+        if !st.status.success() {
+            return Err(format!("python3 -m venv failed: {}", stderr(&st)));
+        }
+        let o = Command::new(&py)
+            .args(["-m", "pip", "install", "-q", "-r"])
+            .arg(&req)
+            .output()
+            .map_err(|e| format!("pip cannot be started: {e}"))?;
+        if !o.status.success() {
+            return Err(format!(
+                "pip install -r {} failed: {}",
+                req.display(),
+                stderr(&o)
+            ));
+        }
+        if ready(&py) {
+            Ok(py)
+        } else {
+            Err(format!(
+                "lanelet2 still not importable in {}",
+                venv.display()
+            ))
+        }
+    });
+    match r {
+        Ok(p) => Some(p.clone()),
+        Err(why) => {
+            // the reason goes to the test log: a skip is never silent
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED: the lanelet2 oracle is not available: {why}"
+            );
+            None
+        }
+    }
 }
 
 /// One test's iceoryx2 world: a unique file prefix (passed to every process it starts as

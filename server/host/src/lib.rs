@@ -8,7 +8,8 @@
 //! lock-step loop with a remote planner, timeouts and fault handling, over the iceoryx2 layer
 //! of `rulesim-ipc`. Reads the clock (planning times, timeouts); the world it drives does not.
 //!
-//! May depend on: `rulesim-world`, `rulesim-rules`, `rulesim-schemas`, `rulesim-ipc`.
+//! May depend on: `rulesim-world`, `rulesim-rules`, `rulesim-schemas`, `rulesim-ipc`,
+//! `rulesim-lanelet2` (Lanelet2 maps named by scenario files are imported on load).
 // clocks are this crate's job: planning-time statistics, step and attach timeouts
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 

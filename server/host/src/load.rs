@@ -139,7 +139,15 @@ pub fn load_scenario(path: &Path) -> Result<Loaded, LoadError> {
                     map_path.display()
                 ))
             })?;
-    let map_src = SourceText::new(map_path.display().to_string(), map_text);
+    // a Lanelet2 map (.osm, .osm_xy) is imported on the way in; the episode (and its
+    // recording) then carries the imported rulesim map text
+    let map_src = rulesim_lanelet2::map_source(&map_path, map_text).map_err(|e| {
+        LoadError::Located(format!(
+            "{}: map '{}' cannot be imported: {e}",
+            scenario_src.locate(Some(&scenario.map.span())),
+            scenario.map.get_ref()
+        ))
+    })?;
     load_texts(scenario_src, map_src, scenario)
 }
 

@@ -250,6 +250,24 @@ impl Polygon {
             / 2.0
     }
 
+    /// The distance from a point to the polygon's boundary.
+    pub fn boundary_distance(&self, p: Vec2) -> f64 {
+        let n = self.pts.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = self.edge(i);
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let u = if l2 > 0.0 {
+                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (a + ab * u)).norm()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Point containment (even-odd rule); points on the boundary count as inside.
     pub fn contains_point(&self, p: Vec2) -> bool {
         if p.x < self.min.x || p.x > self.max.x || p.y < self.min.y || p.y > self.max.y {

@@ -166,6 +166,9 @@ fn map_err(span: Range<usize>, message: String) -> MapError {
     }
 }
 
+/// How far outside the drivable area a centerline point may lie (its edge, rounded).
+const EDGE_TOLERANCE_M: f64 = 1e-3;
+
 /// How far a successor's first point may be from its predecessor's last point.
 const JOIN_TOLERANCE_M: f64 = 0.05;
 
@@ -385,7 +388,9 @@ impl Road {
         }
         for (i, l) in lanes.iter().enumerate() {
             for p in l.centerline.points() {
-                if !drivable.contains_point(*p) {
+                // a centerline may end on the area's edge (an exit's cap, written to 0.1 mm)
+                if !drivable.contains_point(*p) && drivable.boundary_distance(*p) > EDGE_TOLERANCE_M
+                {
                     return Err(map_err(
                         map.lanes[i].span(),
                         format!(

@@ -17,6 +17,7 @@ mod batch;
 mod bench;
 mod episode;
 mod experiment;
+mod map;
 mod plan;
 mod planner;
 mod progress;
@@ -75,6 +76,8 @@ enum Command {
     Scenarios(scenarios::Args),
     /// Quick benchmarks (the criterion suites are the reference).
     Bench(bench::Args),
+    /// Lanelet2 (INTERACTION) maps: import to rulesim maps, export rulesim maps.
+    Map(map::Args),
 }
 
 fn main() -> ExitCode {
@@ -111,6 +114,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Rules(a) => rules::command(a),
         Command::Scenarios(a) => scenarios::command(a),
         Command::Bench(a) => bench::command(a),
+        Command::Map(a) => map::command(a),
     }
 }
 

@@ -29,7 +29,7 @@ use crate::{MapError, load_road};
 
 /// Heading tolerance to the lane direction for a valid start (rad, about 11.5°).
 pub const ALIGN_TOL_RAD: f64 = 0.2;
-/// Side of the goal square (m).
+/// Side of the goal square, turned along the lane (m).
 pub const GOAL_SIDE: f64 = 12.0;
 /// Episode time limit of built scenarios (s).
 pub const TIME_LIMIT_S: f64 = 30.0;
@@ -248,14 +248,35 @@ pub fn on_road_aligned(road: &Road, t: &Track, p: &TrackPoint) -> bool {
     wrap_angle(p.psi - heading).abs() <= ALIGN_TOL_RAD
 }
 
-fn goal_square(c: (f64, f64)) -> [[f64; 2]; 4] {
+/// The goal: a [`GOAL_SIDE`] square around the track's last position, turned to the direction
+/// of the nearest lane that goes on (an exit or a lane with a successor; a vehicle's goal lies
+/// downstream, never along an ending lane's taper). On a road along x it is axis-aligned,
+/// exactly; on a curved road it lies along the lane.
+fn goal_square(road: &Road, c: (f64, f64)) -> [[f64; 2]; 4] {
     let h = GOAL_SIDE / 2.0;
-    [
-        [c.0 - h, c.1 - h],
-        [c.0 + h, c.1 - h],
-        [c.0 + h, c.1 + h],
-        [c.0 - h, c.1 + h],
-    ]
+    let p = Vec2::new(c.0, c.1);
+    let gap = |l: &rulesim_world::road::Lane| {
+        let f = l.centerline.project(p);
+        let s = f.s.clamp(0.0, l.centerline.length());
+        let d = (p - l.centerline.to_cartesian(s, 0.0)).norm() - l.width_at(s) / 2.0;
+        (d.max(0.0), s)
+    };
+    let going_on = road
+        .lanes
+        .iter()
+        .filter(|l| l.exit || l.successor.is_some())
+        .map(|l| (gap(l), l))
+        .min_by(|a, b| a.0.0.total_cmp(&b.0.0));
+    let th = match going_on {
+        Some(((_, s), l)) => l.centerline.heading_at(s),
+        None => {
+            let l = &road.lanes[usize::from(road.nearest_lane(p))];
+            l.centerline.heading_at(gap(l).1)
+        }
+    };
+    let (sin, cos) = th.sin_cos();
+    let corner = |u: f64, v: f64| [c.0 + u * cos - v * sin, c.1 + u * sin + v * cos];
+    [corner(-h, -h), corner(h, -h), corner(h, h), corner(-h, h)]
 }
 
 /// The agents of the scenario with track `e` as the ego, `(track, point, entry tick)`, the ego
@@ -342,7 +363,7 @@ pub fn build_scenarios(
         let Some(last) = ego.points.last() else {
             continue;
         };
-        let goal = goal_square((last.x, last.y));
+        let goal = goal_square(road, (last.x, last.y));
         let goal_poly =
             Polygon::new_unchecked(goal.iter().map(|p| Vec2::new(p[0], p[1])).collect());
         if goal_poly.contains_convex(&vehicle(ego, &start).corners()) {

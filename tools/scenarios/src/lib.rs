@@ -8,7 +8,7 @@
 //! byte.
 //!
 //! May depend on: `rulesim-schemas` (map and scenario formats), `rulesim-world` (road
-//! geometry, collision, the traffic generator).
+//! geometry, collision, the traffic generator), `rulesim-lanelet2` (Lanelet2 maps).
 
 pub mod build;
 pub mod record;
@@ -16,8 +16,8 @@ pub mod tracks;
 
 use std::path::Path;
 
+use rulesim_schemas::FormatError;
 use rulesim_schemas::map::MapFile;
-use rulesim_schemas::{FormatError, SourceText};
 use rulesim_world::Road;
 
 pub use build::{BuildError, BuildOutcome, BuiltScenario, build_dir, build_scenarios};
@@ -41,6 +41,9 @@ pub enum MapError {
     /// The file is not a valid map file.
     #[error(transparent)]
     Format(#[from] FormatError),
+    /// A Lanelet2 file could not be imported.
+    #[error(transparent)]
+    Import(#[from] rulesim_lanelet2::ImportError),
     /// The map's geometry does not build a road.
     #[error("{path}: {message}")]
     Geometry {
@@ -51,14 +54,15 @@ pub enum MapError {
     },
 }
 
-/// Loads a map file as a road.
+/// Loads a map file as a road: a rulesim map, or a Lanelet2 map (`.osm`, `.osm_xy`) imported
+/// with the default options (origin 0,0, as INTERACTION's maps).
 pub fn load_road(path: &Path) -> Result<Road, MapError> {
     let text = rulesim_schemas::input::read_text(path, rulesim_schemas::input::MAX_TEXT_BYTES)
         .map_err(|cause| MapError::Read {
             path: path.display().to_string(),
             cause,
         })?;
-    let src = SourceText::new(path.display().to_string(), text);
+    let src = rulesim_lanelet2::map_source(path, text)?;
     let map = MapFile::parse(&src)?;
     Road::from_map(&map).map_err(|e| MapError::Geometry {
         path: path.display().to_string(),

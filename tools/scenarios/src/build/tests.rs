@@ -62,7 +62,10 @@ fn scenarios_follow_the_start_and_goal_rules() {
         let cx = g.iter().map(|p| p[0]).sum::<f64>() / 4.0;
         let cy = g.iter().map(|p| p[1]).sum::<f64>() / 4.0;
         assert!((cx - last.x).abs() < 1e-3 && (cy - last.y).abs() < 1e-3);
-        assert!((g[1][0] - g[0][0] - GOAL_SIDE).abs() < 1e-9);
+        assert!(
+            (g[1][0] - g[0][0] - GOAL_SIDE).abs() < 1e-9,
+            "{g:?} last {last:?}"
+        );
         assert!((g[2][1] - g[1][1] - GOAL_SIDE).abs() < 1e-9);
         assert_eq!(file.time_limit(), TIME_LIMIT_S);
     }

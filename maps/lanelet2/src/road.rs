@@ -1,0 +1,448 @@
+//! Lanelets to a rulesim road: one lane per lanelet (successor, neighbours, exit or lane end),
+//! the merge point, and the drivable area as the union of the lanelets.
+
+use std::collections::BTreeMap;
+
+use rulesim_schemas::map::{LaneSpec, MAP_FORMAT, MAP_VERSION, MapSource};
+use rulesim_world::geom::{Polygon, Polyline, Vec2};
+use serde::Serialize;
+
+use crate::ImportError;
+use crate::lanelets::{Topology, dist_to};
+
+/// A lanelet narrower than this at its end, without a successor, is a lane end (m).
+pub const CLOSED_END_WIDTH_M: f64 = 1.0;
+
+/// The imported map, as written to the rulesim map file.
+#[derive(Debug, Clone, Serialize)]
+pub struct MapDoc {
+    /// `rulesim-map`.
+    pub format: &'static str,
+    /// 1.
+    pub version: u32,
+    /// The map's name.
+    pub name: String,
+    /// Speed limit (m/s).
+    pub speed_limit_mps: f64,
+    /// Where the map came from.
+    pub source: MapSource,
+    /// The union of the lanelets.
+    pub drivable_area: Vec<[f64; 2]>,
+    /// Where the ending lane meets the continuing one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub merge_point: Option<[f64; 2]>,
+    /// One lane per lanelet.
+    pub lanes: Vec<LaneSpec>,
+}
+
+impl MapDoc {
+    /// The file's text: serialised by serde, `source` as a table and `lanes` as an array of
+    /// tables with a blank line before each, point lists one point per line.
+    pub fn to_toml(&self) -> Result<String, toml_edit::ser::Error> {
+        use toml_edit::{ArrayOfTables, Item, Value};
+        fn one_per_line(v: &mut Value) {
+            if let Value::Array(a) = v
+                && a.iter().all(|x| x.is_array())
+                && a.len() > 2
+            {
+                for x in a.iter_mut() {
+                    x.decor_mut().set_prefix("\n    ");
+                }
+                a.set_trailing("\n");
+                a.set_trailing_comma(true);
+            }
+        }
+        let mut doc = toml_edit::ser::to_document(self)?;
+        if let Some(Item::Value(v)) = doc.get_mut("drivable_area") {
+            one_per_line(v);
+        }
+        if let Some(Item::Value(Value::InlineTable(src))) = doc.get_mut("source") {
+            let mut t = std::mem::take(src).into_table();
+            t.decor_mut().set_prefix("\n");
+            doc.insert("source", Item::Table(t));
+        }
+        if let Some(Item::Value(Value::Array(lanes))) = doc.get_mut("lanes") {
+            let mut tables = ArrayOfTables::new();
+            for l in std::mem::take(lanes).into_iter() {
+                if let Value::InlineTable(l) = l {
+                    let mut t = l.into_table();
+                    t.decor_mut().set_prefix("\n");
+                    if let Some(Item::Value(v)) = t.get_mut("centerline") {
+                        one_per_line(v);
+                    }
+                    tables.push(t);
+                }
+            }
+            doc.insert("lanes", Item::ArrayOfTables(tables));
+        }
+        Ok(doc.to_string())
+    }
+}
+
+/// What the import did, for the summary line and the tests.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Report {
+    /// Lanelets imported.
+    pub lanelets: usize,
+    /// Corridors (chains of lanes from a lane without predecessor).
+    pub corridors: usize,
+    /// Lanes at whose end vehicles leave the map.
+    pub exits: usize,
+    /// Lanes that end (vehicles must change lanes before).
+    pub lane_ends: usize,
+    /// The merge point, if found.
+    pub merge_point: Option<[f64; 2]>,
+    /// Relations skipped, by reason.
+    pub skipped: BTreeMap<String, u32>,
+    /// Notes on what rulesim's road cannot express (dropped successors, solid-line
+    /// neighbours, holes).
+    pub notes: Vec<String>,
+}
+
+fn r4(x: f64) -> f64 {
+    // to the 0.1 mm the file is written with, and no negative zero
+    (x * 1e4).round() / 1e4 + 0.0
+}
+
+fn pt(p: Vec2) -> [f64; 2] {
+    [r4(p.x), r4(p.y)]
+}
+
+fn valid_id(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+}
+
+fn heading(a: Vec2, b: Vec2) -> f64 {
+    (b.y - a.y).atan2(b.x - a.x)
+}
+
+fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+/// The road of a topology.
+pub fn build(
+    file: &str,
+    topo: &Topology,
+    name: String,
+    speed_limit_mps: f64,
+    source: MapSource,
+) -> Result<(MapDoc, Report), ImportError> {
+    let ll = &topo.lanelets;
+    let n = ll.len();
+    let mut report = Report {
+        lanelets: n,
+        skipped: topo.skipped.clone(),
+        ..Report::default()
+    };
+    // lane ids: the lanelet's name where it is a valid, unique rulesim id, else ll<id>
+    let mut names: BTreeMap<String, u32> = BTreeMap::new();
+    for l in ll {
+        if let Some(nm) = l.name.as_deref().filter(|s| valid_id(s)) {
+            *names.entry(nm.to_string()).or_insert(0) += 1;
+        }
+    }
+    let ids: Vec<String> = ll
+        .iter()
+        .map(|l| match l.name.as_deref() {
+            Some(nm) if valid_id(nm) && names[nm] == 1 && !nm.starts_with("ll") => nm.to_string(),
+            _ if l.id < 0 => format!("ll_n{}", l.id.unsigned_abs()),
+            _ => format!("ll{}", l.id),
+        })
+        .collect();
+    // one successor: the straightest continuation
+    let mut succ: Vec<Option<usize>> = vec![None; n];
+    for a in 0..n {
+        let cands = &topo.successors[a];
+        let ca = &ll[a].center;
+        let h_end = heading(ca[ca.len() - 2], ca[ca.len() - 1]);
+        let best = cands.iter().copied().min_by(|&x, &y| {
+            let hx = heading(ll[x].center[0], ll[x].center[1]);
+            let hy = heading(ll[y].center[0], ll[y].center[1]);
+            angle_diff(hx, h_end).total_cmp(&angle_diff(hy, h_end))
+        });
+        succ[a] = best;
+        if cands.len() > 1 {
+            let dropped: Vec<String> = cands
+                .iter()
+                .filter(|&&c| Some(c) != best)
+                .map(|&c| ids[c].clone())
+                .collect();
+            report.notes.push(format!(
+                "lanelet {} has {} successors; rulesim lanes have one: kept {} (the straightest), dropped {}",
+                ll[a].id,
+                cands.len(),
+                ids[best.unwrap_or(0)],
+                dropped.join(", ")
+            ));
+        }
+    }
+    for a in 0..n {
+        for (kind, nb) in [
+            ("left", topo.adjacent_left[a]),
+            ("right", topo.adjacent_right[a]),
+        ] {
+            if let Some(b) = nb {
+                report.notes.push(format!(
+                    "lanelet {} and its {kind} neighbour {} are separated by a line that forbids lane changes: not neighbours for rulesim",
+                    ll[a].id, ll[b].id
+                ));
+            }
+        }
+    }
+    // exits and lane ends
+    let has_succ = |i: usize| succ[i].is_some();
+    let exit: Vec<bool> = (0..n)
+        .map(|i| {
+            if has_succ(i) {
+                return false;
+            }
+            let w_end = ll[i].widths[ll[i].widths.len() - 1];
+            let neighbour_goes_on = [
+                topo.left[i],
+                topo.right[i],
+                topo.adjacent_left[i],
+                topo.adjacent_right[i],
+            ]
+            .into_iter()
+            .flatten()
+            .any(has_succ);
+            !(w_end < CLOSED_END_WIDTH_M || neighbour_goes_on)
+        })
+        .collect();
+    // chains from the lanelets without predecessor; exit chains first, so that the corridor
+    // continuing through the merge comes before the ending one
+    let has_pred: Vec<bool> = (0..n).map(|j| succ.contains(&Some(j))).collect();
+    let chain_of = |root: usize| {
+        let mut c = vec![root];
+        let mut cur = root;
+        while let Some(s) = succ[cur] {
+            if c.contains(&s) {
+                break;
+            }
+            c.push(s);
+            cur = s;
+        }
+        c
+    };
+    let mut chains: Vec<Vec<usize>> = (0..n).filter(|&i| !has_pred[i]).map(chain_of).collect();
+    chains.sort_by_key(|c| !exit[c[c.len() - 1]]);
+    report.corridors = chains.len();
+    let mut order: Vec<usize> = Vec::with_capacity(n);
+    for c in &chains {
+        for &i in c {
+            if !order.contains(&i) {
+                order.push(i);
+            }
+        }
+    }
+    if let Some(i) = (0..n).find(|i| !order.contains(i)) {
+        return Err(ImportError::element(
+            file,
+            ll[i].at,
+            &format!("lanelet {}", ll[i].id),
+            "lies on a cycle of successors: rulesim roads need lanes that start somewhere".into(),
+        ));
+    }
+    report.exits = (0..n).filter(|&i| exit[i]).count();
+    report.lane_ends = (0..n).filter(|&i| !has_succ(i) && !exit[i]).count();
+    // the merge point: where the first lane end meets the lane beside it, projected onto
+    // that lane's corridor; else the start of a lanelet two lanelets flow into
+    let corridor_line = |start: usize| -> Option<Polyline> {
+        let mut pts: Vec<Vec2> = Vec::new();
+        for i in chain_of(start) {
+            let skip = usize::from(!pts.is_empty());
+            pts.extend_from_slice(&ll[i].center[skip..]);
+        }
+        Polyline::new(pts).ok()
+    };
+    let mut merge: Option<Vec2> = None;
+    for &i in &order {
+        if has_succ(i) || exit[i] {
+            continue;
+        }
+        let end = ll[i].center[ll[i].center.len() - 1];
+        let own = chain_of(i);
+        let beside = [
+            topo.left[i],
+            topo.right[i],
+            topo.adjacent_left[i],
+            topo.adjacent_right[i],
+        ]
+        .into_iter()
+        .flatten()
+        .next()
+        .or_else(|| {
+            (0..n)
+                .filter(|j| !own.contains(j) && has_succ(*j))
+                .min_by(|&a, &b| {
+                    dist_to(end, &ll[a].center).total_cmp(&dist_to(end, &ll[b].center))
+                })
+        });
+        let Some(b) = beside else { continue };
+        if let Some(line) = corridor_line(b) {
+            let f = line.project(end);
+            let p = line.to_cartesian(f.s.clamp(0.0, line.length()), 0.0);
+            if merge.is_none() {
+                merge = Some(p);
+            } else {
+                report.notes.push(format!(
+                    "lane {} also ends (beside {}): rulesim maps have one merge point, the first is kept",
+                    ids[i], ids[b]
+                ));
+            }
+        }
+    }
+    if merge.is_none()
+        && let Some(j) = order
+            .iter()
+            .copied()
+            .find(|&j| succ.iter().filter(|s| **s == Some(j)).count() >= 2)
+    {
+        merge = Some(ll[j].center[0]);
+    }
+    report.merge_point = merge.map(pt);
+    let drivable = union_outline(file, topo, &mut report)?;
+    let lanes = order
+        .iter()
+        .map(|&i| {
+            let l = &ll[i];
+            LaneSpec {
+                id: ids[i].clone(),
+                centerline: l.center.iter().map(|p| pt(*p)).collect(),
+                widths: l.widths.iter().map(|w| r4(*w)).collect(),
+                left: topo.left[i].map(|j| ids[j].clone()),
+                right: topo.right[i].map(|j| ids[j].clone()),
+                successors: succ[i].map(|j| ids[j].clone()).into_iter().collect(),
+                exit: exit[i],
+                lanelet: Some(l.id),
+            }
+        })
+        .collect();
+    let doc = MapDoc {
+        format: MAP_FORMAT,
+        version: MAP_VERSION,
+        name,
+        speed_limit_mps,
+        source,
+        drivable_area: drivable,
+        merge_point: report.merge_point,
+        lanes,
+    };
+    Ok((doc, report))
+}
+
+/// The outline of the union of the lanelets: every lanelet's ring (right bound forward, left
+/// bound backward) as directed edges between nodes; edges two lanelets share (a common bound,
+/// a successor's cap) cancel, the rest chain into loops.
+fn union_outline(
+    file: &str,
+    topo: &Topology,
+    report: &mut Report,
+) -> Result<Vec<[f64; 2]>, ImportError> {
+    let mut coord: BTreeMap<i64, Vec2> = BTreeMap::new();
+    let mut edges: BTreeMap<(i64, i64), i32> = BTreeMap::new();
+    for l in &topo.lanelets {
+        let mut ring: Vec<(i64, Vec2)> = Vec::new();
+        ring.extend(
+            l.right
+                .nodes
+                .iter()
+                .copied()
+                .zip(l.right.pts.iter().copied()),
+        );
+        ring.extend(
+            l.left
+                .nodes
+                .iter()
+                .copied()
+                .zip(l.left.pts.iter().copied())
+                .rev(),
+        );
+        for (id, p) in &ring {
+            coord.insert(*id, *p);
+        }
+        for k in 0..ring.len() {
+            let (a, pa) = ring[k];
+            let (b, pb) = ring[(k + 1) % ring.len()];
+            if a == b || (pa - pb).norm() < 1e-9 {
+                continue;
+            }
+            if let Some(c) = edges.get_mut(&(b, a)) {
+                *c -= 1;
+                if *c == 0 {
+                    edges.remove(&(b, a));
+                }
+            } else {
+                *edges.entry((a, b)).or_insert(0) += 1;
+            }
+        }
+    }
+    let mut next: BTreeMap<i64, i64> = BTreeMap::new();
+    for &(a, b) in edges.keys() {
+        if next.insert(a, b).is_some() {
+            return Err(ImportError::Map {
+                file: file.to_string(),
+                message: format!(
+                    "the lanelets' outline touches itself at node {a}: rulesim's drivable area is one simple polygon"
+                ),
+            });
+        }
+    }
+    let mut loops: Vec<Vec<Vec2>> = Vec::new();
+    while let Some((&start, _)) = next.iter().next() {
+        let mut ring = Vec::new();
+        let mut cur = start;
+        loop {
+            let Some(nx) = next.remove(&cur) else {
+                return Err(ImportError::Map {
+                    file: file.to_string(),
+                    message: format!(
+                        "the lanelets' outline is open at node {cur} (do neighbours share their bound ways and successors their end nodes?)"
+                    ),
+                });
+            };
+            ring.push(coord[&cur]);
+            cur = nx;
+            if cur == start {
+                break;
+            }
+        }
+        loops.push(ring);
+    }
+    let area = |p: &[Vec2]| Polygon::new_unchecked(p.to_vec()).signed_area();
+    let outer: Vec<usize> = (0..loops.len())
+        .filter(|&i| area(&loops[i]) > 0.0)
+        .collect();
+    let [o] = outer.as_slice() else {
+        return Err(ImportError::Map {
+            file: file.to_string(),
+            message: format!(
+                "the lanelets form {} separate areas: rulesim's drivable area is one simple polygon (import one road at a time)",
+                outer.len()
+            ),
+        });
+    };
+    let holes = loops.len() - 1;
+    if holes > 0 {
+        report.notes.push(format!(
+            "the lanelets enclose {holes} hole(s); rulesim's drivable area has none, so they count as drivable"
+        ));
+    }
+    // drop vertices on a straight line through their neighbours
+    let ring = &loops[*o];
+    let m = ring.len();
+    let kept: Vec<[f64; 2]> = (0..m)
+        .filter(|&i| {
+            let (a, b, c) = (ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]);
+            // keep it if it lies off the chord of its neighbours by more than the 0.1 mm the
+            // file is written with, or turns back
+            (b - a).perp(&(c - a)).abs() > 1e-4 * (c - a).norm() || (b - a).dot(&(c - b)) < 0.0
+        })
+        .map(|i| pt(ring[i]))
+        .collect();
+    Ok(kept)
+}
