@@ -374,3 +374,72 @@ fn scenarios_built_on_lanelet2_maps_run_with_the_rules() {
     assert_eq!(r["outcome"], "goal", "{r}");
     assert_eq!(r["violations"]["collision"], 0, "{r}");
 }
+
+/// The point (x, y) of the straight bundled map on its bent Lanelet2 form
+/// (`rulesim map export --bend-radius r`).
+fn bent(x: f64, y: f64, r: f64) -> [f64; 2] {
+    let th = x / r;
+    [(r - y) * th.sin(), r - (r - y) * th.cos()]
+}
+
+/// The scripted scenarios of the zipper and safe-distance rules, moved onto the curved merge
+/// (their agents start by lane and arc length, their goal bent with the road): the labels on
+/// curved corridors give the same verdicts as on the straight road, at nearly the same ticks.
+#[test]
+fn scripted_rule_cases_give_the_same_verdicts_on_the_curved_merge() {
+    let dir = scratch("lanelet2_scripted");
+    let scripted = data("scenarios/scripted");
+    let curved = data("scenarios/maps/merging_mt_curved.osm");
+    let cases = [
+        ("zipper_waiting.toml", "cut_off.txt"),
+        ("zipper_waiting.toml", "let_waiting_in.txt"),
+        ("zipper_follow.toml", "gap_keeping.txt"),
+        ("zipper_let_in.toml", "let_in.txt"),
+        ("tailgating.toml", "tailgate.txt"),
+    ];
+    for (sc, script) in cases {
+        let text = std::fs::read_to_string(scripted.join(sc)).unwrap();
+        let goal_line = text.lines().find(|l| l.starts_with("polygon")).unwrap();
+        let nums: Vec<f64> = goal_line
+            .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        let corners: Vec<String> = nums
+            .chunks(2)
+            .map(|p| {
+                let q = bent(p[0], p[1], 100.0);
+                format!("[{:.3}, {:.3}]", q[0], q[1])
+            })
+            .collect();
+        let moved = text
+            .replace("../maps/merging_mt.toml", s(&curved))
+            .replace(goal_line, &format!("polygon = [{}]", corners.join(", ")));
+        assert!(moved.contains("merging_mt_curved.osm"), "{sc} names no map");
+        let file = dir.join(format!("{}_{}", script.trim_end_matches(".txt"), sc));
+        std::fs::write(&file, moved).unwrap();
+        let planner = format!("script:{}", s(&scripted.join(script)));
+        let straight = run_json(&scripted.join(sc), &["--planner", &planner]);
+        let on_curve = run_json(&file, &["--planner", &planner]);
+        let what = format!("{sc} with {script}");
+        assert_eq!(
+            on_curve["outcome"], straight["outcome"],
+            "{what}: {on_curve}"
+        );
+        for rule in ["zipper", "safe_distance", "collision"] {
+            assert_eq!(
+                on_curve["violations"][rule], straight["violations"][rule],
+                "{what}: {rule}: curved {on_curve} straight {straight}"
+            );
+            let (a, b) = (
+                &on_curve["violation_first_tick"][rule],
+                &straight["violation_first_tick"][rule],
+            );
+            match (a.as_i64(), b.as_i64()) {
+                (Some(a), Some(b)) => {
+                    assert!((a - b).abs() <= 3, "{what}: {rule} first at {a} vs {b}")
+                }
+                _ => assert_eq!(a, b, "{what}: {rule}"),
+            }
+        }
+    }
+}

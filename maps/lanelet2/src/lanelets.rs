@@ -148,10 +148,10 @@ pub fn simplify(p: &[Vec2], tol: f64) -> Vec<usize> {
 }
 
 /// How far a centerline may deviate from the resampled midpoints (m).
-pub const CENTERLINE_TOLERANCE_M: f64 = 0.005;
+pub const CENTERLINE_TOLERANCE_M: f64 = 0.02;
 
 /// The centerline of two bounds in driving direction: both resampled at the union of their
-/// vertices' arc-length fractions, midpoints of equal fractions, then simplified; the width at
+/// vertices' arc-length fractions, midpoints of equal fractions, then simplified (2 cm); the width at
 /// each point is its distance to the left plus its distance to the right bound.
 pub fn centerline(left: &[Vec2], right: &[Vec2]) -> (Vec<Vec2>, Vec<f64>) {
     let mut ts: Vec<f64> = fractions(left);

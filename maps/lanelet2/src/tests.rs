@@ -158,10 +158,11 @@ fn a_bent_merge_keeps_lengths_widths_and_topology() {
     let (c, s) = road.merge_corridor().unwrap();
     assert_eq!(road.corridor_of(id("left") as u16), c);
     assert!((s - 70.0).abs() < 0.1, "merge at s = {s}");
-    // heading turns by 125 m / 120 m radians over the road
+    // heading turns by 125 m / 120 m radians over the road (less half a chord's angle at each
+    // end: the centerline's chords are up to 4 m long at its 2 cm tolerance)
     let main = &road.corridors[usize::from(c)];
     let turn = main.line.heading_at(main.length()) - main.line.heading_at(0.0);
-    assert!((turn - 125.0 / 120.0).abs() < 0.02, "turn {turn}");
+    assert!((turn - 125.0 / 120.0).abs() < 0.04, "turn {turn}");
 }
 
 #[test]
@@ -316,5 +317,49 @@ fn line_types_allow_lane_changes_as_lanelet2_does() {
             "{sub}: {:?}",
             im.report.notes
         );
+    }
+}
+
+mod never_panics {
+    use super::*;
+    use proptest::prelude::*;
+
+    const CURVED: &str = include_str!("../../../scenarios/maps/merging_mt_curved.osm");
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// Truncated, byte-flipped or spliced files are imported or refused, never a panic.
+        #[test]
+        fn mutated_files_are_refused_or_imported(
+            which in 0usize..2,
+            cut in 0.0f64..1.0,
+            flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6),
+        ) {
+            let base = if which == 0 { FIXTURE } else { CURVED };
+            let mut bytes = base.as_bytes().to_vec();
+            for (at, b) in flips {
+                let i = ((bytes.len() - 1) as f64 * at) as usize;
+                bytes[i] = b;
+            }
+            bytes.truncate(((bytes.len() as f64) * (0.5 + cut / 2.0)) as usize + 1);
+            let text = String::from_utf8_lossy(&bytes);
+            if let Err(e) = import("m.osm", &text, &ImportOptions::default()) {
+                prop_assert!(e.to_string().starts_with("m.osm"), "{}", e);
+            }
+        }
+
+        /// Moving a node anywhere near the road never panics either (crossing bounds, zero
+        /// lengths, inverted lanelets).
+        #[test]
+        fn moved_nodes_are_refused_or_imported(node in 1usize..7, lat in -0.0001f64..0.0001, lon in -0.0002f64..0.0011) {
+            let re = format!("<node id=\"{node}\" visible=\"true\" version=\"1\" lat=\"");
+            let start = FIXTURE.find(&re).unwrap();
+            let end = start + FIXTURE[start..].find("/>").unwrap();
+            let moved = format!("{}{re}{lat:.11}\" lon=\"{lon:.11}\" {}", &FIXTURE[..start], &FIXTURE[end..]);
+            if let Err(e) = import("m.osm", &moved, &ImportOptions::default()) {
+                prop_assert!(e.to_string().starts_with("m.osm"), "{}", e);
+            }
+        }
     }
 }

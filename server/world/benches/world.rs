@@ -9,7 +9,7 @@ use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_mai
 use rulesim_schemas::{EgoAction, MacroAction};
 use rulesim_world::RuleBook;
 use rulesim_world::collision::collide;
-use rulesim_world::geom::Vec2;
+use rulesim_world::geom::{Polyline, Vec2};
 use rulesim_world::labels::LabelFrame;
 use rulesim_world::synthetic::{dense_merge, merge_road};
 
@@ -103,6 +103,26 @@ fn frenet(c: &mut Criterion) {
         b.iter(|| {
             x = (x + 7.3) % 125.0;
             black_box(cor.project(black_box(Vec2::new(x, -0.7))))
+        })
+    });
+    // a curved lane as imported maps have them: a 180 m arc of 100 m radius in 2 m chords (90
+    // segments, the projection's broad phase)
+    let arc = Polyline::new(
+        (0..=90)
+            .map(|k| {
+                let th = f64::from(k) * 0.02;
+                Vec2::new(100.0 * th.sin(), 100.0 - 100.0 * th.cos())
+            })
+            .collect(),
+    )
+    .unwrap_or_else(|e| unreachable!("an arc is a polyline: {e}"));
+    let mut k = 0u32;
+    c.bench_function("frenet_project/arc_90_segments", |b| {
+        b.iter(|| {
+            k = (k + 7) % 90;
+            let th = f64::from(k) * 0.02 + 0.01;
+            let p = Vec2::new(101.0 * th.sin(), 100.0 - 101.0 * th.cos());
+            black_box(arc.project(black_box(p)))
         })
     });
 }

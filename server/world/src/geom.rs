@@ -25,7 +25,14 @@ pub struct Polyline {
     pts: Vec<Vec2>,
     cum: Vec<f64>,
     dirs: Vec<Vec2>,
+    /// Bounding boxes of the inner segments `1..n-1` in groups of [`CHUNK`], for the
+    /// projection's broad phase (empty for short polylines).
+    boxes: Vec<(Vec2, Vec2)>,
 }
+
+/// Inner segments per bounding box of [`Polyline::project`]'s broad phase; polylines with at
+/// most `2 * CHUNK` segments are scanned whole.
+const CHUNK: usize = 8;
 
 /// Why a polyline could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -65,7 +72,50 @@ impl Polyline {
             dirs.push(v / len);
             cum.push(cum[i] + len);
         }
-        Ok(Self { pts, cum, dirs })
+        let nseg = dirs.len();
+        let boxes = if nseg > 2 * CHUNK {
+            (1..nseg - 1)
+                .step_by(CHUNK)
+                .map(|a| {
+                    let b = (a + CHUNK).min(nseg - 1);
+                    let mut lo = pts[a];
+                    let mut hi = pts[a];
+                    for q in &pts[a..=b] {
+                        lo = lo.inf(q);
+                        hi = hi.sup(q);
+                    }
+                    (lo, hi)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            pts,
+            cum,
+            dirs,
+            boxes,
+        })
+    }
+
+    /// Squared distance from `p` to segment `i` (the end segments extended beyond the ends),
+    /// and the foot's parameter along it.
+    #[inline]
+    fn segment_dist2(&self, i: usize, p: Vec2) -> (f64, f64) {
+        let last = self.dirs.len() - 1;
+        let a = self.pts[i];
+        let dir = self.dirs[i];
+        let rel = p - a;
+        let seg_len = self.cum[i + 1] - self.cum[i];
+        let mut t = rel.dot(&dir);
+        if i > 0 {
+            t = t.max(0.0);
+        }
+        if i < last {
+            t = t.min(seg_len);
+        }
+        let foot = a + dir * t;
+        ((p - foot).norm_squared(), t)
     }
 
     /// The points.
@@ -86,30 +136,56 @@ impl Polyline {
     /// Projects a point: the nearest point of the polyline (end segments extended beyond the
     /// ends), ties broken towards the lower segment index.
     pub fn project(&self, p: Vec2) -> Frenet {
-        let last = self.dirs.len() - 1;
+        let nseg = self.dirs.len();
         let mut best = Frenet::default();
         let mut best_dist = f64::INFINITY;
-        for (i, dir) in self.dirs.iter().enumerate() {
-            let a = self.pts[i];
-            let rel = p - a;
-            let seg_len = self.cum[i + 1] - self.cum[i];
-            let mut t = rel.dot(dir);
-            if i > 0 {
-                t = t.max(0.0);
-            }
-            if i < last {
-                t = t.min(seg_len);
-            }
-            let foot = a + dir * t;
-            let off = p - foot;
-            let dist = off.norm_squared();
-            if dist < best_dist {
-                best_dist = dist;
-                best = Frenet {
+        // the nearest segment, ties to the lowest index, whatever order segments are tried in
+        let consider = |i: usize, best: &mut Frenet, best_dist: &mut f64| {
+            let (dist, t) = self.segment_dist2(i, p);
+            if dist < *best_dist || (dist == *best_dist && i < best.seg) {
+                *best_dist = dist;
+                *best = Frenet {
                     s: self.cum[i] + t,
                     d: 0.0,
                     seg: i,
                 };
+            }
+        };
+        if self.boxes.is_empty() {
+            for i in 0..nseg {
+                consider(i, &mut best, &mut best_dist);
+            }
+        } else {
+            // the two extended end segments, then the box nearest to the point, then every box
+            // that could hold a nearer segment: the same answer as the full scan
+            consider(0, &mut best, &mut best_dist);
+            consider(nseg - 1, &mut best, &mut best_dist);
+            let lower = |&(lo, hi): &(Vec2, Vec2)| {
+                let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
+                let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
+                dx * dx + dy * dy
+            };
+            let scan = |k: usize, best: &mut Frenet, best_dist: &mut f64| {
+                let a = 1 + k * CHUNK;
+                let b = (a + CHUNK).min(nseg - 1);
+                for i in a..b {
+                    consider(i, best, best_dist);
+                }
+            };
+            let mut first = 0;
+            let mut first_lb = f64::INFINITY;
+            for (k, bx) in self.boxes.iter().enumerate() {
+                let lb = lower(bx);
+                if lb < first_lb {
+                    first_lb = lb;
+                    first = k;
+                }
+            }
+            scan(first, &mut best, &mut best_dist);
+            for (k, bx) in self.boxes.iter().enumerate() {
+                if k != first && lower(bx) <= best_dist {
+                    scan(k, &mut best, &mut best_dist);
+                }
             }
         }
         // `d` is the signed distance to the foot point (left of the tangent positive).
@@ -426,7 +502,43 @@ mod tests {
         assert!((f.s - 15.0).abs() < 1e-12 && (f.d - 0.5).abs() < 1e-12);
     }
 
+    /// The projection as a full scan of every segment (the definition the broad phase keeps).
+    fn project_by_scan(l: &Polyline, p: Vec2) -> (usize, f64) {
+        let mut best = (0, f64::INFINITY, 0.0);
+        for i in 0..l.dirs.len() {
+            let (d, t) = l.segment_dist2(i, p);
+            if d < best.1 {
+                best = (i, d, l.cum[i] + t);
+            }
+        }
+        (best.0, best.2)
+    }
+
     proptest! {
+        /// The broad phase of long polylines answers exactly what the full scan answers
+        /// (segment, arc length and offset), also for points far off and beyond the ends.
+        #[test]
+        fn projection_broad_phase_equals_the_full_scan(
+            turns in proptest::collection::vec(-0.6f64..0.6, 17..120),
+            px in -80.0f64..200.0, py in -120.0f64..120.0,
+        ) {
+            let mut pts = vec![Vec2::new(0.0, 0.0)];
+            let mut h = 0.0f64;
+            for (k, t) in turns.iter().enumerate() {
+                h += t;
+                let step = 0.5 + (k % 5) as f64;
+                let q = pts[pts.len() - 1] + Vec2::new(h.cos(), h.sin()) * step;
+                pts.push(q);
+            }
+            let l = Polyline::new(pts).unwrap();
+            prop_assert!(!l.boxes.is_empty());
+            let p = Vec2::new(px, py);
+            let f = l.project(p);
+            let (seg, s) = project_by_scan(&l, p);
+            prop_assert_eq!(f.seg, seg);
+            prop_assert_eq!(f.s.to_bits(), s.to_bits());
+        }
+
         #[test]
         fn frenet_round_trip(s in -5.0f64..35.0, d in -2.0f64..2.0) {
             let l = bent();

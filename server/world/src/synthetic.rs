@@ -9,7 +9,7 @@ use rulesim_schemas::recording::SimParams;
 
 use crate::behavior::BehaviorParams;
 use crate::episode::{Episode, EpisodeLimits};
-use crate::geom::{Polygon, Vec2};
+use crate::geom::Polygon;
 use crate::road::Road;
 use crate::world::{Vehicle, VehicleState, World};
 
@@ -59,13 +59,30 @@ pub const DENSE_PITCH: f64 = 11.0;
 /// A dense merge with `n` vehicles (n >= 1) at [`DENSE_PITCH`] on both lanes, 8-10 m/s, on a
 /// merge road stretched so that all fit; the ego (id 0) is the first right-lane vehicle.
 pub fn dense_merge(n: usize, seed: u64) -> Episode {
+    match dense_merge_on(n, seed, |a, b, c| {
+        Ok::<_, std::convert::Infallible>(merge_road(a, b, c))
+    }) {
+        Ok(e) => e,
+        Err(never) => match never {},
+    }
+}
+
+/// [`dense_merge`] on another road of the same topology: `road_of(two_lane, taper,
+/// downstream)` returns the stretched merge in some other shape (lanes `left`, `right`, `down`;
+/// e.g. the bent Lanelet2 form of the bundled map). Vehicles are placed by arc length on their
+/// corridors and the goal spans the last 20 m of the continuing corridor.
+pub fn dense_merge_on<E>(
+    n: usize,
+    seed: u64,
+    road_of: impl FnOnce(f64, f64, f64) -> Result<Arc<Road>, E>,
+) -> Result<Episode, E> {
     let n = n.max(1);
     let right_n = n.div_ceil(3);
     let left_n = n - right_n;
     let pitch = DENSE_PITCH;
     let two_lane = (right_n as f64 * pitch + 45.0).max(70.0);
     let downstream = 55.0_f64.max(left_n as f64 * pitch - two_lane + 20.0);
-    let road = merge_road(two_lane, 35.0, downstream);
+    let road = road_of(two_lane, 35.0, downstream)?;
     let left = road.lane_by_id("left").unwrap_or(0);
     let right = road.lane_by_id("right").unwrap_or(1);
     let mut vehicles = Vec::with_capacity(n);
@@ -92,16 +109,22 @@ pub fn dense_merge(n: usize, seed: u64) -> Episode {
         let s = 8.0 + k as f64 * pitch;
         add(left, s, 8.0 + ((k + 1) % 3) as f64, &mut vehicles);
     }
-    let end = road.corridors[usize::from(road.corridor_of(left))].length();
+    let main = &road.corridors[usize::from(road.corridor_of(left))].line;
+    let end = main.length();
     let goal = Polygon::new(vec![
-        Vec2::new(end - 20.0, -6.0),
-        Vec2::new(end + 1.0, -6.0),
-        Vec2::new(end + 1.0, 6.0),
-        Vec2::new(end - 20.0, 6.0),
+        main.to_cartesian(end - 20.0, -6.0),
+        main.to_cartesian(end + 1.0, -6.0),
+        main.to_cartesian(end + 1.0, 6.0),
+        main.to_cartesian(end - 20.0, 6.0),
     ])
     .unwrap_or_else(|e| unreachable!("square goal: {e}"));
     let world = World::new(road, SimParams::default(), 0, vehicles, seed);
-    Episode::new(world, goal, EpisodeLimits { max_ticks: 150 }, seed)
+    Ok(Episode::new(
+        world,
+        goal,
+        EpisodeLimits { max_ticks: 150 },
+        seed,
+    ))
 }
 
 #[cfg(test)]

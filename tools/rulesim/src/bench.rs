@@ -7,7 +7,13 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use rulesim_schemas::{EgoAction, MacroAction, Variant};
-use rulesim_world::synthetic::dense_merge;
+use std::sync::Arc;
+
+use rulesim_lanelet2::{ExportOptions, ImportOptions};
+use rulesim_schemas::SourceText;
+use rulesim_schemas::map::MapFile;
+use rulesim_world::Road;
+use rulesim_world::synthetic::{dense_merge, dense_merge_on, merge_map_text};
 
 use crate::out;
 
@@ -46,6 +52,10 @@ enum BenchCommand {
         /// Number of world steps to time.
         #[arg(long, default_value_t = 20_000)]
         steps: u64,
+        /// Bend the dense merge along an arc of this radius (m), through its Lanelet2 form
+        /// (`rulesim map export --bend-radius`, then the import): curved, many-point lanes.
+        #[arg(long)]
+        bend_radius: Option<f64>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -67,8 +77,9 @@ pub fn command(a: Args) -> Result<()> {
         BenchCommand::World {
             vehicles,
             steps,
+            bend_radius,
             json,
-        } => world(vehicles, steps, json),
+        } => world(vehicles, steps, bend_radius, json),
         BenchCommand::Mcts {
             variant,
             iterations,
@@ -100,11 +111,32 @@ struct MctsBench {
 /// Steps per segment before the dense merge is reset to its start (keeps the vehicle count).
 const SEGMENT: u64 = 25;
 
-fn world(vehicles: usize, steps: u64, json: bool) -> Result<()> {
+/// The stretched merge bent along an arc: exported as Lanelet2, imported back.
+fn bent_merge_road(radius: f64, two_lane: f64, taper: f64, downstream: f64) -> Result<Arc<Road>> {
+    let text = merge_map_text(two_lane, taper, downstream);
+    let map = MapFile::parse(&SourceText::new("generated", text))?;
+    let opts = ExportOptions {
+        bend_radius: Some(radius),
+        ..ExportOptions::default()
+    };
+    let osm = rulesim_lanelet2::export(&map, &opts)?;
+    let im = rulesim_lanelet2::import("bent.osm", &osm, &ImportOptions::default())?;
+    let map = MapFile::parse(&SourceText::new("bent.osm (imported)", im.text))?;
+    Ok(Arc::new(
+        Road::from_map(&map).map_err(|e| anyhow::anyhow!("bent map: {}", e.message))?,
+    ))
+}
+
+fn world(vehicles: usize, steps: u64, bend_radius: Option<f64>, json: bool) -> Result<()> {
     if vehicles == 0 || steps == 0 {
         bail!("--vehicles and --steps must be at least 1");
     }
-    let start = dense_merge(vehicles, 7).world().clone();
+    let start = match bend_radius {
+        None => dense_merge(vehicles, 7).world().clone(),
+        Some(r) => dense_merge_on(vehicles, 7, |a, b, c| bent_merge_road(r, a, b, c))?
+            .world()
+            .clone(),
+    };
     let action = EgoAction::Macro(MacroAction::GapKeeping);
     let mut done = 0;
     let mut elapsed = 0.0;
@@ -124,7 +156,7 @@ fn world(vehicles: usize, steps: u64, json: bool) -> Result<()> {
     tracing::debug!(sink, "bench done");
     if json {
         out(
-            &serde_json::json!({"vehicles": vehicles, "steps": steps, "steps_per_s": sps})
+            &serde_json::json!({"vehicles": vehicles, "steps": steps, "steps_per_s": sps, "step_us": 1e6 / sps, "bend_radius": bend_radius})
                 .to_string(),
         )?;
     } else {
