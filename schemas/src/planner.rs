@@ -110,8 +110,6 @@ pub enum PlannerSpecError {
         flag: u32,
     },
     /// A planner that exists only inside the simulator process.
-    #[error("planner '{0}' cannot run as a planner process (over the wire: idm, constant, mcts)")]
-    NotOverWire(String),
     /// A config path that cannot be made absolute for the planner process.
     #[error("cannot resolve {path}: {message}")]
     Resolve {
@@ -189,24 +187,18 @@ impl PlannerSpec {
         Ok(PlannerSpec::Mcts(m))
     }
 
-    /// True if a planner process (`rulesim plan`) can run it over the wire.
-    pub fn runs_over_wire(&self) -> bool {
-        matches!(
-            self,
-            PlannerSpec::Idm | PlannerSpec::Constant | PlannerSpec::Mcts(_)
-        )
-    }
-
     /// The arguments of `rulesim plan` (after `--instance NAME`) that run this planner in a
-    /// planner process; a config path is made absolute (the process may run elsewhere).
+    /// planner process (every planner can); a config path is made absolute (the process may run
+    /// elsewhere), a script path is kept as given (it names the planner in results).
     pub fn plan_args(&self) -> Result<Vec<String>, PlannerSpecError> {
         let mut v: Vec<String> = vec!["--planner".into()];
         match self {
             PlannerSpec::Idm => v.push("idm".into()),
             PlannerSpec::Constant => v.push("constant".into()),
-            PlannerSpec::Mobil | PlannerSpec::Script(_) => {
-                return Err(PlannerSpecError::NotOverWire(self.to_string()));
-            }
+            PlannerSpec::Mobil => v.push("mobil".into()),
+            // as given, so results name it alike in both modes: the planner processes of `run`
+            // and `batch` start in their working folder
+            PlannerSpec::Script(p) => v.push(format!("script:{}", p.display())),
             PlannerSpec::Mcts(m) => {
                 v.extend(["mcts".into(), "--variant".into(), m.variant().name().into()]);
                 if let Some(n) = m.iterations {
@@ -341,8 +333,11 @@ mod tests {
                 "horizon=10"
             ]
         );
-        assert!(p("mobil").plan_args().is_err());
-        assert!(p("script:x").plan_args().is_err());
+        assert_eq!(p("mobil").plan_args().unwrap(), ["--planner", "mobil"]);
+        assert_eq!(
+            p("script:dir/x.txt").plan_args().unwrap(),
+            ["--planner", "script:dir/x.txt"]
+        );
         assert!(
             p("mcts:sa:200")
                 .with_mcts_options(None, Some(300), None, Vec::new())

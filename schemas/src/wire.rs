@@ -27,18 +27,18 @@ use crate::scenario::BehaviorSpec;
 
 /// Version of the wire layout; every fixed-size message and every bincode message carries it.
 /// Bump it on any change of a layout, a type name or a bincode message.
-pub const WIRE_SCHEMA_VERSION: u32 = 2;
+pub const WIRE_SCHEMA_VERSION: u32 = 3;
 /// Maximum number of other agents in a [`Snapshot`] (the nearest ones to the ego).
 pub const MAX_AGENTS: usize = 32;
 /// Maximum number of rules whose violation counts a [`Snapshot`] carries.
 pub const MAX_RULES: usize = 16;
 
 /// iceoryx2 type name of [`Snapshot`].
-pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v2";
+pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v3";
 /// iceoryx2 type name of [`AgentState`].
-pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v2";
+pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v3";
 /// iceoryx2 type name of [`Action`].
-pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v2";
+pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v3";
 
 /// `Snapshot::status`: the episode is running.
 pub const STATUS_RUNNING: u32 = 0;
@@ -50,7 +50,7 @@ pub const NO_INDEX: u32 = u32::MAX;
 
 /// One vehicle in a snapshot. 96 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rulesim::AgentState.v2")]
+#[type_name("rulesim::AgentState.v3")]
 #[repr(C)]
 pub struct AgentState {
     /// Agent id (as in the scenario).
@@ -85,7 +85,7 @@ pub struct AgentState {
 
 /// The per-tick request from the simulator to the planner. 3296 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Snapshot.v2")]
+#[type_name("rulesim::Snapshot.v3")]
 #[repr(C)]
 pub struct Snapshot {
     /// [`WIRE_SCHEMA_VERSION`].
@@ -152,15 +152,20 @@ impl Snapshot {
 pub const ACTION_MACRO: u32 = 0;
 /// `Action::kind` of a raw control.
 pub const ACTION_RAW: u32 = 1;
+/// `Action::kind` of a planner that gives up: the episode ends `aborted` with
+/// "planner gave up: " and the reason of `Action::reason`.
+pub const ACTION_GIVE_UP: u32 = 2;
+/// Capacity of `Action::reason` (bytes of UTF-8).
+pub const REASON_BYTES: usize = 200;
 
-/// The planner's reply to a [`Snapshot`]. 48 bytes, alignment 8.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rulesim::Action.v2")]
+/// The planner's reply to a [`Snapshot`]. 256 bytes, alignment 8.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("rulesim::Action.v3")]
 #[repr(C)]
 pub struct Action {
     /// [`WIRE_SCHEMA_VERSION`].
     pub schema_version: u32,
-    /// [`ACTION_MACRO`] or [`ACTION_RAW`].
+    /// [`ACTION_MACRO`], [`ACTION_RAW`] or [`ACTION_GIVE_UP`].
     pub kind: u32,
     /// Must echo the snapshot's `episode_id`.
     pub episode_id: u64,
@@ -175,6 +180,30 @@ pub struct Action {
     pub accel: f64,
     /// For [`ACTION_RAW`]: steering angle (rad), finite.
     pub steer: f64,
+    /// For [`ACTION_GIVE_UP`]: the number of bytes of `reason` in use.
+    pub reason_len: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// For [`ACTION_GIVE_UP`]: why, as UTF-8 (the first `reason_len` bytes).
+    pub reason: [u8; REASON_BYTES],
+}
+
+impl Default for Action {
+    fn default() -> Self {
+        Action {
+            schema_version: 0,
+            kind: 0,
+            episode_id: 0,
+            tick: 0,
+            macro_action: 0,
+            iterations: 0,
+            accel: 0.0,
+            steer: 0.0,
+            reason_len: 0,
+            reserved: 0,
+            reason: [0; REASON_BYTES],
+        }
+    }
 }
 
 /// Why an [`Action`] was refused.
@@ -183,9 +212,12 @@ pub enum ActionError {
     /// Another schema version.
     #[error("invalid action: schema version {0}, expected {WIRE_SCHEMA_VERSION}")]
     Version(u32),
-    /// Neither macro nor raw.
-    #[error("invalid action: unknown kind {0} (0 = macro, 1 = raw)")]
+    /// Neither macro nor raw nor give-up.
+    #[error("invalid action: unknown kind {0} (0 = macro, 1 = raw, 2 = give up)")]
     Kind(u32),
+    /// The planner gave up, with its reason.
+    #[error("planner gave up: {0}")]
+    GaveUp(String),
     /// A macro index out of range.
     #[error("invalid action: unknown macro primitive {0} (0..=6)")]
     Macro(u32),
@@ -217,7 +249,33 @@ impl Action {
         a
     }
 
-    /// The ego action, checked: known kind and primitive, finite raw controls.
+    /// A planner giving up at a snapshot's episode and tick, with a reason (cut to
+    /// [`REASON_BYTES`] at a character boundary).
+    pub fn give_up(episode_id: u64, tick: u64, reason: &str) -> Self {
+        let mut end = reason.len().min(REASON_BYTES);
+        while !reason.is_char_boundary(end) {
+            end -= 1;
+        }
+        let mut a = Action {
+            schema_version: WIRE_SCHEMA_VERSION,
+            kind: ACTION_GIVE_UP,
+            episode_id,
+            tick,
+            reason_len: end as u32,
+            ..Action::default()
+        };
+        a.reason[..end].copy_from_slice(&reason.as_bytes()[..end]);
+        a
+    }
+
+    /// The reason of a give-up (invalid UTF-8 replaced, length clamped to the capacity).
+    pub fn reason_text(&self) -> String {
+        let n = (self.reason_len as usize).min(REASON_BYTES);
+        String::from_utf8_lossy(&self.reason[..n]).into_owned()
+    }
+
+    /// The ego action, checked: known kind and primitive, finite raw controls; a give-up is
+    /// the error [`ActionError::GaveUp`] with its reason.
     pub fn to_ego(&self) -> Result<EgoAction, ActionError> {
         if self.schema_version != WIRE_SCHEMA_VERSION {
             return Err(ActionError::Version(self.schema_version));
@@ -240,6 +298,7 @@ impl Action {
                     steer: self.steer,
                 })
             }
+            ACTION_GIVE_UP => Err(ActionError::GaveUp(self.reason_text())),
             k => Err(ActionError::Kind(k)),
         }
     }
@@ -580,8 +639,10 @@ mod tests {
         assert_eq!(offset_of!(Snapshot, violations), 64);
         assert_eq!(offset_of!(Snapshot, ego), 128);
         assert_eq!(offset_of!(Snapshot, others), 224);
-        assert_eq!(size_of::<Action>(), 48);
+        assert_eq!(size_of::<Action>(), 256);
         assert_eq!(offset_of!(Action, accel), 32);
+        assert_eq!(offset_of!(Action, reason_len), 48);
+        assert_eq!(offset_of!(Action, reason), 56);
     }
 
     #[test]
@@ -615,6 +676,26 @@ mod tests {
         );
         bad.kind = 5;
         assert!(matches!(bad.to_ego(), Err(ActionError::Kind(5))));
+    }
+
+    #[test]
+    fn a_planner_gives_up_with_its_reason() {
+        let a = Action::give_up(4, 7, "the script ran out at tick 7");
+        assert_eq!((a.kind, a.episode_id, a.tick), (ACTION_GIVE_UP, 4, 7));
+        assert_eq!(
+            a.to_ego().unwrap_err().to_string(),
+            "planner gave up: the script ran out at tick 7"
+        );
+        // long reasons are cut at a character boundary, never inside one
+        let long = "é".repeat(150);
+        let a = Action::give_up(1, 1, &long);
+        assert_eq!(a.reason_len, 200);
+        assert_eq!(a.reason_text(), "é".repeat(100));
+        // a lying length is clamped, bad bytes replaced
+        let mut b = Action::give_up(1, 1, "ok");
+        b.reason_len = 9999;
+        b.reason[2] = 0xff;
+        assert!(b.reason_text().starts_with("ok\u{fffd}"));
     }
 
     #[test]

@@ -325,6 +325,91 @@ fn invalid_actions_wrong_ticks_and_stalls_abort_with_the_reason() {
     shutdown(&ipc, inst, &mut server);
 }
 
+/// `mobil` and `script:` run as planner processes too (on their own copy of the world), with
+/// the in-process digests; a script that runs out gives up over the wire with its reason, and
+/// the same planner process plays the next episode.
+#[test]
+fn mobil_and_scripts_run_over_ipc_and_a_planner_gives_up_with_its_reason() {
+    let ipc = Ipc::new("ipc_give_up");
+    let inst = "giveup";
+    let mut server = serve(&ipc, inst, &[]);
+    let waiting = "scenarios/scripted/zipper_waiting.toml";
+    let script = "script:scenarios/scripted/cut_off.txt";
+    for planner in ["mobil", script] {
+        let mut p = plan(
+            &ipc,
+            "plan",
+            inst,
+            &["--planner", planner, "--episodes", "1"],
+        );
+        let r = episode(&ipc, "ep", inst, &["--scenario", waiting]);
+        assert_eq!(r, in_process(&ipc, waiting, planner), "{planner}");
+        assert!(p.expect_exit(T).success(), "{planner}: {}", p.stderr());
+    }
+    let short = ipc.dir.join("short.txt");
+    std::fs::write(&short, "keep_0 x10\n").unwrap();
+    let short_planner = format!("script:{}", short.display());
+    let mut p = plan(
+        &ipc,
+        "plan-short",
+        inst,
+        &["--planner", &short_planner, "--episodes", "2"],
+    );
+    for k in 0..2 {
+        let r = episode(&ipc, &format!("short-{k}"), inst, &["--scenario", waiting]);
+        assert_eq!(r["outcome"], "aborted", "{r}");
+        assert_eq!(r["steps"], 10, "{r}");
+        let reason = r["reason"].as_str().unwrap();
+        assert!(
+            reason.ends_with("planner gave up: the script has 10 actions and ran out at tick 10"),
+            "{reason}"
+        );
+    }
+    assert!(p.expect_exit(T).success(), "{}", p.stderr());
+    shutdown(&ipc, inst, &mut server);
+}
+
+/// A Python planner whose `act` raises ends that episode `aborted` with the Python error in the
+/// reason, and plays the next episode normally.
+#[test]
+fn a_python_planner_that_raises_gives_up_the_episode_and_goes_on() {
+    let ipc = Ipc::new("py_raise");
+    let py = rulesim_e2e::python();
+    let inst = "pyraise";
+    let mut server = serve(&ipc, inst, &[]);
+    let script = ipc.dir.join("raising.py");
+    std::fs::write(
+        &script,
+        format!(
+            "import sys\nsys.path.insert(0, {:?})\nfrom rulesim_client import Attachment, wire\n\nclass P:\n    name = 'idm'\n    episodes = 0\n    def act(self, s):\n        if self.episodes == 0 and s.tick == 7:\n            self.episodes += 1\n            raise ValueError('no idea at tick 7')\n        return wire.macro(s, wire.GAP_KEEPING)\n\nn = Attachment({inst:?}).run(P(), max_episodes=2)\nprint(f'{{n}} episodes', file=sys.stderr)\n",
+            rulesim_e2e::root().join("client-sdk/python").display().to_string()
+        ),
+    )
+    .unwrap();
+    let mut p = ipc.spawn_program("py", &py, &[script.to_str().unwrap()]);
+    let r = episode(
+        &ipc,
+        "ep1",
+        inst,
+        &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
+    );
+    assert_eq!(r["outcome"], "aborted", "{r}");
+    assert_eq!(r["steps"], 7, "{r}");
+    assert!(
+        r["reason"]
+            .as_str()
+            .unwrap()
+            .ends_with("planner gave up: ValueError: no idea at tick 7"),
+        "{r}"
+    );
+    let r = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r, in_process(&ipc, ZIPPER, "idm"));
+    let st = p.expect_exit(T);
+    assert!(st.success(), "{}", p.stderr());
+    assert!(p.stderr().contains("2 episodes"), "{}", p.stderr());
+    shutdown(&ipc, inst, &mut server);
+}
+
 #[test]
 fn two_servers_run_side_by_side_without_interfering() {
     let ipc = Ipc::new("ipc_two");
@@ -483,7 +568,7 @@ fn python_layouts_match_rust() {
         wire::ACTION_TYPE_NAME: {
             "size": size_of::<Action>(), "align": align_of::<Action>(),
             "offsets": offsets!(Action; schema_version, kind, episode_id, tick, macro_action,
-                iterations, accel, steer),
+                iterations, accel, steer, reason_len, reserved, reason),
         },
     });
     assert_eq!(got, want);

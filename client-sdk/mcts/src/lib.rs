@@ -8,11 +8,18 @@
 //! iterations, randomness comes from a `rand_chacha` stream seeded by the caller (the snapshot's
 //! planner seed), no clock is read.
 //!
-//! May depend on: `rulesim-world` (prediction, labels), `rulesim-rules` (monitors),
-//! `rulesim-schemas` (actions), and later `rulesim-client` for the planner process.
+//! With the feature `client`, also the planner process ([`process`]: a `rulesim_client::Planner`
+//! that plans on its own copy of the server's world), so a planner ships without the simulator's
+//! host.
+//!
+//! May depend on: `rulesim-world` (prediction, labels, the episode mirror), `rulesim-rules`
+//! (monitors), `rulesim-schemas` (actions), and with `client` `rulesim-client` (never
+//! `rulesim-server`).
 
 pub mod config;
 pub mod drive;
+#[cfg(feature = "client")]
+pub mod process;
 pub mod search;
 pub mod tlo;
 

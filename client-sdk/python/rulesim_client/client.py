@@ -47,7 +47,10 @@ class Attachment:
     """A planner attached to a server of an instance.
 
     A planner object has a `name` attribute and an `act(snapshot) -> wire.Action` method;
-    optional `begin(header_bytes)` and `end(end_bytes)` see the bincode messages.
+    optional `begin(header_bytes)` and `end(end_bytes)` see the bincode messages. An exception
+    raised by `act` gives up the episode (it ends `aborted` with "planner gave up:
+    ExceptionType: message") and the planner goes on with the next one; to give up on purpose,
+    return `wire.give_up(snapshot, reason)`.
     """
 
     def __init__(self, instance, prefix=None, attach_timeout=10.0, server_timeout=2.0):
@@ -145,7 +148,11 @@ class Attachment:
             req = self.step.receive()
             if req is not None:
                 snapshot = req.payload().contents
-                req.send_copy(planner.act(snapshot))
+                try:
+                    action = planner.act(snapshot)
+                except Exception as e:  # the episode ends aborted with the error, not the loop
+                    action = wire.give_up(snapshot, f"{type(e).__name__}: {e}")
+                req.send_copy(action)
                 req.delete()
                 # wakes a server that waits on events; a spinning one does not care
                 self.action_notifier.notify()

@@ -6,7 +6,7 @@ and field offsets must agree too (the end-to-end test `python_layouts_match_rust
 
 import ctypes
 
-WIRE_SCHEMA_VERSION = 2
+WIRE_SCHEMA_VERSION = 3
 MAX_AGENTS = 32
 MAX_RULES = 16
 
@@ -15,6 +15,8 @@ NO_INDEX = 0xFFFFFFFF
 
 ACTION_MACRO = 0
 ACTION_RAW = 1
+ACTION_GIVE_UP = 2
+REASON_BYTES = 200
 
 # macro action wire indices (schemas/src/action.rs)
 KEEP_0, KEEP_PLUS_1, KEEP_MINUS_2, KEEP_MINUS_8, CHANGE_LEFT, CHANGE_RIGHT, GAP_KEEPING = range(7)
@@ -43,7 +45,7 @@ class AgentState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::AgentState.v2"
+        return "rulesim::AgentState.v3"
 
 
 class Snapshot(ctypes.Structure):
@@ -69,11 +71,11 @@ class Snapshot(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Snapshot.v2"
+        return "rulesim::Snapshot.v3"
 
 
 class Action(ctypes.Structure):
-    """The planner's reply (48 bytes, alignment 8)."""
+    """The planner's reply (256 bytes, alignment 8)."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),
@@ -84,12 +86,15 @@ class Action(ctypes.Structure):
         ("iterations", ctypes.c_uint32),
         ("accel", ctypes.c_double),
         ("steer", ctypes.c_double),
+        ("reason_len", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("reason", ctypes.c_uint8 * REASON_BYTES),
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Action.v2"
+        return "rulesim::Action.v3"
 
 
 def macro(snapshot: Snapshot, index: int) -> Action:
@@ -101,6 +106,21 @@ def macro(snapshot: Snapshot, index: int) -> Action:
         tick=snapshot.tick,
         macro_action=index,
     )
+
+
+def give_up(snapshot: Snapshot, reason: str) -> Action:
+    """Gives up on the episode: it ends `aborted` with "planner gave up: REASON" (the reason is
+    cut to 200 bytes of UTF-8 at a character boundary)."""
+    data = reason.encode("utf-8")[:REASON_BYTES].decode("utf-8", "ignore").encode("utf-8")
+    a = Action(
+        schema_version=WIRE_SCHEMA_VERSION,
+        kind=ACTION_GIVE_UP,
+        episode_id=snapshot.episode_id,
+        tick=snapshot.tick,
+        reason_len=len(data),
+    )
+    ctypes.memmove(ctypes.addressof(a) + Action.reason.offset, data, len(data))
+    return a
 
 
 def raw(snapshot: Snapshot, accel: float, steer: float) -> Action:

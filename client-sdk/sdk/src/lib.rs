@@ -127,10 +127,19 @@ pub trait Planner {
     }
     /// The action for a snapshot's tick.
     fn act(&mut self, snapshot: &Snapshot) -> EgoAction;
+    /// The action, or a reason to give up: the episode then ends `aborted` with
+    /// "planner gave up: REASON" (wire kind `ACTION_GIVE_UP`). The default never gives up.
+    fn try_act(&mut self, snapshot: &Snapshot) -> Result<EgoAction, String> {
+        Ok(self.act(snapshot))
+    }
     /// The wire action sent for a snapshot; the default echoes the snapshot's episode and
-    /// tick around [`Planner::act`]. Override only to control every wire field (fault tests).
+    /// tick around [`Planner::try_act`]. Override only to control every wire field (fault
+    /// tests).
     fn act_wire(&mut self, snapshot: &Snapshot) -> Action {
-        Action::new(snapshot.episode_id, snapshot.tick, self.act(snapshot))
+        match self.try_act(snapshot) {
+            Ok(a) => Action::new(snapshot.episode_id, snapshot.tick, a),
+            Err(why) => Action::give_up(snapshot.episode_id, snapshot.tick, &why),
+        }
     }
     /// The episode ended.
     fn end(&mut self, _end: &EpisodeEnd) {}

@@ -9,12 +9,11 @@ use std::sync::Arc;
 
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::wire::{AgentHeader, EpisodeHeader, WIRE_SCHEMA_VERSION, WaitMode};
-use rulesim_schemas::{ScenarioFile, SourceText};
 use rulesim_world::geom::Polygon;
 use rulesim_world::ltl::RoadMismatch;
-use rulesim_world::{Episode, RuleBook, RuleSetError};
+use rulesim_world::{RuleBook, RuleSetError};
 
-use crate::load::{BuildError, LoadError, Loaded, load_scenario, load_texts};
+use crate::load::{BuildError, LoadError, Loaded, load_scenario};
 
 /// The world parameters of every episode rulesim runs (0.2 s steps, 2 integration sub-steps):
 /// the one place they are chosen; recordings and episode headers carry them.
@@ -191,31 +190,4 @@ impl Prepared {
     }
 }
 
-/// A planner's own copy of an episode, rebuilt from its header.
-pub struct HeaderEpisode {
-    /// The episode at tick 0, without evaluators (the planner monitors the rules itself).
-    pub episode: Episode,
-    /// The header's rule set.
-    pub rules: Option<Arc<RuleBook>>,
-}
-
-/// Rebuilds an episode from its header (scenario and map texts, seed, parameters, rule set):
-/// the same code with the same inputs, so the copy advances exactly like the server's world.
-pub fn episode_of_header(h: &EpisodeHeader) -> Result<HeaderEpisode, PrepareError> {
-    let scenario_src = SourceText::new(h.scenario_path.clone(), h.scenario_text.clone());
-    let map_src = SourceText::new(h.map_path.clone(), h.map_text.clone());
-    let scenario = ScenarioFile::parse(&scenario_src).map_err(LoadError::from)?;
-    let loaded = load_texts(scenario_src, map_src, scenario)?;
-    let params = SimParams {
-        step_ms: h.step_ms,
-        substeps: h.substeps,
-    };
-    let episode = loaded.episode(h.seed, params)?;
-    let rules = if h.rules_text.is_empty() {
-        None
-    } else {
-        let src = SourceText::new("<episode header rules>", h.rules_text.clone());
-        Some(Arc::new(RuleBook::load(&src)?))
-    };
-    Ok(HeaderEpisode { episode, rules })
-}
+pub use rulesim_world::mirror::{HeaderEpisode, HeaderError, episode_of_header};

@@ -4,7 +4,8 @@
 //! and single-track dynamics, the other agents' IDM/MOBIL behavior ([`behavior`]), the ego's
 //! macro actions ([`world`]), collision with parry2d ([`collision`]), traffic labels
 //! ([`labels`]), rule books and LTL evaluators ([`ltl`]), evaluators and in-process episodes
-//! ([`episode`]), scenario files to worlds ([`scenario`]) and state digests
+//! ([`episode`]), scenario files to worlds ([`scenario`]), a planner's copy of the server's
+//! episode rebuilt from the episode header ([`mirror`]) and state digests
 //! ([`digest`]), and seeded human-like traffic recordings ([`traffic`]).
 //!
 //! Pure and deterministic: no I/O, no IPC, no clock reads, no hashed iteration; randomness
@@ -19,6 +20,7 @@ pub mod episode;
 pub mod geom;
 pub mod labels;
 pub mod ltl;
+pub mod mirror;
 pub mod road;
 pub mod scenario;
 pub mod synthetic;

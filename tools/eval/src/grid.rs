@@ -138,10 +138,7 @@ impl Shard {
 /// The jobs of a grid (paths relative to `base`, the grid file's folder), in the fixed order.
 pub fn jobs(grid: &GridFile, base: &Path) -> Result<Vec<Job>, GridError> {
     for v in &grid.variants {
-        let p = PlannerSpec::from_grid(v, 1)?;
-        if !p.runs_over_wire() {
-            return Err(PlannerSpecError::NotOverWire(v.clone()).into());
-        }
+        PlannerSpec::from_grid(v, 1)?;
     }
     let mut out = Vec::new();
     for set in &grid.scenario_sets {

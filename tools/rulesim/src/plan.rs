@@ -1,9 +1,10 @@
 //! `rulesim plan`: a planner process attached to a server through `rulesim-client`.
 //!
 //! `idm` and `constant` send exactly the actions of the in-process `IdmPlanner` and
-//! `ConstantPlanner` (`gap_keeping`, `keep_0`), and `mcts` runs the MCTS planner on its own
-//! copy of the world ([`WireMcts`]), so an episode over IPC gives the same digests as
-//! in-process. `--fault` (hidden, for the end-to-end tests) injects one fault in the first
+//! `ConstantPlanner` (`gap_keeping`, `keep_0`); `mcts`, `mobil` and `script:PATH` decide on
+//! their own copy of the world (`rulesim_mcts::process::MirrorPlanner`), so an episode over
+//! IPC gives the same digests as in-process, and give up with a reason when they cannot go on
+//! (a script that ran out). `--fault` (hidden, for the end-to-end tests) injects one fault in the first
 //! episode: `nan@T`, `unknown@T`, `wrong-tick@T`, `wrong-episode@T`, `stall@T:MS`, `abort@T`.
 
 use std::io::Write;
@@ -12,9 +13,13 @@ use std::time::Duration;
 use anyhow::{Result, anyhow, bail};
 use rulesim_client::{Attachment, ClientOptions, Planner, Stop};
 use rulesim_schemas::wire::{ACTION_MACRO, ACTION_RAW, Action, Snapshot};
-use rulesim_schemas::{EgoAction, MacroAction, MctsSpec, PlannerSpec};
+use rulesim_schemas::{EgoAction, MacroAction, PlannerSpec};
 
-use crate::planner::{PlannerArgs, mcts_config};
+use rulesim_mcts::process::{Factory, MirrorPlanner};
+use rulesim_world::episode::MobilPlanner;
+use rulesim_world::mirror::HeaderEpisode;
+
+use crate::planner::{PlannerArgs, mcts_config, script_planner};
 
 /// `rulesim plan`.
 #[derive(clap::Args)]
@@ -22,7 +27,7 @@ pub struct Args {
     /// Instance name of the server.
     #[arg(long)]
     instance: String,
-    /// The planner: idm, constant or mcts (with the MCTS options).
+    /// The planner: idm, constant, mobil, script:PATH or mcts (with the MCTS options).
     #[command(flatten)]
     planner: PlannerArgs,
     /// Exit after this many episodes.
@@ -175,148 +180,48 @@ impl Planner for Faulty {
     }
 }
 
-/// The MCTS planner as a planner process. At each episode header it builds its own copy of the
-/// world from the header (scenario and map texts, seed, parameters) and of the rule set; it then
-/// advances that copy with its own actions, which reproduces the server's world bit for bit
-/// (same code, same seed), and checks every snapshot against it. So the planner sees exactly
-/// what the in-process planner sees, and an episode over IPC gives the same actions.
-pub struct WireMcts {
-    variant: rulesim_mcts::Variant,
-    cfg: rulesim_mcts::MctsConfig,
-    world: Option<rulesim_world::World>,
-    planner: Option<rulesim_mcts::MctsPlanner>,
-}
-
-impl WireMcts {
-    /// A planner process for the MCTS options (the config is checked here).
-    pub fn new(spec: &MctsSpec) -> Result<Self> {
-        Ok(Self {
-            cfg: mcts_config(spec)?,
-            variant: spec.variant(),
-            world: None,
-            planner: None,
-        })
-    }
-
-    /// The first difference between the snapshot and the planner's world, if any.
-    fn mismatch(w: &rulesim_world::World, s: &Snapshot) -> Option<String> {
-        if w.tick() != s.tick {
-            return Some(format!(
-                "tick {} here, {} in the snapshot",
-                w.tick(),
-                s.tick
-            ));
-        }
-        for a in std::iter::once(&s.ego).chain(s.others()) {
-            let Some(i) = w.index_of(a.id) else {
-                return Some(format!("agent {} is not in the planner's world", a.id));
-            };
-            let v = &w.vehicles()[i].state;
-            if (v.x, v.y, v.theta, v.v) != (a.x, a.y, a.theta, a.v) {
-                return Some(format!("agent {} differs", a.id));
-            }
-        }
-        None
-    }
-}
-
-impl Planner for WireMcts {
-    fn name(&self) -> String {
-        format!("mcts:{}:{}", self.variant.name(), self.cfg.iterations)
-    }
-
-    fn begin(&mut self, h: &rulesim_schemas::wire::EpisodeHeader) -> Result<(), String> {
-        let copy = rulesim_server::episode_of_header(h).map_err(|e| e.to_string())?;
-        let planner = rulesim_mcts::MctsPlanner::new(
-            self.cfg.clone(),
-            self.variant,
-            copy.rules,
-            copy.episode.goal().clone(),
-        )
-        .map_err(|e| e.to_string())?;
-        self.world = Some(copy.episode.world().clone());
-        self.planner = Some(planner);
-        Ok(())
-    }
-
-    fn act(&mut self, s: &Snapshot) -> EgoAction {
-        self.act_wire(s)
-            .to_ego()
-            .unwrap_or(EgoAction::Macro(MacroAction::KeepAccel0))
-    }
-
-    fn act_wire(&mut self, s: &Snapshot) -> Action {
-        use rulesim_world::Planner as _;
-        let (Some(w), Some(p)) = (self.world.as_mut(), self.planner.as_mut()) else {
-            return invalid(s, "no episode header was received");
-        };
-        if let Some(m) = Self::mismatch(w, s) {
-            return invalid(
-                s,
-                &format!("the planner's world diverged from the server's: {m}"),
-            );
-        }
-        match p.decide(w, s.planner_seed) {
-            Ok(a) => {
-                if let Err(e) = w.step(&a) {
-                    return invalid(s, &e.to_string());
-                }
-                let mut wire = Action::new(s.episode_id, s.tick, a);
-                wire.iterations = self.cfg.iterations;
-                wire
-            }
-            Err(e) => invalid(s, &e.to_string()),
-        }
-    }
-
-    fn end(&mut self, _: &rulesim_schemas::wire::EpisodeEnd) {
-        self.world = None;
-        self.planner = None;
-    }
-}
-
-/// An action the server refuses (so the episode ends as aborted), after saying why on stderr:
-/// the wire has no way for a planner to give up with a reason.
-fn invalid(s: &Snapshot, why: &str) -> Action {
-    let _ = writeln!(
-        std::io::stderr(),
-        "planner error at tick {} of episode {}: {why}",
-        s.tick,
-        s.episode_id
-    );
-    let mut a = Action::new(
-        s.episode_id,
-        s.tick,
-        EgoAction::Macro(MacroAction::KeepAccel0),
-    );
-    a.kind = u32::MAX;
-    a
-}
-
 /// Attaches and plans until the server shuts down (or `--episodes` episodes ended).
 pub fn command(a: Args) -> Result<()> {
     let spec = a.planner.spec()?;
     let mut opts = ClientOptions::new(&a.instance);
     opts.attach_timeout = Duration::from_millis(a.attach_timeout_ms);
     opts.server_timeout = Duration::from_millis(a.server_timeout_ms);
+    let mirrored = |p: MirrorPlanner, opts: &ClientOptions, what: &str| -> Result<()> {
+        if a.fault.is_some() {
+            bail!("--fault works with the fixed planners only");
+        }
+        let _span = tracing::info_span!("plan", instance = a.instance, planner = what).entered();
+        let mut p = p;
+        let mut att = Attachment::attach(opts)?;
+        let summary = att.run_episodes(&mut p, a.episodes)?;
+        tracing::info!(?summary, "planner done");
+        Ok(())
+    };
     let inner = match &spec {
         PlannerSpec::Idm => FixedPlanner::idm(),
         PlannerSpec::Constant => FixedPlanner::constant(),
         PlannerSpec::Mcts(m) => {
-            if a.fault.is_some() {
-                bail!("--fault works with the fixed planners only");
-            }
-            let _span =
-                tracing::info_span!("plan", instance = a.instance, planner = "mcts").entered();
-            let mut p = WireMcts::new(m)?;
-            let mut att = Attachment::attach(&opts)?;
-            let summary = att.run_episodes(&mut p, a.episodes)?;
-            tracing::info!(?summary, "planner done");
-            return Ok(());
+            return mirrored(
+                MirrorPlanner::mcts(mcts_config(m)?, m.variant()),
+                &opts,
+                "mcts",
+            );
         }
-        other => bail!(
-            "planner '{other}' cannot run as a planner process, expected idm, constant or mcts"
-        ),
+        PlannerSpec::Mobil => {
+            let make: Factory = Box::new(|_: &HeaderEpisode| {
+                Ok(Box::new(MobilPlanner::default()) as Box<dyn rulesim_world::Planner>)
+            });
+            return mirrored(MirrorPlanner::new("mobil", 0, make), &opts, "mobil");
+        }
+        PlannerSpec::Script(path) => {
+            // read and checked once, before attaching; every episode plays it from tick 0
+            let script = script_planner(path)?;
+            let name = rulesim_world::Planner::name(&script);
+            let make: Factory = Box::new(move |_: &HeaderEpisode| {
+                Ok(Box::new(script.clone()) as Box<dyn rulesim_world::Planner>)
+            });
+            return mirrored(MirrorPlanner::new(name, 0, make), &opts, "script");
+        }
     };
     let _span = tracing::info_span!("plan", instance = a.instance).entered();
     let mut att = Attachment::attach(&opts)?;

@@ -3,11 +3,10 @@
 //!
 //! Default mode: a server (`rulesim serve`) and a planner process (`rulesim plan`) are spawned
 //! from this binary on a fresh instance and the episodes go over iceoryx2. `--in-process`
-//! runs the same runner (`rulesim-server`) with an in-process planner. `--planner mobil` (it
-//! drives through the world model's raw controls), `--planner script:PATH` (a script that runs
-//! out must abort the episode with its reason) and `--trace-csv` (the states live in the
-//! server process) always run in-process. Both modes start from the same prepared episode and
-//! print the same JSON.
+//! runs the same runner (`rulesim-server`) with an in-process planner. Every planner runs both
+//! ways (a script that runs out gives up over the wire with its reason, as it aborts
+//! in-process); `--trace-csv` (the states live in the server process) always runs in-process.
+//! Both modes start from the same prepared episode and print the same JSON.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -82,7 +81,7 @@ pub fn command(a: Args) -> Result<()> {
         ),
         None => None,
     };
-    let over_wire = !a.in_process && a.trace_csv.is_none() && planner.runs_over_wire();
+    let over_wire = !a.in_process && a.trace_csv.is_none();
     if a.scenario.is_dir() && a.trace_csv.is_some() {
         anyhow::bail!(
             "--trace-csv writes one episode's states: give it a scenario file, not the folder {}",
