@@ -21,7 +21,7 @@ use rulesim_server::{EpisodeSetup, TRACE_HEADER, prepare_episode, run_episode};
 use rulesim_world::RuleBook;
 
 use crate::out;
-use crate::planner::{PlannerArgs, in_process, mcts_config};
+use crate::planner::{PlannerArgs, in_process, mcts_config, script_planner};
 
 /// `rulesim run`.
 #[derive(clap::Args)]
@@ -95,9 +95,15 @@ pub fn command(a: Args) -> Result<()> {
         rules_path,
         pair: None,
     };
-    if over_wire && let PlannerSpec::Mcts(m) = &runner.planner {
-        // the planner process would refuse it; say so before anything is spawned
-        mcts_config(m)?;
+    // the planner process would refuse these; say so before anything is spawned
+    match &runner.planner {
+        PlannerSpec::Mcts(m) if over_wire => {
+            mcts_config(m)?;
+        }
+        PlannerSpec::Script(path) if over_wire => {
+            script_planner(path)?;
+        }
+        _ => {}
     }
     if a.scenario.is_dir() {
         return runner.folder(&a.scenario, a.record.as_deref(), a.json, over_wire);
