@@ -27,7 +27,7 @@ use rulesim_world::episode::PlanError;
 use rulesim_world::geom::Polygon;
 use rulesim_world::labels::{LabelFrame, LabelNeeds};
 use rulesim_world::world::WHEELBASE;
-use rulesim_world::{AgentId, Planner, RuleBook, World};
+use rulesim_world::{Planner, RuleBook, World};
 
 use crate::config::{Element, MctsConfig, Variant, elements};
 use crate::search::{MAX_ELEMENTS, Model, Rewards, Search, SearchCounts, SearchParams};
@@ -49,7 +49,7 @@ pub struct PlannerInstance {
     /// Index of the reward element it pays into.
     pub element: usize,
     /// The agents bound to its placeholders.
-    pub tuple: Vec<AgentId>,
+    pub tuple: Vec<u32>,
 }
 
 /// Why a planner could not be built.
@@ -80,7 +80,7 @@ pub struct DriveModel {
     element_rule: Vec<Option<usize>>,
     instances: Vec<PlannerInstance>,
     /// Distinct agents named by the instances, ascending.
-    slot_ids: Vec<AgentId>,
+    slot_ids: Vec<u32>,
     /// Per instance: the position of its rule in `rules_used`, and its placeholders' slots
     /// (`MAX_PLACEHOLDERS` per instance).
     inst_rule: Vec<u16>,
@@ -249,10 +249,10 @@ impl DriveModel {
         self.slot_frame.clear();
         let mut j = 0;
         for &id in &self.slot_ids {
-            while j < n && agents[j].id < id {
+            while j < n && agents[j].id.get() < id {
                 j += 1;
             }
-            self.slot_frame.push(if j < n && agents[j].id == id {
+            self.slot_frame.push(if j < n && agents[j].id.get() == id {
                 j as u32
             } else {
                 u32::MAX

@@ -100,7 +100,9 @@ fn the_bundled_map_survives_export_and_import() {
             lane.id
         );
         assert_eq!(b.exit, lane.exit);
-        let name = |l: Option<u16>, r: &Road| l.map(|i| r.lanes[usize::from(i)].id.clone());
+        let name = |l: Option<rulesim_world::road::LaneIdx>, r: &Road| {
+            l.map(|i| r.lanes[usize::from(i)].id.clone())
+        };
         assert_eq!(name(b.successor, &back), name(lane.successor, &orig));
         assert_eq!(name(b.left, &back), name(lane.left, &orig));
         assert_eq!(name(b.right, &back), name(lane.right, &orig));
@@ -153,10 +155,10 @@ fn a_bent_merge_keeps_lengths_widths_and_topology() {
     let ramp = &road.lanes[id("right")];
     assert!((ramp.width_at(5.0) - 3.15).abs() < 0.02);
     assert!(ramp.width_at(ramp.centerline.length()) < 0.02);
-    assert_eq!(road.lanes[id("left")].right, Some(id("right") as u16));
-    assert_eq!(road.lanes[id("left")].successor, Some(id("down") as u16));
+    assert_eq!(road.lanes[id("left")].right, road.lane_by_id("right"));
+    assert_eq!(road.lanes[id("left")].successor, road.lane_by_id("down"));
     let (c, s) = road.merge_corridor().unwrap();
-    assert_eq!(road.corridor_of(id("left") as u16), c);
+    assert_eq!(road.corridor_of(road.lane_by_id("left").unwrap()), c);
     assert!((s - 70.0).abs() < 0.1, "merge at s = {s}");
     // heading turns by 125 m / 120 m radians over the road (less half a chord's angle at each
     // end: the centerline's chords are up to 4 m long at its 2 cm tolerance)

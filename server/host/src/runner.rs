@@ -203,7 +203,7 @@ pub fn result_of(
     let outcome = e.outcome().unwrap_or(Outcome::Aborted);
     EpisodeResult {
         scenario: loaded.scenario.name.clone(),
-        ego: w.ego_id(),
+        ego: w.ego_id().get(),
         seed: e.seed(),
         planner: planner.to_string(),
         outcome,

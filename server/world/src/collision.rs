@@ -74,7 +74,7 @@ mod tests {
 
     fn veh(id: u32, x: f64, y: f64, theta: f64) -> Vehicle {
         Vehicle::new(
-            id,
+            id.into(),
             4.0,
             1.8,
             VehicleState {
@@ -84,7 +84,7 @@ mod tests {
                 v: 0.0,
             },
             BehaviorParams::default(),
-            0,
+            Default::default(),
             0,
         )
     }

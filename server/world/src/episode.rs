@@ -315,7 +315,7 @@ impl Episode {
             .find(|o| o.id != ego.id && collide(ego, o))
             .map(|o| o.id);
         if let Some(id) = hit {
-            self.eval.collision = Some((id, tick));
+            self.eval.collision = Some((id.get(), tick));
             self.outcome = Some(Outcome::Collision);
         } else if !w.road().drivable.contains_convex(&corners) {
             self.eval.off_road_tick = Some(tick);
@@ -340,7 +340,7 @@ impl Episode {
             }
             for b in &vs[i + 1..] {
                 if b.id != ego && collide(a, b) {
-                    self.touching_scratch.push((a.id, b.id));
+                    self.touching_scratch.push((a.id.get(), b.id.get()));
                 }
             }
         }

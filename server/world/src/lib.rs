@@ -18,6 +18,7 @@ pub mod collision;
 pub mod digest;
 pub mod episode;
 pub mod geom;
+pub mod ids;
 pub mod labels;
 pub mod ltl;
 pub mod mirror;

@@ -80,15 +80,16 @@ impl BoundRule {
     }
 
     /// The other agents this rule has instances for on a frame: every agent on the map, and
-    /// those that left through an exit when the rule keeps them. Fills `out` (ascending id).
-    pub fn agents_of(&self, frame: &LabelFrame, out: &mut Vec<AgentId>) {
+    /// those that left through an exit when the rule keeps them. Fills `out` (ascending id,
+    /// the raw ids the rule monitors key their instances by).
+    pub fn agents_of(&self, frame: &LabelFrame, out: &mut Vec<u32>) {
         out.clear();
         out.extend(
             frame
                 .agents()
                 .iter()
                 .filter(|a| self.keep_exited || !a.exited)
-                .map(|a| a.id),
+                .map(|a| a.id.get()),
         );
     }
 }
@@ -276,14 +277,14 @@ impl RuleBook {
     /// against the road, so every label has a value. For many instances, [`RuleBook::letter_parts`]
     /// computes the same letters once per agent instead of once per instance.
     #[inline]
-    pub fn letter(&self, r: usize, frame: &LabelFrame, tuple: &[AgentId]) -> u64 {
+    pub fn letter(&self, r: usize, frame: &LabelFrame, tuple: &[u32]) -> u64 {
         let rule = &self.rules[r];
         let mut letter = 0u64;
         for (bit, &(label, ph)) in rule.atoms.iter().enumerate() {
             let on = match ph {
                 None => frame.ego(label, &rule.params).unwrap_or(false),
                 Some(k) => frame
-                    .agent(tuple[k as usize])
+                    .agent(AgentId(tuple[k as usize]))
                     .is_some_and(|a| a.get(label, &rule.params)),
             };
             letter |= u64::from(on) << bit;
@@ -335,7 +336,7 @@ pub struct LtlEvaluators {
     book: Arc<RuleBook>,
     instances: Vec<RuleInstances>,
     frame: LabelFrame,
-    others: Vec<AgentId>,
+    others: Vec<u32>,
     parts: Vec<u64>,
     tallies: Vec<RuleTally>,
     events: Vec<ViolationEvent>,
@@ -384,7 +385,7 @@ impl LtlEvaluators {
             let penalty = inst.step_with(|tuple| {
                 let mut letter = ego;
                 for (k, id) in tuple.iter().enumerate() {
-                    if let Ok(j) = agents.binary_search_by_key(id, |a| a.id) {
+                    if let Ok(j) = agents.binary_search_by_key(id, |a| a.id.get()) {
                         letter |= parts[k * n + j];
                     }
                 }

@@ -71,7 +71,7 @@ pub fn snapshot_mismatch(w: &World, s: &Snapshot) -> Option<String> {
         ));
     }
     for a in std::iter::once(&s.ego).chain(s.others()) {
-        let Some(i) = w.index_of(a.id) else {
+        let Some(i) = w.index_of(a.id.into()) else {
             return Some(format!("agent {} is not in the planner's world", a.id));
         };
         let v = &w.vehicles()[i].state;

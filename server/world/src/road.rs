@@ -13,10 +13,18 @@ use rulesim_schemas::map::MapFile;
 
 use crate::geom::{Frenet, Polygon, Polyline, Vec2};
 
-/// Index of a lane in [`Road::lanes`].
-pub type LaneIdx = u16;
-/// Index of a corridor in [`Road::corridors`].
-pub type CorridorIdx = u16;
+pub use crate::ids::{CorridorIdx, LaneIdx};
+
+/// The typed index of lane `i` of a road (the road builder checked the lane count).
+fn lane_idx(i: usize) -> LaneIdx {
+    LaneIdx::from_index(i).unwrap_or_else(|| unreachable!("the lane count is checked first"))
+}
+
+/// The typed index of corridor `i` (there are at most as many corridors as lanes).
+fn corridor_idx(i: usize) -> CorridorIdx {
+    CorridorIdx::from_index(i)
+        .unwrap_or_else(|| unreachable!("corridors are at most as many as lanes"))
+}
 
 /// One lane.
 #[derive(Debug, Clone)]
@@ -166,6 +174,10 @@ fn map_err(span: Range<usize>, message: String) -> MapError {
     }
 }
 
+/// The corridor of a lane before corridors are built.
+/// (`u16::MAX`, beyond [`CorridorIdx::CAPACITY`]: never a valid index).
+const UNSET_CORRIDOR: CorridorIdx = CorridorIdx::from_raw(u16::MAX);
+
 /// How far outside the drivable area a centerline point may lie (its edge, rounded).
 const EDGE_TOLERANCE_M: f64 = 1e-3;
 
@@ -182,7 +194,7 @@ impl Road {
                 span: None,
             });
         }
-        if n > usize::from(LaneIdx::MAX) {
+        if n > LaneIdx::CAPACITY {
             return Err(map_err(
                 map.lanes[0].span(),
                 format!("too many lanes ({n})"),
@@ -239,7 +251,7 @@ impl Road {
             let resolve = |what: &str, id: &Option<String>| -> Result<Option<LaneIdx>, MapError> {
                 match id {
                     None => Ok(None),
-                    Some(id) => index_of(id).map(|j| Some(j as LaneIdx)).ok_or_else(|| {
+                    Some(id) => index_of(id).map(|j| Some(lane_idx(j))).ok_or_else(|| {
                         map_err(
                             span.clone(),
                             format!(
@@ -278,7 +290,7 @@ impl Road {
                 right,
                 successor,
                 exit: l.exit,
-                corridor: CorridorIdx::MAX,
+                corridor: UNSET_CORRIDOR,
             });
         }
         // successors must start where their predecessor ends
@@ -300,7 +312,7 @@ impl Road {
             }
         }
         let has_pred: Vec<bool> = (0..n)
-            .map(|j| lanes.iter().any(|l| l.successor == Some(j as LaneIdx)))
+            .map(|j| lanes.iter().any(|l| l.successor == Some(lane_idx(j))))
             .collect();
         let drivable = Polygon::new(
             map.drivable_area
@@ -327,7 +339,7 @@ impl Road {
             if has_pred[root] {
                 continue;
             }
-            let mut chain = vec![root as LaneIdx];
+            let mut chain = vec![lane_idx(root)];
             let mut cur = root;
             while let Some(s) = lanes[cur].successor {
                 if chain.contains(&s) {
@@ -357,12 +369,12 @@ impl Road {
                     format!("corridor from lane '{}': {e}", lanes[root].id),
                 )
             })?;
-            let exit = lanes[usize::from(*chain.last().unwrap_or(&0))].exit;
+            let exit = chain.last().is_some_and(|&l| lanes[usize::from(l)].exit);
             let merge_s = merge_point.map(|m| line.project(m).s);
-            let ci = corridors.len() as CorridorIdx;
+            let ci = corridor_idx(corridors.len());
             for &li in &chain {
                 let lane = &mut lanes[usize::from(li)];
-                if lane.corridor == CorridorIdx::MAX {
+                if lane.corridor == UNSET_CORRIDOR {
                     lane.corridor = ci;
                 }
             }
@@ -377,7 +389,7 @@ impl Road {
                 usable_end,
             });
         }
-        if let Some(i) = lanes.iter().position(|l| l.corridor == CorridorIdx::MAX) {
+        if let Some(i) = lanes.iter().position(|l| l.corridor == UNSET_CORRIDOR) {
             return Err(map_err(
                 map.lanes[i].span(),
                 format!(
@@ -413,10 +425,7 @@ impl Road {
 
     /// The lane with a map id.
     pub fn lane_by_id(&self, id: &str) -> Option<LaneIdx> {
-        self.lanes
-            .iter()
-            .position(|l| l.id == id)
-            .map(|i| i as LaneIdx)
+        self.lanes.iter().position(|l| l.id == id).map(lane_idx)
     }
 
     /// The comma-separated list of lane ids, for messages.
@@ -440,7 +449,7 @@ impl Road {
             let half = l.width_at(f.s) / 2.0;
             let margin = f.d.abs() - half;
             if margin <= 0.0 && best.is_none_or(|b| margin < b.2) {
-                best = Some((i as LaneIdx, f, margin));
+                best = Some((lane_idx(i), f, margin));
             }
         }
         best.map(|(i, f, _)| (i, f))
@@ -452,14 +461,14 @@ impl Road {
         if let Some((i, _)) = self.lane_at(p) {
             return i;
         }
-        let mut best = (0, f64::INFINITY);
+        let mut best = (LaneIdx::default(), f64::INFINITY);
         for (i, l) in self.lanes.iter().enumerate() {
             let f = l.centerline.project(p);
             let s = f.s.clamp(0.0, l.centerline.length());
             let q = l.centerline.to_cartesian(s, 0.0);
             let dist = ((p - q).norm() - l.width_at(s) / 2.0).max(0.0);
             if dist < best.1 {
-                best = (i as LaneIdx, dist);
+                best = (lane_idx(i), dist);
             }
         }
         best.0
@@ -472,7 +481,7 @@ impl Road {
     pub fn merge_corridor(&self) -> Option<(CorridorIdx, f64)> {
         self.corridors.iter().enumerate().find_map(|(i, c)| {
             let s = c.merge_s?;
-            (s > 0.0 && s < c.length() - 1e-6).then_some((i as CorridorIdx, s))
+            (s > 0.0 && s < c.length() - 1e-6).then_some((corridor_idx(i), s))
         })
     }
 

@@ -109,7 +109,12 @@ pub fn build_episode_on(
     .map_err(|e| sc_err(sc.goal.span(), format!("goal.polygon: {e}")))?;
     let dt = params.dt();
     let max_ticks = (sc.time_limit() / dt).round().max(1.0) as u64;
-    let world = World::new(road, params, ego, vehicles, seed);
+    let world =
+        World::new(road, params, ego.into(), vehicles, seed).map_err(|e| ScenarioError {
+            file: ErrorSource::Scenario,
+            span: sc.agents.first().map(|a| a.span()),
+            message: format!("agents: {e}"),
+        })?;
     Ok(Episode::new(world, goal, EpisodeLimits { max_ticks }, seed))
 }
 
@@ -184,7 +189,7 @@ fn place(
     };
     let params = BehaviorParams::from_spec(&a.behavior, is_ego);
     let v = Vehicle::new(
-        a.id,
+        a.id.into(),
         a.length,
         a.width,
         state,

@@ -10,8 +10,8 @@ use rulesim_schemas::recording::SimParams;
 use crate::behavior::BehaviorParams;
 use crate::episode::{Episode, EpisodeLimits};
 use crate::geom::Polygon;
-use crate::road::Road;
-use crate::world::{Vehicle, VehicleState, World};
+use crate::road::{LaneIdx, Road};
+use crate::world::{AgentId, Vehicle, VehicleState, World};
 
 /// Map text of the merge geometry of `scenarios/maps/merging_mt.toml` with other lengths: two
 /// lanes for `two_lane` m (the right one keeps 3.15 m until `two_lane - taper`, then tapers to
@@ -53,11 +53,15 @@ pub fn merge_road(two_lane: f64, taper: f64, downstream: f64) -> Arc<Road> {
     Arc::new(Road::from_map(&map).unwrap_or_else(|e| unreachable!("generated map is valid: {e}")))
 }
 
+/// The most vehicles of a [`dense_merge`] (a world holds at most `Slot::CAPACITY`).
+pub const MAX_DENSE: usize = 10_000;
+
 /// Centre-to-centre spacing of the vehicles of [`dense_merge`] (m).
 pub const DENSE_PITCH: f64 = 11.0;
 
-/// A dense merge with `n` vehicles (n >= 1) at [`DENSE_PITCH`] on both lanes, 8-10 m/s, on a
-/// merge road stretched so that all fit; the ego (id 0) is the first right-lane vehicle.
+/// A dense merge with `n` vehicles (1 <= n <= [`MAX_DENSE`]; other counts are clamped) at
+/// [`DENSE_PITCH`] on both lanes, 8-10 m/s, on a merge road stretched so that all fit; the ego
+/// (id 0) is the first right-lane vehicle.
 pub fn dense_merge(n: usize, seed: u64) -> Episode {
     match dense_merge_on(n, seed, |a, b, c| {
         Ok::<_, std::convert::Infallible>(merge_road(a, b, c))
@@ -76,18 +80,18 @@ pub fn dense_merge_on<E>(
     seed: u64,
     road_of: impl FnOnce(f64, f64, f64) -> Result<Arc<Road>, E>,
 ) -> Result<Episode, E> {
-    let n = n.max(1);
+    let n = n.clamp(1, MAX_DENSE);
     let right_n = n.div_ceil(3);
     let left_n = n - right_n;
     let pitch = DENSE_PITCH;
     let two_lane = (right_n as f64 * pitch + 45.0).max(70.0);
     let downstream = 55.0_f64.max(left_n as f64 * pitch - two_lane + 20.0);
     let road = road_of(two_lane, 35.0, downstream)?;
-    let left = road.lane_by_id("left").unwrap_or(0);
-    let right = road.lane_by_id("right").unwrap_or(1);
+    let left = road.lane_by_id("left").unwrap_or_default();
+    let right = road.lane_by_id("right").unwrap_or_default();
     let mut vehicles = Vec::with_capacity(n);
     let mut id = 0;
-    let mut add = |lane: u16, s: f64, v: f64, vehicles: &mut Vec<Vehicle>| {
+    let mut add = |lane: LaneIdx, s: f64, v: f64, vehicles: &mut Vec<Vehicle>| {
         let c = road.corridor_of(lane);
         let line = &road.corridors[usize::from(c)].line;
         let p = line.to_cartesian(s, 0.0);
@@ -98,7 +102,7 @@ pub fn dense_merge_on<E>(
             v,
         };
         let params = BehaviorParams::from_spec(&Default::default(), id == 0);
-        vehicles.push(Vehicle::new(id, 4.2, 1.8, state, params, c, 0));
+        vehicles.push(Vehicle::new(AgentId(id), 4.2, 1.8, state, params, c, 0));
         id += 1;
     };
     for k in 0..right_n {
@@ -118,7 +122,8 @@ pub fn dense_merge_on<E>(
         main.to_cartesian(end - 20.0, 6.0),
     ])
     .unwrap_or_else(|e| unreachable!("square goal: {e}"));
-    let world = World::new(road, SimParams::default(), 0, vehicles, seed);
+    let world = World::new(road, SimParams::default(), AgentId(0), vehicles, seed)
+        .unwrap_or_else(|e| unreachable!("at most MAX_DENSE vehicles: {e}"));
     Ok(Episode::new(
         world,
         goal,

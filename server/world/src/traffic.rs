@@ -35,7 +35,7 @@ use rulesim_schemas::{EgoAction, MacroAction, recording::SimParams};
 use crate::behavior::BehaviorParams;
 use crate::collision::collide;
 use crate::road::{CorridorIdx, LaneIdx, Road};
-use crate::world::{AgentId, StepError, Vehicle, VehicleState, World};
+use crate::world::{AgentId, StepError, TooManyVehicles, Vehicle, VehicleState, World};
 
 /// Version of the generator model (written into the recording's metadata).
 pub const GENERATOR_VERSION: u32 = 1;
@@ -66,7 +66,7 @@ pub const ENTRY_MARGIN: f64 = 0.2;
 /// Time headway an entering vehicle needs to the vehicle ahead (s), on top of its `s0`.
 pub const ENTRY_HEADWAY_S: f64 = 1.0;
 /// Id of the parked placeholder ego (never recorded).
-pub const PLACEHOLDER_ID: AgentId = 0;
+pub const PLACEHOLDER_ID: AgentId = AgentId(0);
 
 /// What to generate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -159,6 +159,9 @@ pub enum TrafficError {
     /// The world refused a step (cannot happen with the placeholder's macro action).
     #[error("world step failed: {0}")]
     Step(#[from] StepError),
+    /// More vehicles on the road at once than a world holds.
+    #[error("the recording would hold too many vehicles at once: {0}")]
+    Full(#[from] TooManyVehicles),
 }
 
 fn uniform(rng: &mut ChaCha8Rng) -> f64 {
@@ -182,8 +185,8 @@ struct Driver {
 /// The entry lanes of a road: lanes no other lane names as successor, in lane order.
 pub fn entry_lanes(road: &Road) -> Vec<LaneIdx> {
     (0..road.lanes.len())
-        .filter(|&i| !road.lanes.iter().any(|l| l.successor == Some(i as LaneIdx)))
-        .map(|i| i as LaneIdx)
+        .filter_map(LaneIdx::from_index)
+        .filter(|&i| !road.lanes.iter().any(|l| l.successor == Some(i)))
         .collect()
 }
 
@@ -259,7 +262,7 @@ pub fn generate(
             v: 0.0,
         },
         BehaviorParams::from_spec(&Default::default(), true),
-        0,
+        CorridorIdx::default(),
         0,
     );
     let params = SimParams {
@@ -272,7 +275,7 @@ pub fn generate(
         PLACEHOLDER_ID,
         vec![placeholder],
         cfg.seed,
-    );
+    )?;
     let mut tracks: Vec<Track> = Vec::new();
     // per track: still recorded
     let mut live: Vec<bool> = Vec::new();
@@ -303,8 +306,14 @@ pub fn generate(
                     v: speed,
                 };
                 world.insert_vehicle(Vehicle::new(
-                    id, d.length, d.width, state, d.params, cor, tick,
-                ));
+                    AgentId(id),
+                    d.length,
+                    d.width,
+                    state,
+                    d.params,
+                    cor,
+                    tick,
+                ))?;
                 tracks.push(Track {
                     id,
                     length: d.length,
@@ -320,7 +329,7 @@ pub fn generate(
             if v.id == PLACEHOLDER_ID {
                 continue;
             }
-            let k = (v.id - 1) as usize;
+            let k = (v.id.get() - 1) as usize;
             if !live[k] {
                 continue;
             }
@@ -461,7 +470,15 @@ mod tests {
                     theta: p.psi,
                     v: p.vx.hypot(p.vy),
                 };
-                let v = Vehicle::new(t.id, t.length, t.width, st, Default::default(), 0, 0);
+                let v = Vehicle::new(
+                    t.id.into(),
+                    t.length,
+                    t.width,
+                    st,
+                    Default::default(),
+                    Default::default(),
+                    0,
+                );
                 assert!(
                     road.drivable.contains_convex(&v.corners()),
                     "track {} off road at frame {}",
@@ -481,7 +498,7 @@ mod tests {
                         overlaps += 1;
                         // never at a vehicle's entry
                         for v in [a, b] {
-                            let t = &rec.tracks[(v.id - 1) as usize];
+                            let t = &rec.tracks[(v.id.get() - 1) as usize];
                             assert_ne!(t.points[0].frame, *f, "track {} enters overlapping", v.id);
                         }
                     }

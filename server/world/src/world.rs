@@ -24,6 +24,7 @@ use crate::behavior::{
 };
 use crate::digest::Digest;
 use crate::geom::{Frenet, Vec2, box_corners};
+use crate::ids::Slot;
 use crate::road::{CorridorIdx, LaneIdx, Road};
 
 /// Wheelbase of every vehicle (m).
@@ -41,7 +42,7 @@ pub const CUT_IN_REACTION_S: f64 = 0.5;
 pub const RAW_ACCEL_BOUNDS: (f64, f64) = (-10.0, 10.0);
 
 /// Agent ids as in the scenario file.
-pub type AgentId = u32;
+pub use crate::ids::AgentId;
 
 /// The nearest vehicle ahead and behind in a lane, each with its gap along the corridor.
 type FrontRear = (Option<(usize, f64)>, Option<(usize, f64)>);
@@ -125,6 +126,14 @@ impl Vehicle {
     }
 }
 
+/// A world with more vehicles (active and waiting to enter) than it has slots for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{count} vehicles: a world holds at most {max}", max = Slot::CAPACITY)]
+pub struct TooManyVehicles {
+    /// How many were given.
+    pub count: usize,
+}
+
 /// A control held for one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Control {
@@ -168,7 +177,7 @@ pub struct World {
     lanes: Vec<LaneIdx>,
     /// Per corridor, the vehicles occupying it sorted by (centre arc length, index):
     /// `sorted[sorted_starts[c]..sorted_starts[c + 1]]`, cached with `frames`.
-    sorted: Vec<u16>,
+    sorted: Vec<Slot>,
     sorted_starts: Vec<usize>,
     /// The corridor of the ego's lane before the last step (for the `lane_change` label).
     prev_ego_corridor: CorridorIdx,
@@ -202,7 +211,12 @@ impl World {
         ego: AgentId,
         mut vehicles: Vec<Vehicle>,
         seed: u64,
-    ) -> Self {
+    ) -> Result<Self, TooManyVehicles> {
+        if vehicles.len() > Slot::CAPACITY {
+            return Err(TooManyVehicles {
+                count: vehicles.len(),
+            });
+        }
         for v in &mut vehicles {
             if v.params.accel_noise_std > 0.0 && v.id != ego {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -229,7 +243,7 @@ impl World {
             lanes: Vec::new(),
             sorted: Vec::new(),
             sorted_starts: Vec::new(),
-            prev_ego_corridor: 0,
+            prev_ego_corridor: CorridorIdx::default(),
             controls: Vec::new(),
             targets: Vec::new(),
             exited: 0,
@@ -237,7 +251,7 @@ impl World {
         };
         w.refresh_frames();
         w.prev_ego_corridor = w.ego_corridor();
-        w
+        Ok(w)
     }
 
     /// Makes `self` a copy of `other`, reusing `self`'s buffers (no allocation once the
@@ -376,22 +390,28 @@ impl World {
         for c in 0..nc {
             let start = self.sorted.len();
             self.sorted_starts.push(start);
-            for j in 0..self.vehicles.len() {
+            for (j, slot) in (0..self.vehicles.len()).zip(self.slots()) {
                 if self.occ[j * nc + c] {
-                    self.sorted.push(j as u16);
+                    self.sorted.push(slot);
                 }
             }
             let frames = &self.frames;
             self.sorted[start..].sort_unstable_by(|&a, &b| {
-                let (sa, sb) = (frames[a as usize * nc + c].s, frames[b as usize * nc + c].s);
+                let (sa, sb) = (frames[a.index() * nc + c].s, frames[b.index() * nc + c].s);
                 sa.total_cmp(&sb).then(a.cmp(&b))
             });
         }
         self.sorted_starts.push(self.sorted.len());
     }
 
+    /// The slots of the active vehicles, in order (every one fits: [`World::new`] caps the
+    /// vehicle count at [`Slot::CAPACITY`]).
+    fn slots(&self) -> impl Iterator<Item = Slot> + use<> {
+        (0..self.vehicles.len()).filter_map(Slot::from_index)
+    }
+
     /// The vehicles occupying corridor `c`, sorted by (centre arc length, index).
-    fn sorted_on(&self, c: CorridorIdx) -> &[u16] {
+    fn sorted_on(&self, c: CorridorIdx) -> &[Slot] {
         let c = usize::from(c);
         &self.sorted[self.sorted_starts[c]..self.sorted_starts[c + 1]]
     }
@@ -419,13 +439,13 @@ impl World {
         let si = self.frame(i, c).s;
         let list = self.sorted_on(c);
         let above = list.partition_point(|&j| {
-            let sj = self.frame(j as usize, c).s;
-            sj < si || (sj == si && j as usize <= i)
+            let sj = self.frame(j.index(), c).s;
+            sj < si || (sj == si && j.index() <= i)
         });
         let cor = &self.road.corridors[usize::from(c)];
         list[above..]
             .iter()
-            .map(|&j| j as usize)
+            .map(|&j| j.index())
             .find(|&j| {
                 let f = self.frame(j, c);
                 j != i && f.d.abs() <= cor.width_at(f.s) / 2.0
@@ -448,7 +468,7 @@ impl World {
         // the smallest (s, index) above vehicle i's, among the occupants of c
         let si = self.frame(i, c).s;
         let list = self.sorted_on(c);
-        let key = |j: u16| (self.frame(j as usize, c).s, j as usize);
+        let key = |j: Slot| (self.frame(j.index(), c).s, j.index());
         let above = list.partition_point(|&j| {
             let (sj, j) = key(j);
             sj < si || (sj == si && j <= i)
@@ -472,7 +492,7 @@ impl World {
         // occupants of c
         let si = self.frame(i, c).s;
         let list = self.sorted_on(c);
-        let key = |j: u16| (self.frame(j as usize, c).s, j as usize);
+        let key = |j: Slot| (self.frame(j.index(), c).s, j.index());
         let below = list.partition_point(|&j| {
             let (sj, j) = key(j);
             sj < si || (sj == si && j < i)
@@ -568,16 +588,16 @@ impl World {
         let nc = self.road.corridors.len();
         // cached with the frames: the same test as `|d| <= width_at(s) / 2`
         let in_lane = |j: usize| j != i && self.centre_in[j * nc + usize::from(c)];
-        let split = list.partition_point(|&j| self.frame(j as usize, c).s < si);
+        let split = list.partition_point(|&j| self.frame(j.index(), c).s < si);
         let front = list[split..]
             .iter()
-            .map(|&j| j as usize)
+            .map(|&j| j.index())
             .find(|&j| in_lane(j) && self.frame(j, c).s > si)
             .map(|j| (j, measure(j, self.frame(j, c).s - si)));
         let rear = list[..split]
             .iter()
             .rev()
-            .map(|&j| j as usize)
+            .map(|&j| j.index())
             .find(|&j| in_lane(j))
             .map(|j| (j, measure(j, si - self.frame(j, c).s)));
         (front, rear)
@@ -868,8 +888,12 @@ impl World {
 
     /// Adds a vehicle that enters now (between steps), keeping the active vehicles in
     /// ascending id; used by generators that decide entries from the current traffic. The id
-    /// must not be in use.
-    pub fn insert_vehicle(&mut self, mut v: Vehicle) {
+    /// must not be in use. Refused when the world is full ([`Slot::CAPACITY`]).
+    pub fn insert_vehicle(&mut self, mut v: Vehicle) -> Result<(), TooManyVehicles> {
+        let count = self.vehicles.len() + self.pending.len() + 1;
+        if count > Slot::CAPACITY {
+            return Err(TooManyVehicles { count });
+        }
         debug_assert!(
             self.index_of(v.id).is_none(),
             "agent {} already present",
@@ -879,6 +903,7 @@ impl World {
         let at = self.vehicles.partition_point(|x| x.id < v.id);
         self.vehicles.insert(at, v);
         self.refresh_frames();
+        Ok(())
     }
 
     fn remove_exited(&mut self) {
@@ -1017,14 +1042,35 @@ mod tests {
     }
 
     #[test]
+    fn a_world_refuses_more_vehicles_than_it_has_slots() {
+        let e = dense_merge(1, 1);
+        let w = e.world();
+        let v = w.vehicles()[0].clone();
+        let many: Vec<Vehicle> = (0..=Slot::CAPACITY as u32)
+            .map(|k| {
+                let mut v = v.clone();
+                v.id = AgentId(k);
+                v
+            })
+            .collect();
+        let err = World::new(w.road.clone(), w.params(), AgentId(0), many, 1)
+            .err()
+            .map(|e| e.to_string());
+        assert_eq!(
+            err.as_deref(),
+            Some("65536 vehicles: a world holds at most 65535")
+        );
+    }
+
+    #[test]
     fn sorted_leaders_and_followers_equal_the_plain_scans() {
         let mut checked = 0;
         for (n, seed) in [(5, 1), (20, 2), (50, 3)] {
             let mut w = dense_merge(n, seed).world().clone();
             for t in 0..60 {
-                let nc = w.road.corridors.len() as CorridorIdx;
+                let nc = w.road.corridors.len();
                 for i in 0..w.vehicles.len() {
-                    for c in 0..nc {
+                    for c in (0..nc).filter_map(CorridorIdx::from_index) {
                         assert_eq!(w.leader_on(i, c).map(|l| l.0), brute_leader(&w, i, c, None));
                         assert_eq!(w.follower_on(i, c).map(|f| f.0), brute_follower(&w, i, c));
                         let ex = (i + 1) % w.vehicles.len();

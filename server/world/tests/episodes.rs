@@ -7,7 +7,7 @@ use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{EgoAction, MacroAction, Outcome, ScenarioFile, SourceText};
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
 use rulesim_world::scenario::{ErrorSource, ScenarioError};
-use rulesim_world::{Episode, Planner, build_episode};
+use rulesim_world::{AgentId, Episode, Planner, build_episode};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -106,14 +106,14 @@ fn others_merge_before_the_lane_end_without_collisions() {
             .iter()
             .chain(e.world().pending())
             .filter(|v| v.corridor == ramp && v.id != e.world().ego_id())
-            .map(|v| v.id)
+            .map(|v| v.id.get())
             .collect();
         let mut changed = std::collections::BTreeSet::new();
         let mut planner = MobilPlanner::default();
         e.run(&mut planner, &mut |_, _, _, ep| {
             let w = ep.world();
             for (i, v) in w.vehicles().iter().enumerate() {
-                if !starters.contains(&v.id) {
+                if !starters.contains(&v.id.get()) {
                     continue;
                 }
                 if v.corridor == main {
@@ -177,7 +177,7 @@ start = { lane = "right", s = 5.0, v = 10.0 }
     let mut hold = ConstantPlanner;
     e.run(&mut hold, &mut |_, _, _, ep| {
         let w = ep.world();
-        let i = w.index_of(2).unwrap();
+        let i = w.index_of(AgentId(2)).unwrap();
         let v = &w.vehicles()[i];
         assert_eq!(v.corridor, ramp, "it cannot merge into the standing queue");
         let front = w.frame(i, ramp).s + v.length / 2.0;
@@ -329,7 +329,7 @@ start = {{ lane = "left", s = 34.0, v = 12.0 }}
         let e = build(&scenario(behavior), 0).unwrap();
         let w = e.world();
         let main = w.road().corridor_of(w.road().lane_by_id("left").unwrap());
-        w.change_safe(w.index_of(2).unwrap(), main)
+        w.change_safe(w.index_of(AgentId(2)).unwrap(), main)
     };
     assert!(
         !check(""),
@@ -345,5 +345,5 @@ start = {{ lane = "left", s = 34.0, v = 12.0 }}
     let e = build(&far, 0).unwrap();
     let w = e.world();
     let main = w.road().corridor_of(w.road().lane_by_id("left").unwrap());
-    assert!(w.change_safe(w.index_of(2).unwrap(), main));
+    assert!(w.change_safe(w.index_of(AgentId(2)).unwrap(), main));
 }

@@ -7,7 +7,7 @@ use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{EgoAction, LabelParams, MacroAction, ScenarioFile, SourceText};
 use rulesim_world::labels::{LabelFrame, LabelNeeds};
-use rulesim_world::{Episode, Label, build_episode};
+use rulesim_world::{AgentId, Episode, Label, build_episode};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -60,7 +60,8 @@ fn frame(e: &Episode) -> LabelFrame {
 }
 
 fn get(f: &LabelFrame, l: Label, agent: u32) -> bool {
-    f.value(l, Some(agent), &LabelParams::default()).unwrap()
+    f.value(l, Some(AgentId(agent)), &LabelParams::default())
+        .unwrap()
 }
 
 fn ego(f: &LabelFrame, l: Label) -> bool {
@@ -107,7 +108,10 @@ fn ego_in_the_ending_lane() {
         lane_end_distance_m: m,
         ..LabelParams::default()
     };
-    let at_end = |id: u32, m: f64| f.value(Label::AtLaneEnd, Some(id), &within(m)).unwrap();
+    let at_end = |id: u32, m: f64| {
+        f.value(Label::AtLaneEnd, Some(AgentId(id)), &within(m))
+            .unwrap()
+    };
     assert!(
         at_end(6, 30.0),
         "6's front bumper at 44 m is 26 m before 70 m"
@@ -125,7 +129,7 @@ fn ego_in_the_ending_lane() {
     assert!(!ego(&f, Label::Collide));
     assert!(!ego(&f, Label::LaneChange));
     // direct front 2: gap 6 m at equal 8 m/s is unsafe for δ = 1 s, a = -7.84 m/s²
-    assert_eq!(f.front().map(|v| v.id), Some(2));
+    assert_eq!(f.front().map(|v| v.id.get()), Some(2));
     assert!(!ego(&f, Label::SdFront));
 }
 
@@ -174,14 +178,18 @@ fn missing_labels_are_none_not_false() {
     let e = world_of(&[(1, 20.0, 0.0, 8.0), (2, 40.0, 0.0, 8.0)]);
     let f = frame(&e);
     let p = LabelParams::default();
-    assert_eq!(f.value(Label::Behind, Some(99), &p), None, "unknown agent");
+    assert_eq!(
+        f.value(Label::Behind, Some(AgentId(99)), &p),
+        None,
+        "unknown agent"
+    );
     assert_eq!(
         f.value(Label::Behind, None, &p),
         None,
         "agent label without agent"
     );
     assert_eq!(
-        f.value(Label::SdFront, Some(2), &p),
+        f.value(Label::SdFront, Some(AgentId(2)), &p),
         None,
         "ego label with agent"
     );
@@ -226,10 +234,10 @@ fn direct_front_needs_the_centre_in_the_lane() {
     let leader = w
         .leader_on(ei, w.ego_corridor())
         .map(|(j, _)| w.vehicles()[j].id);
-    assert_eq!(leader, Some(2), "IDM's leader");
+    assert_eq!(leader, Some(AgentId(2)), "IDM's leader");
     let f = frame(&e);
     assert!(get(&f, Label::InDirectFront, 3) && !get(&f, Label::InDirectFront, 2));
-    assert_eq!(f.front().map(|v| v.id), Some(3));
+    assert_eq!(f.front().map(|v| v.id.get()), Some(3));
 }
 
 #[test]
@@ -241,7 +249,7 @@ fn a_vehicle_cutting_in_beside_the_ego_is_a_safe_distance() {
     let e = world_sized(&[(1, 20.0, 0.45, 8.0, 1.6), (2, 21.0, -1.3, 8.0, 1.6)]);
     let f = frame(&e);
     let front = f.front().expect("2 is directly in front");
-    assert_eq!(front.id, 2);
+    assert_eq!(front.id, AgentId(2));
     assert!(front.gap < 0.0, "gap {}", front.gap);
     assert!(ego(&f, Label::SdFront));
     // a small positive gap is unsafe

@@ -113,7 +113,7 @@ fn cutting_off_a_waiting_vehicle_violates_the_zipper_rule_and_letting_it_in_does
     // the waiting vehicle ends up ahead of the ego
     let w = e.world();
     let ego_x = w.ego().state.x;
-    let waiting = w.vehicles().iter().find(|v| v.id == 3);
+    let waiting = w.vehicles().iter().find(|v| v.id.get() == 3);
     assert!(
         waiting.is_none_or(|v| v.state.x > ego_x),
         "vehicle 3 is behind the ego"
@@ -191,8 +191,8 @@ fn instances_follow_agents_entering_and_leaving() {
             let others: Vec<u32> = w
                 .vehicles()
                 .iter()
-                .map(|v| v.id)
-                .filter(|&id| id != w.ego_id())
+                .filter(|v| v.id != w.ego_id())
+                .map(|v| v.id.get())
                 .collect();
             let inst = ep.ltl().unwrap().instances(0);
             assert_eq!(inst.agents(), &others[..], "tick {tick}");

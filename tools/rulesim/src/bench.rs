@@ -131,6 +131,12 @@ fn world(vehicles: usize, steps: u64, bend_radius: Option<f64>, json: bool) -> R
     if vehicles == 0 || steps == 0 {
         bail!("--vehicles and --steps must be at least 1");
     }
+    if vehicles > rulesim_world::synthetic::MAX_DENSE {
+        bail!(
+            "--vehicles {vehicles}: a dense merge has at most {}",
+            rulesim_world::synthetic::MAX_DENSE
+        );
+    }
     let start = match bend_radius {
         None => dense_merge(vehicles, 7).world().clone(),
         Some(r) => dense_merge_on(vehicles, 7, |a, b, c| bent_merge_road(r, a, b, c))?

@@ -231,7 +231,15 @@ pub(crate) fn vehicle(t: &Track, p: &TrackPoint) -> Vehicle {
         theta: wrap_angle(p.psi),
         v: p.vx.hypot(p.vy),
     };
-    Vehicle::new(t.id, t.length, t.width, st, Default::default(), 0, 0)
+    Vehicle::new(
+        t.id.into(),
+        t.length,
+        t.width,
+        st,
+        Default::default(),
+        Default::default(),
+        0,
+    )
 }
 
 /// True if the recorded state has the box fully on the road and the heading within
@@ -324,7 +332,7 @@ fn agents_for(
     for (j, p, tick) in agents {
         let v = vehicle(&tracks[j], &p);
         if let Some((o, _)) = placed.iter().find(|(o, t)| *t == tick && collide(o, &v)) {
-            if tick == 0 && o.id == ego_id {
+            if tick == 0 && o.id.get() == ego_id {
                 return None;
             }
             *dropped += 1;

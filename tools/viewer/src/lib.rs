@@ -164,7 +164,7 @@ pub fn load_view(recording: &Path) -> Result<EpisodeView, RenderError> {
             first = Some((
                 w.road().clone(),
                 ep.goal().points().to_vec(),
-                w.ego_id(),
+                w.ego_id().get(),
                 w.params().dt(),
             ));
         }
@@ -172,9 +172,9 @@ pub fn load_view(recording: &Path) -> Result<EpisodeView, RenderError> {
             w.vehicles()
                 .iter()
                 .map(|v| {
-                    sizes.entry(v.id).or_insert((v.length, v.width));
+                    sizes.entry(v.id.get()).or_insert((v.length, v.width));
                     VehicleAt {
-                        id: v.id,
+                        id: v.id.get(),
                         x: v.state.x,
                         y: v.state.y,
                         theta: v.state.theta,

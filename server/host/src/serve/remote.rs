@@ -31,7 +31,7 @@ fn agent_state(w: &World, i: usize) -> AgentState {
     let v = &w.vehicles()[i];
     let f = w.frame(i, v.corridor);
     AgentState {
-        id: v.id,
+        id: v.id.get(),
         lane: u32::from(w.lane_of(i)),
         corridor: u32::from(v.corridor),
         flags: if v.changing { FLAG_CHANGING } else { 0 },
@@ -64,7 +64,7 @@ pub fn snapshot_of(w: &World, episode_id: u64, planner_seed: u64, min_gap: f64) 
         .map(|(i, v)| {
             let dx = v.state.x - ego.x;
             let dy = v.state.y - ego.y;
-            (dx * dx + dy * dy, v.id, i)
+            (dx * dx + dy * dy, v.id.get(), i)
         })
         .collect();
     let total = idx.len();
@@ -249,7 +249,7 @@ mod tests {
         let s = snapshot_of(w, 4, 99, f64::NAN);
         assert_eq!((s.episode_id, s.tick, s.planner_seed), (4, 0, 99));
         assert_eq!(s.schema_version, WIRE_SCHEMA_VERSION);
-        assert_eq!(s.ego.id, w.ego_id());
+        assert_eq!(s.ego.id, w.ego_id().get());
         assert_eq!(s.n_others as usize, w.vehicles().len() - 1);
         assert_eq!(s.n_others_total, s.n_others);
         let ids: Vec<u32> = s.others().iter().map(|a| a.id).collect();
@@ -267,7 +267,7 @@ mod tests {
         let farthest_kept = s.others().iter().map(dist).fold(0.0, f64::max);
         let kept: Vec<u32> = s.others().iter().map(|a| a.id).collect();
         for (i, v) in w.vehicles().iter().enumerate() {
-            if v.id != s.ego.id && !kept.contains(&v.id) {
+            if v.id.get() != s.ego.id && !kept.contains(&v.id.get()) {
                 assert!(dist(&agent_state(w, i)) >= farthest_kept);
             }
         }
