@@ -10,7 +10,7 @@ use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use rulesim_mcts::search::Model;
 use rulesim_mcts::{DriveModel, DriveState, MctsConfig, MctsPlanner, Variant};
 use rulesim_schemas::{EgoAction, MacroAction, SourceText};
-use rulesim_world::synthetic::dense_merge;
+use rulesim_world::generation::dense_merge;
 use rulesim_world::{Planner, RuleBook};
 
 const MERGE_RULES: &str = include_str!("../../../scenarios/rules/merge.toml");

@@ -22,11 +22,11 @@ use std::sync::Arc;
 
 use rulesim_rules::{MonitorState, RuleInstances};
 use rulesim_schemas::{EgoAction, MacroAction};
-use rulesim_world::collision::collide;
 use rulesim_world::episode::PlanError;
-use rulesim_world::geom::Polygon;
-use rulesim_world::labels::{LabelFrame, LabelNeeds};
-use rulesim_world::world::WHEELBASE;
+use rulesim_world::map::Polygon;
+use rulesim_world::mechanics::WHEELBASE;
+use rulesim_world::mechanics::collide;
+use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{Planner, RuleBook, World};
 
 use crate::config::{Element, MctsConfig, Variant, elements};

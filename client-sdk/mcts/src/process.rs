@@ -1,6 +1,6 @@
 //! Planner processes that plan on the world model (feature `client`): [`MirrorPlanner`] keeps
 //! its own copy of the server's episode, rebuilt from the episode header
-//! (`rulesim_world::mirror`), checks every snapshot against it bit for bit, decides with an
+//! (`rulesim_world::episode`), checks every snapshot against it bit for bit, decides with an
 //! in-process planner (MCTS, or any `rulesim_world::Planner` such as MOBIL or an action
 //! script) and advances the copy with its own action. So the planner sees exactly what the
 //! in-process planner sees, and an episode over IPC gives the same actions and digests. When it
@@ -12,7 +12,7 @@ use rulesim_schemas::wire::{Action, EpisodeEnd, EpisodeHeader, Snapshot};
 use rulesim_schemas::{EgoAction, MacroAction};
 use rulesim_world::Planner as WorldPlanner;
 use rulesim_world::World;
-use rulesim_world::mirror::{HeaderEpisode, episode_of_header, snapshot_mismatch};
+use rulesim_world::episode::{HeaderEpisode, episode_of_header, snapshot_mismatch};
 
 use crate::{MctsConfig, MctsPlanner, Variant};
 

@@ -9,7 +9,7 @@ use rulesim_rules::MonitorState;
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{EgoAction, MacroAction, ScenarioFile, SourceText};
-use rulesim_world::labels::LabelFrame;
+use rulesim_world::observation::LabelFrame;
 use rulesim_world::{Episode, Planner, RuleBook, World, build_episode};
 
 fn root() -> PathBuf {

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use rulesim_schemas::map::MapFile;
-use rulesim_world::geom::Vec2;
+use rulesim_world::map::Vec2;
 
 use crate::utm::LocalProjector;
 

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use rulesim_world::geom::{Polyline, Vec2};
+use rulesim_world::map::{Polyline, Vec2};
 
 use crate::ImportError;
 use crate::osm::{Osm, Pos, Relation, Way};

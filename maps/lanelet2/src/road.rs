@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use rulesim_schemas::map::{LaneSpec, MAP_FORMAT, MAP_VERSION, MapSource};
-use rulesim_world::geom::{Polygon, Polyline, Vec2};
+use rulesim_world::map::{Polygon, Polyline, Vec2};
 use serde::Serialize;
 
 use crate::ImportError;

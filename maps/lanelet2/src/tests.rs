@@ -1,6 +1,6 @@
 use super::*;
 use rulesim_world::Road;
-use rulesim_world::geom::Vec2;
+use rulesim_world::map::Vec2;
 
 const FIXTURE: &str = include_str!("../../../tests/data/interaction/TestScenarioForScripts.osm");
 const MERGE_MAP: &str = include_str!("../../../scenarios/maps/merging_mt.toml");
@@ -100,7 +100,7 @@ fn the_bundled_map_survives_export_and_import() {
             lane.id
         );
         assert_eq!(b.exit, lane.exit);
-        let name = |l: Option<rulesim_world::road::LaneIdx>, r: &Road| {
+        let name = |l: Option<rulesim_world::map::LaneIdx>, r: &Road| {
             l.map(|i| r.lanes[usize::from(i)].id.clone())
         };
         assert_eq!(name(b.successor, &back), name(lane.successor, &orig));

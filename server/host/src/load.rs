@@ -6,7 +6,7 @@ use std::sync::Arc;
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{FormatError, ScenarioFile, SourceText};
-use rulesim_world::scenario::{ErrorSource, build_episode_on, build_road};
+use rulesim_world::episode::{ErrorSource, build_episode_on, build_road};
 use rulesim_world::{Episode, Road};
 
 /// Why a scenario (or its map) could not be loaded.

@@ -9,8 +9,8 @@ use std::sync::Arc;
 
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::wire::{AgentHeader, EpisodeHeader, WIRE_SCHEMA_VERSION, WaitMode};
-use rulesim_world::geom::Polygon;
-use rulesim_world::ltl::RoadMismatch;
+use rulesim_world::map::Polygon;
+use rulesim_world::observation::RoadMismatch;
 use rulesim_world::{RuleBook, RuleSetError};
 
 use crate::load::{BuildError, LoadError, Loaded, load_scenario};
@@ -190,4 +190,4 @@ impl Prepared {
     }
 }
 
-pub use rulesim_world::mirror::{HeaderEpisode, HeaderError, episode_of_header};
+pub use rulesim_world::episode::{HeaderEpisode, HeaderError, episode_of_header};

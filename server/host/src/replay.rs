@@ -10,7 +10,7 @@ use rulesim_schemas::recording::{Recording, RecordingError};
 use rulesim_schemas::result::digest_hex;
 use rulesim_schemas::{FormatError, Outcome, ScenarioFile, SourceText, ViolationEvent};
 use rulesim_world::episode::EpisodeError;
-use rulesim_world::ltl::RoadMismatch;
+use rulesim_world::observation::RoadMismatch;
 use rulesim_world::{Episode, RuleBook, RuleSetError};
 
 use crate::load::{BuildError, LoadError, load_texts};

@@ -12,7 +12,7 @@ use rulesim_schemas::recording::{EndRecord, Frame, RecordingHeader, RulesSource,
 use rulesim_schemas::result::digest_hex;
 use rulesim_schemas::{EgoAction, EpisodeResult, Outcome};
 use rulesim_world::episode::PlanError;
-use rulesim_world::ltl::RoadMismatch;
+use rulesim_world::observation::RoadMismatch;
 use rulesim_world::{Episode, Planner, World};
 
 use crate::load::{BuildError, Loaded};

@@ -8,10 +8,10 @@ use std::hint::black_box;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use rulesim_schemas::{EgoAction, MacroAction};
 use rulesim_world::RuleBook;
-use rulesim_world::collision::collide;
-use rulesim_world::geom::{Polyline, Vec2};
-use rulesim_world::labels::LabelFrame;
-use rulesim_world::synthetic::{dense_merge, merge_road};
+use rulesim_world::generation::{dense_merge, merge_road};
+use rulesim_world::map::{Polyline, Vec2};
+use rulesim_world::mechanics::collide;
+use rulesim_world::observation::LabelFrame;
 
 const MERGE_RULES: &str = include_str!("../../../scenarios/rules/merge.toml");
 

@@ -6,7 +6,7 @@ use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{EgoAction, MacroAction, Outcome, ScenarioFile, SourceText};
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
-use rulesim_world::scenario::{ErrorSource, ScenarioError};
+use rulesim_world::episode::{ErrorSource, ScenarioError};
 use rulesim_world::{AgentId, Episode, Planner, build_episode};
 
 fn root() -> PathBuf {

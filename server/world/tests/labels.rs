@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{EgoAction, LabelParams, MacroAction, ScenarioFile, SourceText};
-use rulesim_world::labels::{LabelFrame, LabelNeeds};
+use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{AgentId, Episode, Label, build_episode};
 
 fn root() -> PathBuf {

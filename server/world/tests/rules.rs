@@ -246,7 +246,7 @@ fn rules_need_a_merge_point_on_the_road() {
 fn label_invariants_hold_along_every_bundled_episode() {
     use rulesim_schemas::LabelParams;
     use rulesim_world::Label;
-    use rulesim_world::labels::{LabelFrame, LabelNeeds};
+    use rulesim_world::observation::{LabelFrame, LabelNeeds};
     let mut dir: Vec<_> = std::fs::read_dir(root().join("scenarios/hand"))
         .unwrap()
         .map(|e| e.unwrap().path())

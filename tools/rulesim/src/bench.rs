@@ -13,7 +13,7 @@ use rulesim_lanelet2::{ExportOptions, ImportOptions};
 use rulesim_schemas::SourceText;
 use rulesim_schemas::map::MapFile;
 use rulesim_world::Road;
-use rulesim_world::synthetic::{dense_merge, dense_merge_on, merge_map_text};
+use rulesim_world::generation::{dense_merge, dense_merge_on, merge_map_text};
 
 use crate::out;
 
@@ -131,10 +131,10 @@ fn world(vehicles: usize, steps: u64, bend_radius: Option<f64>, json: bool) -> R
     if vehicles == 0 || steps == 0 {
         bail!("--vehicles and --steps must be at least 1");
     }
-    if vehicles > rulesim_world::synthetic::MAX_DENSE {
+    if vehicles > rulesim_world::generation::MAX_DENSE {
         bail!(
             "--vehicles {vehicles}: a dense merge has at most {}",
-            rulesim_world::synthetic::MAX_DENSE
+            rulesim_world::generation::MAX_DENSE
         );
     }
     let start = match bend_radius {

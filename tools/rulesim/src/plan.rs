@@ -16,8 +16,8 @@ use rulesim_schemas::wire::{ACTION_MACRO, ACTION_RAW, Action, Snapshot};
 use rulesim_schemas::{EgoAction, MacroAction, PlannerSpec};
 
 use rulesim_mcts::process::{Factory, MirrorPlanner};
+use rulesim_world::episode::HeaderEpisode;
 use rulesim_world::episode::MobilPlanner;
-use rulesim_world::mirror::HeaderEpisode;
 
 use crate::planner::{PlannerArgs, mcts_config, script_planner};
 

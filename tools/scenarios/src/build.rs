@@ -17,10 +17,10 @@ use std::collections::BTreeMap;
 use std::path::{Component, Path};
 
 use rulesim_world::Road;
-use rulesim_world::collision::collide;
-use rulesim_world::geom::{Polygon, Vec2};
-use rulesim_world::traffic::{FRAME_MS, Track, TrackPoint};
-use rulesim_world::world::{Vehicle, VehicleState, wrap_angle};
+use rulesim_world::generation::{FRAME_MS, Track, TrackPoint};
+use rulesim_world::map::{Polygon, Vec2};
+use rulesim_world::mechanics::collide;
+use rulesim_world::mechanics::{Vehicle, VehicleState, wrap_angle};
 use serde::Serialize;
 use toml_edit::{ArrayOfTables, DocumentMut, Item, Table, Value};
 
@@ -263,7 +263,7 @@ pub fn on_road_aligned(road: &Road, t: &Track, p: &TrackPoint) -> bool {
 fn goal_square(road: &Road, c: (f64, f64)) -> [[f64; 2]; 4] {
     let h = GOAL_SIDE / 2.0;
     let p = Vec2::new(c.0, c.1);
-    let gap = |l: &rulesim_world::road::Lane| {
+    let gap = |l: &rulesim_world::map::Lane| {
         let f = l.centerline.project(p);
         let s = f.s.clamp(0.0, l.centerline.length());
         let d = (p - l.centerline.to_cartesian(s, 0.0)).norm() - l.width_at(s) / 2.0;

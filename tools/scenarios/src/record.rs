@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use rulesim_world::traffic::{
+use rulesim_world::generation::{
     FRAME_MS, GENERATOR_VERSION, TrafficConfig, TrafficError, TrafficRecording, generate,
 };
 

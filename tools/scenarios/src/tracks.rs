@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use rulesim_world::traffic::{FRAME_MS, Track, TrackPoint};
+use rulesim_world::generation::{FRAME_MS, Track, TrackPoint};
 
 /// The INTERACTION track file header.
 pub const TRACKS_HEADER: &str =
@@ -236,8 +236,8 @@ pub fn parse_tracks(file: &str, text: &str) -> Result<Vec<Track>, TracksError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rulesim_world::synthetic::merge_road;
-    use rulesim_world::traffic::{TrafficConfig, generate};
+    use rulesim_world::generation::merge_road;
+    use rulesim_world::generation::{TrafficConfig, generate};
 
     fn recording(seed: u64, minutes: f64) -> Vec<Track> {
         let cfg = TrafficConfig::new(seed, minutes);

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use rulesim_schemas::ViolationEvent;
-use rulesim_world::geom::{Polyline, Vec2, box_corners};
+use rulesim_world::map::{Polyline, Vec2, box_corners};
 
 use crate::EpisodeView;
 

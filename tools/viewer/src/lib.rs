@@ -34,7 +34,7 @@ use std::path::Path;
 use rulesim_schemas::ViolationEvent;
 use rulesim_server::{ReplayError, ReplayReport, replay_observed};
 use rulesim_world::Road;
-use rulesim_world::geom::Vec2;
+use rulesim_world::map::Vec2;
 
 pub use draw::svg_frame;
 pub use page::html;

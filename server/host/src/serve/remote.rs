@@ -240,7 +240,7 @@ impl<'a> RemotePlanner<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rulesim_world::synthetic::dense_merge;
+    use rulesim_world::generation::dense_merge;
 
     #[test]
     fn snapshots_carry_the_world_and_the_nearest_others_in_id_order() {

@@ -4,8 +4,8 @@ use std::path::Path;
 
 use rulesim_schemas::SourceText;
 use rulesim_schemas::scenario::ScenarioFile;
-use rulesim_world::synthetic::merge_road;
-use rulesim_world::traffic::{TrafficConfig, generate};
+use rulesim_world::generation::merge_road;
+use rulesim_world::generation::{TrafficConfig, generate};
 
 use super::*;
 
