@@ -318,7 +318,8 @@ fn ipc(steps: u64, json: bool) -> Result<()> {
     use rulesim_client::Planner as _;
     use rulesim_eval::batch::pair::fresh_instance;
     use rulesim_schemas::wire::{Snapshot, WaitMode};
-    use rulesim_server::{ServeOptions, SimServer, snapshot_of};
+    use rulesim_server::{ServeOptions, SimServer};
+    use rulesim_world::episode::snapshot_of;
 
     if steps == 0 {
         bail!("--steps must be at least 1");

@@ -34,7 +34,7 @@ use rulesim_schemas::wire::{ControlReply, SessionMsg, WaitMode};
 use control::ControlRequestPort;
 use ports::Ports;
 
-pub use remote::snapshot_of;
+pub use rulesim_world::episode::snapshot_of;
 
 /// Server settings.
 #[derive(Debug, Clone)]

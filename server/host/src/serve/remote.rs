@@ -1,12 +1,10 @@
-//! The planner of the lock-step loop seen from the world ([`RemotePlanner`]), and the world's
-//! snapshot as sent to it ([`snapshot_of`]).
+//! The planner of the lock-step loop seen from the world ([`RemotePlanner`]); the snapshot it
+//! sends is the world's wire view (`rulesim_world::episode::snapshot_of`).
 
 use std::time::{Duration, Instant};
 
-use rulesim_schemas::wire::{
-    self, Action, AgentState, FLAG_CHANGING, MAX_AGENTS, Snapshot, WIRE_SCHEMA_VERSION, WaitMode,
-};
-use rulesim_world::episode::PlanError;
+use rulesim_schemas::wire::{self, Action, Snapshot, WaitMode};
+use rulesim_world::episode::{PlanError, snapshot_of};
 use rulesim_world::{Planner, World};
 
 use super::SimServer;
@@ -24,72 +22,6 @@ pub(super) struct RemotePlanner<'a> {
     pub(super) violations: Vec<u32>,
     /// The search iterations the planner reported with its last action (0: none).
     iterations: u32,
-}
-
-/// Fills one agent's wire state.
-fn agent_state(w: &World, i: usize) -> AgentState {
-    let v = &w.vehicles()[i];
-    let f = w.frame(i, v.corridor);
-    AgentState {
-        id: v.id.get(),
-        lane: u32::from(w.lane_of(i)),
-        corridor: u32::from(v.corridor),
-        flags: if v.changing { FLAG_CHANGING } else { 0 },
-        x: v.state.x,
-        y: v.state.y,
-        theta: v.state.theta,
-        v: v.state.v,
-        accel: v.last_accel,
-        steer: v.last_steer,
-        length: v.length,
-        width: v.width,
-        s: f.s,
-        d: f.d,
-    }
-}
-
-/// The snapshot of a world at its current tick as the server sends it (`schemas/WIRE.md`,
-/// `Snapshot`): the ego, the nearest [`MAX_AGENTS`] others in ascending id (ties in distance
-/// go to the lower id), `episode_id` and `planner_seed` as given, and `min_gap` as the
-/// evaluator status `min_front_gap_m` (NaN: none yet). The rule violation counts are left at
-/// zero (the server fills them from its evaluators).
-pub fn snapshot_of(w: &World, episode_id: u64, planner_seed: u64, min_gap: f64) -> Snapshot {
-    let ei = w.ego_index();
-    let ego = agent_state(w, ei);
-    let mut idx: Vec<(f64, u32, usize)> = w
-        .vehicles()
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| *i != ei)
-        .map(|(i, v)| {
-            let dx = v.state.x - ego.x;
-            let dy = v.state.y - ego.y;
-            (dx * dx + dy * dy, v.id.get(), i)
-        })
-        .collect();
-    let total = idx.len();
-    if idx.len() > MAX_AGENTS {
-        idx.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        idx.truncate(MAX_AGENTS);
-    }
-    idx.sort_by_key(|e| e.1);
-    let mut s = Snapshot {
-        schema_version: WIRE_SCHEMA_VERSION,
-        n_others: idx.len() as u32,
-        episode_id,
-        tick: w.tick(),
-        planner_seed,
-        sim_time_s: w.time(),
-        min_front_gap_m: min_gap,
-        others_exited: w.exited(),
-        n_others_total: total as u32,
-        ego,
-        ..Snapshot::default()
-    };
-    for (k, (_, _, i)) in idx.iter().enumerate() {
-        s.others[k] = agent_state(w, *i);
-    }
-    s
 }
 
 impl Planner for RemotePlanner<'_> {
@@ -232,43 +164,6 @@ impl<'a> RemotePlanner<'a> {
                     .timed_wait(|_| {}, Duration::from_millis(5));
             } else {
                 std::thread::yield_now();
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rulesim_world::generation::dense_merge;
-
-    #[test]
-    fn snapshots_carry_the_world_and_the_nearest_others_in_id_order() {
-        let ep = dense_merge(10, 7);
-        let w = ep.world();
-        let s = snapshot_of(w, 4, 99, f64::NAN);
-        assert_eq!((s.episode_id, s.tick, s.planner_seed), (4, 0, 99));
-        assert_eq!(s.schema_version, WIRE_SCHEMA_VERSION);
-        assert_eq!(s.ego.id, w.ego_id().get());
-        assert_eq!(s.n_others as usize, w.vehicles().len() - 1);
-        assert_eq!(s.n_others_total, s.n_others);
-        let ids: Vec<u32> = s.others().iter().map(|a| a.id).collect();
-        assert!(ids.windows(2).all(|p| p[0] < p[1]), "{ids:?}");
-        assert!(!ids.contains(&s.ego.id));
-        assert_eq!((s.n_rules, s.violations), (0, [0; wire::MAX_RULES]));
-
-        // more agents than fit: the nearest ones are kept
-        let big = dense_merge(MAX_AGENTS + 8, 7);
-        let w = big.world();
-        let s = snapshot_of(w, 1, 0, 3.0);
-        assert_eq!(s.n_others as usize, MAX_AGENTS);
-        assert_eq!(s.n_others_total as usize, w.vehicles().len() - 1);
-        let dist = |a: &AgentState| (a.x - s.ego.x).hypot(a.y - s.ego.y);
-        let farthest_kept = s.others().iter().map(dist).fold(0.0, f64::max);
-        let kept: Vec<u32> = s.others().iter().map(|a| a.id).collect();
-        for (i, v) in w.vehicles().iter().enumerate() {
-            if v.id.get() != s.ego.id && !kept.contains(&v.id.get()) {
-                assert!(dist(&agent_state(w, i)) >= farthest_kept);
             }
         }
     }
