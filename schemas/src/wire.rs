@@ -438,6 +438,9 @@ pub enum ControlRequest {
     Status,
     /// Stop the server (after the running episode is aborted).
     Shutdown,
+    /// Cancel the running episode: it ends `aborted` with the reason `cancelled` (its
+    /// recording kept) and its requester gets that result; refused when none runs.
+    Cancel,
 }
 
 /// A control request as sent on the control service: the request and an id the client
@@ -493,6 +496,8 @@ pub enum ControlReply {
     Status(ServerStatus),
     /// The server is shutting down.
     ShuttingDown,
+    /// The running episode (this id) is being cancelled.
+    Cancelled(u64),
 }
 
 /// Why bincode bytes did not decode.

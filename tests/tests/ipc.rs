@@ -410,6 +410,129 @@ fn a_python_planner_that_raises_gives_up_the_episode_and_goes_on() {
     shutdown(&ipc, inst, &mut server);
 }
 
+/// While an episode runs, `status` answers with its tick and `rulesim episode --cancel` ends it
+/// `aborted` with the reason `cancelled`; the recording up to then is kept and replays, and the
+/// server serves the next episode. With no episode running, a cancel is refused.
+#[test]
+fn a_running_episode_answers_status_and_can_be_cancelled() {
+    let ipc = Ipc::new("ipc_cancel");
+    let inst = "cancel";
+    let mut server = serve(&ipc, inst, &[]);
+    let o = ipc.run(
+        "cancel-idle",
+        &["episode", "--instance", inst, "--cancel"],
+        T,
+    );
+    assert!(!o.status.success());
+    assert!(
+        o.stderr
+            .contains("no episode is running: nothing to cancel"),
+        "{}",
+        o.stderr
+    );
+    // a slow planner: MCTS with a large budget takes long per step
+    let _p = plan(
+        &ipc,
+        "plan-slow",
+        inst,
+        &["--planner", "mcts", "--iterations", "3000"],
+    );
+    let rec = ipc.dir.join("cancelled.rec");
+    let mut ep = ipc.spawn(
+        "ep-long",
+        &[
+            "episode",
+            "--instance",
+            inst,
+            "--scenario",
+            ZIPPER,
+            "--record",
+            rec.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    // status reports the running episode and its tick
+    let mut seen = None;
+    for _ in 0..600 {
+        let st = ipc
+            .run("status", &["status", "--instance", inst, "--json"], T)
+            .json();
+        if let Some(tick) = st["running"]["tick"].as_u64()
+            && tick >= 2
+        {
+            seen = Some(tick);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let tick = seen.expect("status never showed the running episode past tick 2");
+    let o = ipc.run("cancel", &["episode", "--instance", inst, "--cancel"], T);
+    assert!(o.status.success(), "{}", o.stderr);
+    assert!(o.stdout.starts_with("cancelling episode "), "{}", o.stdout);
+    assert!(ep.expect_exit(T).success(), "{}", ep.stderr());
+    let r: serde_json::Value = serde_json::from_str(ep.stdout().trim()).unwrap();
+    assert_eq!(r["outcome"], "aborted", "{r}");
+    assert_eq!(r["reason"], "cancelled", "{r}");
+    let steps = r["steps"].as_u64().unwrap();
+    assert!(
+        steps >= tick && steps < 150,
+        "cancelled at step {steps}, status saw {tick}"
+    );
+    let back = Recording::decode(&std::fs::read(&rec).unwrap()).unwrap();
+    assert_eq!(back.ticks.len() as u64, steps);
+    let rep = ipc
+        .run("replay", &["replay", rec.to_str().unwrap(), "--json"], T)
+        .result();
+    assert_eq!(rep["ticks"], steps);
+    shutdown(&ipc, inst, &mut server);
+}
+
+/// The server writes only inside its `--data-dir`: a recording path outside it is refused before
+/// the episode runs, and no folder is created for it.
+#[test]
+fn recordings_outside_the_data_directory_are_refused() {
+    let ipc = Ipc::new("ipc_datadir");
+    let inst = "datadir";
+    let data = ipc.dir.join("data");
+    std::fs::create_dir_all(&data).unwrap();
+    let mut server = serve(&ipc, inst, &["--data-dir", data.to_str().unwrap()]);
+    let _p = plan(&ipc, "plan", inst, &["--planner", "idm"]);
+    let outside = ipc.dir.join("outside/deep/x.rsrec");
+    let o = ipc.run(
+        "ep-out",
+        &[
+            "episode",
+            "--instance",
+            inst,
+            "--scenario",
+            ZIPPER,
+            "--record",
+            outside.to_str().unwrap(),
+        ],
+        T,
+    );
+    assert!(!o.status.success());
+    assert!(
+        o.stderr.contains("is outside the server's data directory"),
+        "{}",
+        o.stderr
+    );
+    assert!(
+        !ipc.dir.join("outside").exists(),
+        "a folder was created outside"
+    );
+    let inside = data.join("new/x.rsrec");
+    let r = episode(
+        &ipc,
+        "ep-in",
+        inst,
+        &["--scenario", ZIPPER, "--record", inside.to_str().unwrap()],
+    );
+    assert_ne!(r["outcome"], "aborted", "{r}");
+    assert!(inside.exists());
+    shutdown(&ipc, inst, &mut server);
+}
+
 #[test]
 fn two_servers_run_side_by_side_without_interfering() {
     let ipc = Ipc::new("ipc_two");

@@ -44,6 +44,54 @@ pub enum RecordError {
     },
 }
 
+/// The path a request may write to: inside `data_dir` (relative paths are taken relative to the
+/// server's working folder), without `..`, and with no symbolic link among its existing folders
+/// leading out of it.
+/// Returns the path to write (absolute); folders missing below `data_dir` may be created.
+pub fn inside_data_dir(data_dir: &Path, path: &Path) -> Result<PathBuf, String> {
+    let data = data_dir.canonicalize().map_err(|e| {
+        format!(
+            "the server's data directory {} is not usable: {e}",
+            data_dir.display()
+        )
+    })?;
+    if path
+        .components()
+        .any(|c| matches!(c, std::path::Component::ParentDir))
+    {
+        return Err(format!(
+            "{}: a path the server writes may not contain '..'",
+            path.display()
+        ));
+    }
+    let full = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .map_err(|e| format!("cannot read the working folder: {e}"))?
+            .join(path)
+    };
+    // the deepest part that exists, with its links resolved, must lie inside
+    let mut existing = full.as_path();
+    while !existing.exists() {
+        match existing.parent() {
+            Some(p) => existing = p,
+            None => break,
+        }
+    }
+    let resolved = existing
+        .canonicalize()
+        .map_err(|e| format!("{}: {e}", existing.display()))?;
+    if !resolved.starts_with(&data) {
+        return Err(format!(
+            "{} is outside the server's data directory {} (rulesim serve --data-dir)",
+            path.display(),
+            data.display()
+        ));
+    }
+    Ok(full)
+}
+
 /// An open recording file.
 pub struct RecordingWriter {
     path: PathBuf,
@@ -100,5 +148,32 @@ impl RecordingWriter {
                 path: self.path.clone(),
                 err,
             })
+    }
+}
+
+#[cfg(test)]
+mod data_dir_tests {
+    use super::*;
+
+    #[test]
+    fn writes_stay_inside_the_data_directory() {
+        let base = std::env::temp_dir().join(format!("rulesim-datadir-{}", std::process::id()));
+        let data = base.join("data");
+        std::fs::create_dir_all(data.join("sub")).unwrap();
+        std::fs::create_dir_all(base.join("elsewhere")).unwrap();
+        // inside, also through folders that do not exist yet
+        let p = data.join("sub/new/x.rsrec");
+        assert_eq!(inside_data_dir(&data, &p).unwrap(), p);
+        // outside, with `..`, and through a link that leads out
+        let e = inside_data_dir(&data, &base.join("elsewhere/x.rsrec")).unwrap_err();
+        assert!(e.contains("is outside the server's data directory"), "{e}");
+        let e = inside_data_dir(&data, &data.join("../elsewhere/x.rsrec")).unwrap_err();
+        assert!(e.contains("may not contain '..'"), "{e}");
+        std::os::unix::fs::symlink(base.join("elsewhere"), data.join("link")).unwrap();
+        let e = inside_data_dir(&data, &data.join("link/x.rsrec")).unwrap_err();
+        assert!(e.contains("is outside"), "{e}");
+        let e = inside_data_dir(&base.join("missing"), &p).unwrap_err();
+        assert!(e.contains("data directory"), "{e}");
+        std::fs::remove_dir_all(&base).unwrap();
     }
 }

@@ -49,6 +49,10 @@ pub enum EpisodeError {
     Step(#[from] StepError),
 }
 
+/// The reason of an episode cancelled from outside (a planner error with this text ends the
+/// episode `aborted` with exactly this reason).
+pub const CANCELLED: &str = "cancelled";
+
 /// A planner's failure to decide (ends the episode as aborted).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
@@ -367,6 +371,10 @@ impl Episode {
             let tick = self.world.tick();
             let action = match planner.decide(&self.world, planner_seed(self.seed, tick)) {
                 Ok(a) => a,
+                Err(e) if e.0 == CANCELLED => {
+                    self.abort(CANCELLED.to_string());
+                    break;
+                }
                 Err(e) => {
                     self.abort(format!(
                         "planner '{}' failed at tick {tick}: {e}",

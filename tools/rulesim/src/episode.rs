@@ -1,4 +1,5 @@
-//! `rulesim episode`: one episode on a running server with whatever planner is attached.
+//! `rulesim episode`: one episode on a running server with whatever planner is attached, or
+//! (`--cancel`) cancel the episode it is running.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -6,7 +7,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use rulesim_client::ControlClient;
 use rulesim_eval::request_episode;
-use rulesim_schemas::wire::EpisodeRequest;
+use rulesim_schemas::wire::{ControlReply, ControlRequest, EpisodeRequest};
 
 use crate::out;
 
@@ -17,8 +18,12 @@ pub struct Args {
     #[arg(long)]
     instance: String,
     /// The scenario file.
-    #[arg(long)]
-    scenario: PathBuf,
+    #[arg(long, required_unless_present = "cancel")]
+    scenario: Option<PathBuf>,
+    /// Cancel the episode the server is running (it ends `aborted` with the reason
+    /// `cancelled`, its recording kept) instead of starting one.
+    #[arg(long, conflicts_with_all = ["scenario", "record", "rules", "no_rules"])]
+    cancel: bool,
     /// Episode seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -71,9 +76,19 @@ pub fn command(a: Args) -> Result<()> {
         crate::rules::load(r)?;
     }
     let client = ControlClient::connect(&a.instance, None, Duration::from_secs(5))?;
+    if a.cancel {
+        return match client.request(&ControlRequest::Cancel, Duration::from_secs(10))? {
+            ControlReply::Cancelled(id) => out(&format!("cancelling episode {id}")),
+            ControlReply::Refused(why) => anyhow::bail!("{why}"),
+            other => anyhow::bail!("unexpected reply to a cancel request: {other:?}"),
+        };
+    }
+    let Some(scenario) = &a.scenario else {
+        anyhow::bail!("--scenario is needed to start an episode");
+    };
     // the server may run elsewhere: send absolute paths, print the recording path as given
     let req = EpisodeRequest {
-        scenario: absolute(&a.scenario)?,
+        scenario: absolute(scenario)?,
         seed: a.seed,
         ego: a.ego,
         time_limit_s: a.time_limit_s,

@@ -23,6 +23,18 @@ use rulesim_world::RuleBook;
 use crate::out;
 use crate::planner::{PlannerArgs, in_process, mcts_config, script_planner};
 
+/// The folder a spawned server may write this run's recordings in (created here, by the user's
+/// own process): the recording's folder, or the working folder without one.
+fn record_dir(dir: Option<&Path>) -> Result<PathBuf> {
+    match dir.filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => {
+            std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+            Ok(d.to_path_buf())
+        }
+        None => Ok(PathBuf::from(".")),
+    }
+}
+
 /// `rulesim run`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -114,7 +126,8 @@ pub fn command(a: Args) -> Result<()> {
         // the same checks as in-process before any process is spawned
         let setup = runner.setup(&a.scenario);
         prepare_episode(&setup)?;
-        runner.start_pair()?;
+        let dir = record_dir(a.record.as_deref().and_then(Path::parent))?;
+        runner.start_pair(&dir)?;
         let r = runner.over_wire(&a.scenario, a.record.as_deref());
         runner.close()?;
         r?
@@ -145,9 +158,16 @@ impl Runner {
         }
     }
 
-    fn start_pair(&mut self) -> Result<()> {
+    /// Spawns the server and planner; the server may write recordings in `data_dir` (where
+    /// this run's `--record` points).
+    fn start_pair(&mut self, data_dir: &Path) -> Result<()> {
         let exe = std::env::current_exe().context("cannot locate the rulesim binary")?;
-        self.pair = Some(Pair::spawn(&exe, &[], &self.planner.plan_args()?)?);
+        let dir = data_dir.display().to_string();
+        self.pair = Some(Pair::spawn(
+            &exe,
+            &["--data-dir", &dir],
+            &self.planner.plan_args()?,
+        )?);
         Ok(())
     }
 
@@ -201,7 +221,7 @@ impl Runner {
             anyhow::bail!("{} holds no *.toml scenario files", dir.display());
         }
         if wire {
-            self.start_pair()?;
+            self.start_pair(&record_dir(record)?)?;
         }
         let mut tally = Tally::default();
         for f in &files {

@@ -25,6 +25,10 @@ pub struct Args {
     /// The longest episode a request may ask for (s); longer ones are refused.
     #[arg(long, default_value_t = 3600.0)]
     max_time_limit_s: f64,
+    /// The folder the server may write recordings in (requests naming a path outside it are
+    /// refused; only folders inside it are created).
+    #[arg(long, default_value = ".")]
+    data_dir: std::path::PathBuf,
     /// Stop once the parent process is no longer this one (used by `rulesim run`).
     #[arg(long, hide = true)]
     parent_pid: Option<u32>,
@@ -55,6 +59,10 @@ pub fn command(a: Args) -> Result<()> {
         );
     }
     opts.max_time_limit_s = a.max_time_limit_s;
+    if !a.data_dir.is_dir() {
+        anyhow::bail!("--data-dir {}: not a folder", a.data_dir.display());
+    }
+    opts.data_dir = a.data_dir;
     let mut server = SimServer::start(opts)?;
     let stop = server.serve()?;
     tracing::info!(?stop, "served");

@@ -28,6 +28,9 @@ impl SimServer {
                     Ok(result) => ControlReply::Episode(result),
                     Err(msg) => ControlReply::Refused(msg),
                 },
+                ControlRequest::Cancel => {
+                    ControlReply::Refused("no episode is running: nothing to cancel".into())
+                }
             },
         };
         reply_to(&req, &reply);
@@ -45,9 +48,10 @@ impl SimServer {
     }
 
     /// While an episode runs: answers status requests, queues new episode requests (one
-    /// episode at a time), takes shutdown requests (the running episode is then aborted).
-    /// Returns true if the server must stop.
-    pub(super) fn poll_control_busy(&mut self, episode_id: u64, tick: u64) -> bool {
+    /// episode at a time), takes shutdown requests (the running episode is then aborted) and
+    /// cancel requests. Returns what the running episode must do.
+    pub(super) fn poll_control_busy(&mut self, episode_id: u64, tick: u64) -> Busy {
+        let mut cancel = false;
         while let Ok(Some(req)) = self.ports.control.receive() {
             let reply = match decode_control(&req).map(|e| e.request) {
                 Err(e) => ControlReply::Refused(e.to_string()),
@@ -62,6 +66,10 @@ impl SimServer {
                     self.queue.push_back(req);
                     continue;
                 }
+                Ok(ControlRequest::Cancel) => {
+                    cancel = true;
+                    ControlReply::Cancelled(episode_id)
+                }
             };
             reply_to(&req, &reply);
         }
@@ -70,8 +78,25 @@ impl SimServer {
         {
             self.shutdown = true;
         }
-        self.shutdown
+        if self.shutdown {
+            Busy::Shutdown
+        } else if cancel {
+            Busy::Cancel
+        } else {
+            Busy::Continue
+        }
     }
+}
+
+/// What a running episode does after [`SimServer::poll_control_busy`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Busy {
+    /// Go on.
+    Continue,
+    /// Abort: the server stops.
+    Shutdown,
+    /// Abort with the reason `cancelled`.
+    Cancel,
 }
 
 fn decode_control(req: &ControlRequestPort) -> Result<ControlEnvelope, wire::DecodeError> {

@@ -61,6 +61,11 @@ impl SimServer {
                 r.scenario, self.opts.max_time_limit_s
             ));
         }
+        let record = r
+            .record
+            .as_deref()
+            .map(|p| crate::record::inside_data_dir(&self.opts.data_dir, Path::new(p)))
+            .transpose()?;
         let attach = r.attach_timeout_ms.map_or(self.opts.attach_timeout, |ms| {
             Duration::from_millis(ms.into())
         });
@@ -99,7 +104,7 @@ impl SimServer {
         let n_rules = prepared.rules.as_ref().map_or(0, |b| b.rules().len());
         let mut remote = RemotePlanner::new(self, ack.planner, episode_id, r.seed, step_timeout);
         remote.violations = vec![0; n_rules];
-        let record = r.record.as_deref().map(Path::new);
+        let record = record.as_deref();
         let result = run_episode(&prepared, &mut remote, record, None);
         self.ports.cleanup();
         let result = result.map_err(|e| e.to_string())?;

@@ -24,6 +24,7 @@ mod ports;
 mod remote;
 mod session;
 
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::NodeWaitFailure;
@@ -60,11 +61,15 @@ pub struct ServeOptions {
     pub max_time_limit_s: f64,
     /// The longest per-step planner timeout and attach timeout a request may ask for.
     pub max_request_timeout: Duration,
+    /// The folder the server may write in (recordings): a request's path must lie inside it,
+    /// and only folders inside it are created.
+    pub data_dir: PathBuf,
 }
 
 impl ServeOptions {
     /// Defaults: spin waiting, 2 s step timeout, 10 s attach timeout, 5 s session timeout;
-    /// requests may ask for episodes of up to an hour and timeouts of up to 10 minutes.
+    /// requests may ask for episodes of up to an hour and timeouts of up to 10 minutes, and
+    /// write recordings inside the working folder.
     pub fn new(instance: impl Into<String>) -> Self {
         Self {
             instance: instance.into(),
@@ -76,6 +81,7 @@ impl ServeOptions {
             parent_pid: None,
             max_time_limit_s: 3600.0,
             max_request_timeout: Duration::from_secs(600),
+            data_dir: PathBuf::from("."),
         }
     }
 }

@@ -4,10 +4,11 @@
 use std::time::{Duration, Instant};
 
 use rulesim_schemas::wire::{self, Action, Snapshot, WaitMode};
-use rulesim_world::episode::{PlanError, snapshot_of};
+use rulesim_world::episode::{CANCELLED, PlanError, snapshot_of};
 use rulesim_world::{Planner, World};
 
 use super::SimServer;
+use super::control::Busy;
 
 /// The planner of the lock-step loop, seen from the world: sends a [`Snapshot`] and waits for
 /// the [`Action`] with a timeout, validating episode id, tick and action.
@@ -22,7 +23,12 @@ pub(super) struct RemotePlanner<'a> {
     pub(super) violations: Vec<u32>,
     /// The search iterations the planner reported with its last action (0: none).
     iterations: u32,
+    /// When control requests were last served (status, cancel, shutdown).
+    last_poll: Instant,
 }
+
+/// How often a running episode serves control requests, also when every step is fast.
+const CONTROL_POLL: Duration = Duration::from_millis(20);
 
 impl Planner for RemotePlanner<'_> {
     fn name(&self) -> String {
@@ -80,6 +86,21 @@ impl<'a> RemotePlanner<'a> {
             min_gap: f64::NAN,
             violations: Vec::new(),
             iterations: 0,
+            last_poll: Instant::now(),
+        }
+    }
+
+    /// Serves the control requests that arrived, at most every [`CONTROL_POLL`]; an error if
+    /// the episode must end (shutdown, cancel).
+    fn poll_control(&mut self, tick: u64) -> Result<(), PlanError> {
+        if self.last_poll.elapsed() < CONTROL_POLL {
+            return Ok(());
+        }
+        self.last_poll = Instant::now();
+        match self.server.poll_control_busy(self.episode_id, tick) {
+            Busy::Continue => Ok(()),
+            Busy::Shutdown => Err(PlanError("server shutting down".into())),
+            Busy::Cancel => Err(PlanError(CANCELLED.into())),
         }
     }
 
@@ -89,6 +110,7 @@ impl<'a> RemotePlanner<'a> {
         snap: Snapshot,
     ) -> Result<rulesim_schemas::EgoAction, PlanError> {
         let tick = snap.tick;
+        self.poll_control(tick)?;
         let srv = &mut *self.server;
         let send_error = |e: &dyn std::fmt::Debug| {
             PlanError(rulesim_ipc::services::send_error("snapshot", &e).to_string())
@@ -153,8 +175,10 @@ impl<'a> RemotePlanner<'a> {
                     }
                     return Err(PlanError("planner process vanished".into()));
                 }
-                if srv.poll_control_busy(self.episode_id, tick) {
-                    return Err(PlanError("server shutting down".into()));
+                match srv.poll_control_busy(self.episode_id, tick) {
+                    Busy::Continue => {}
+                    Busy::Shutdown => return Err(PlanError("server shutting down".into())),
+                    Busy::Cancel => return Err(PlanError(CANCELLED.into())),
                 }
             }
             if event {

@@ -321,7 +321,13 @@ impl<'a> Worker<'a> {
             if let Some((_, p)) = self.pair.take() {
                 let _ = p.close();
             }
-            let p = Pair::spawn(&self.pool.opts.exe, &["--wait", "event"], &args)?;
+            // the server writes recordings under the batch's output folder only
+            let data_dir = self.pool.opts.out.display().to_string();
+            let p = Pair::spawn(
+                &self.pool.opts.exe,
+                &["--wait", "event", "--data-dir", &data_dir],
+                &args,
+            )?;
             self.pair = Some((args, p));
         }
         Ok(&self.pair.as_ref().expect("started above").1)
