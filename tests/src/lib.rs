@@ -275,6 +275,20 @@ impl Ipc {
         }
     }
 
+    /// The `/dev/shm` entries of this test's prefix, sorted (for leak checks).
+    pub fn shm_entries(&self) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .filter(|n| n.starts_with(&self.prefix))
+                    .collect()
+            })
+            .unwrap_or_default();
+        v.sort();
+        v
+    }
+
     fn remove_own_files(&self) {
         for dir in ["/dev/shm", "/tmp/iceoryx2"] {
             let _ = remove_prefixed(Path::new(dir), &self.prefix);
