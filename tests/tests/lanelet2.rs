@@ -419,7 +419,24 @@ fn scripted_rule_cases_give_the_same_verdicts_on_the_curved_merge() {
         std::fs::write(&file, moved).unwrap();
         let planner = format!("script:{}", s(&scripted.join(script)));
         let straight = run_json(&scripted.join(sc), &["--planner", &planner]);
-        let on_curve = run_json(&file, &["--planner", &planner]);
+        let rec = dir.join(format!("{}_{}.rsrec", script.trim_end_matches(".txt"), sc));
+        let on_curve = run_json(&file, &["--planner", &planner, "--record", s(&rec)]);
+        if script == "cut_off.txt" {
+            // the viewer draws the curve: lane polylines with many points, bent edges
+            let svg = dir.join("cut_off_curved.svg");
+            ok(&rulesim(&["replay", s(&rec), "--render", s(&svg), "--frame", "35"]));
+            let page = std::fs::read_to_string(&svg).unwrap();
+            let longest = page
+                .split("<polyline class=\"centerline\"")
+                .skip(1)
+                .map(|p| {
+                    let pts = p.split("points=\"").nth(1).unwrap_or("");
+                    pts[..pts.find('"').unwrap_or(0)].split(' ').count()
+                })
+                .max()
+                .unwrap_or(0);
+            assert!(longest > 20, "the curved lanes are drawn with {longest} points");
+        }
         let what = format!("{sc} with {script}");
         assert_eq!(
             on_curve["outcome"], straight["outcome"],
