@@ -424,7 +424,14 @@ fn scripted_rule_cases_give_the_same_verdicts_on_the_curved_merge() {
         if script == "cut_off.txt" {
             // the viewer draws the curve: lane polylines with many points, bent edges
             let svg = dir.join("cut_off_curved.svg");
-            ok(&rulesim(&["replay", s(&rec), "--render", s(&svg), "--frame", "35"]));
+            ok(&rulesim(&[
+                "replay",
+                s(&rec),
+                "--render",
+                s(&svg),
+                "--frame",
+                "35",
+            ]));
             let page = std::fs::read_to_string(&svg).unwrap();
             let longest = page
                 .split("<polyline class=\"centerline\"")
@@ -435,7 +442,10 @@ fn scripted_rule_cases_give_the_same_verdicts_on_the_curved_merge() {
                 })
                 .max()
                 .unwrap_or(0);
-            assert!(longest > 20, "the curved lanes are drawn with {longest} points");
+            assert!(
+                longest > 20,
+                "the curved lanes are drawn with {longest} points"
+            );
         }
         let what = format!("{sc} with {script}");
         assert_eq!(
