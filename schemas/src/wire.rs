@@ -109,9 +109,9 @@ pub struct Snapshot {
     pub others_exited: u32,
     /// Number of other active agents in the world (may exceed `n_others`).
     pub n_others_total: u32,
-    /// Number of valid entries in `violations` (0 until rule sets land).
+    /// Number of valid entries in `violations` (the episode's rules; 0 without a rule set).
     pub n_rules: u32,
-    /// Violation count per rule so far (filled once rule sets land; zeros now).
+    /// Violation count per rule so far, in rule set order (the states up to this tick read).
     pub violations: [u32; MAX_RULES],
     /// The ego.
     pub ego: AgentState,
@@ -362,7 +362,7 @@ pub struct EpisodeHeader {
     pub wait_mode: WaitMode,
     /// Every agent with its behavior parameters.
     pub agents: Vec<AgentHeader>,
-    /// The rule set's text (filled once rule sets land; empty now).
+    /// The rule set's text (empty when the episode runs without rules).
     pub rules_text: String,
 }
 

@@ -393,3 +393,23 @@ impl Episode {
         }
     }
 }
+
+#[cfg(test)]
+mod seed_tests {
+    use super::planner_seed;
+
+    /// The formula WIRE.md gives a client in another language, written out independently.
+    #[test]
+    fn planner_seed_is_the_documented_formula() {
+        fn f(mut z: u64) -> u64 {
+            z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        }
+        const C: u64 = 0x243f_6a88_85a3_08d3;
+        for (seed, tick) in [(0, 0), (7, 3), (u64::MAX, 149), (12_345, 0)] {
+            assert_eq!(planner_seed(seed, tick), f(f(f(C ^ seed) ^ tick)));
+        }
+    }
+}
