@@ -531,6 +531,15 @@ fn limited() -> bincode::config::Configuration<
     bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
 }
 
+/// The first field of a message when it is a `u64` (the `request_id` of a
+/// [`ControlEnvelope`]), read without decoding the rest: lets a refusal of a message too large
+/// to decode still carry the client's request id.
+pub fn leading_u64(bytes: &[u8]) -> Option<u64> {
+    bincode::serde::decode_from_slice::<u64, _>(bytes, limited())
+        .ok()
+        .map(|(v, _)| v)
+}
+
 /// Decodes a variable-size message; trailing bytes are an error, and so is a message longer
 /// than [`MAX_MESSAGE_BYTES`] or one claiming more than that for its strings and sequences
 /// (checked before anything is allocated).
@@ -681,6 +690,18 @@ mod tests {
         );
         bad.kind = 5;
         assert!(matches!(bad.to_ego(), Err(ActionError::Kind(5))));
+    }
+
+    #[test]
+    fn the_request_id_is_read_without_the_rest() {
+        for id in [0u64, 7, 250, 251, 65_536, u64::MAX] {
+            let b = encode(&ControlEnvelope {
+                request_id: id,
+                request: ControlRequest::Status,
+            });
+            assert_eq!(leading_u64(&b), Some(id));
+        }
+        assert_eq!(leading_u64(&[]), None);
     }
 
     #[test]

@@ -926,6 +926,84 @@ fn a_control_message_lying_about_its_length_is_refused_and_the_server_carries_on
     shutdown(&ipc, inst, &mut server);
 }
 
+/// A 10 MB control request (a scenario path of 10 MB) is refused unread and the server's memory
+/// comes back to where it was once the client is gone: nothing of it is kept.
+#[test]
+fn a_huge_control_request_is_refused_and_leaves_no_memory_behind() {
+    use rulesim_schemas::wire::{ControlReply, ControlRequest, EpisodeRequest};
+    let ipc = Ipc::new("ipc_huge");
+    let inst = "huge";
+    let mut server = serve(&ipc, inst, &[]);
+    let rss = |pid: u32| -> u64 {
+        std::fs::read_to_string(format!("/proc/{pid}/status"))
+            .unwrap()
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.split_whitespace().next()?.parse().ok())
+            .unwrap()
+    };
+    let before = rss(server.pid());
+    let client =
+        rulesim_client::ControlClient::connect(inst, Some(&ipc.prefix), Duration::from_secs(10))
+            .unwrap();
+    for _ in 0..3 {
+        let req = ControlRequest::StartEpisode(EpisodeRequest {
+            scenario: "x".repeat(10 << 20),
+            seed: 0,
+            ego: None,
+            time_limit_s: None,
+            step_timeout_ms: None,
+            attach_timeout_ms: None,
+            record: None,
+            rules: None,
+            no_rules: false,
+        });
+        match client.request(&req, T).unwrap() {
+            ControlReply::Refused(why) => assert!(
+                why.contains("undecodable control message")
+                    && why.contains("bytes, at most 65536 for a control message"),
+                "{why}"
+            ),
+            other => panic!("{other:?}"),
+        }
+    }
+    let field = |pid: u32, key: &str| -> u64 {
+        std::fs::read_to_string(format!("/proc/{pid}/status"))
+            .unwrap()
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|v| v.split_whitespace().next()?.parse().ok())
+            .unwrap_or(0)
+    };
+    let (after, anon, shmem) = (
+        rss(server.pid()),
+        field(server.pid(), "RssAnon:"),
+        field(server.pid(), "RssShmem:"),
+    );
+    drop(client);
+    let st = ipc
+        .run("status-after", &["status", "--instance", inst, "--json"], T)
+        .result();
+    assert_eq!(st["instance"], inst);
+    let (later, later_anon, later_shmem) = (
+        rss(server.pid()),
+        field(server.pid(), "RssAnon:"),
+        field(server.pid(), "RssShmem:"),
+    );
+    let _ = std::io::Write::write_all(
+        &mut std::io::stderr(),
+        format!(
+            "server RSS {before} kB -> {after} kB (anon {anon}, shmem {shmem}) after three 10 MB requests, {later} kB (anon {later_anon}, shmem {later_shmem}) after the client left\n"
+        )
+        .as_bytes(),
+    );
+    assert!(
+        later < before + 4 * 1024,
+        "server memory grew from {before} kB to {later} kB"
+    );
+    shutdown(&ipc, inst, &mut server);
+}
+
 #[test]
 fn requests_beyond_the_servers_limits_are_refused_and_it_carries_on() {
     let ipc = Ipc::new("ipc_limits");

@@ -99,13 +99,32 @@ pub(super) enum Busy {
     Cancel,
 }
 
+/// The largest control message the server decodes (bytes): a request names at most three paths
+/// of at most 4096 bytes and a few numbers, so anything larger is refused unread (decoding it
+/// would allocate its size, which the allocator then keeps).
+pub(super) const MAX_CONTROL_BYTES: usize = 64 * 1024;
+
 fn decode_control(req: &ControlRequestPort) -> Result<ControlEnvelope, wire::DecodeError> {
-    wire::decode::<ControlEnvelope>("control", req.payload())
+    let bytes = req.payload();
+    if bytes.len() > MAX_CONTROL_BYTES {
+        return Err(wire::DecodeError {
+            what: "control",
+            message: format!(
+                "{} bytes, at most {MAX_CONTROL_BYTES} for a control message",
+                bytes.len()
+            ),
+        });
+    }
+    wire::decode::<ControlEnvelope>("control", bytes)
 }
 
 /// Replies to a control request, echoing its id (0 if it did not decode).
 pub(super) fn reply_to(req: &ControlRequestPort, reply: &ControlReply) {
-    let request_id = decode_control(req).map_or(0, |e| e.request_id);
+    let request_id = decode_control(req)
+        .map(|e| e.request_id)
+        .ok()
+        .or_else(|| wire::leading_u64(req.payload()))
+        .unwrap_or(0);
     let bytes = wire::encode(&ControlReplyEnvelope {
         request_id,
         reply: reply.clone(),

@@ -14,9 +14,26 @@ use super::session::SessionError;
 use crate::prepare::{EpisodeSetup, prepare_episode};
 use crate::runner::run_episode;
 
+/// The longest path a request may name (Linux's `PATH_MAX`).
+pub(super) const MAX_PATH_BYTES: usize = 4096;
+
 impl SimServer {
     /// Runs one requested episode. `Err` = refused before it started.
     pub(super) fn episode(&mut self, r: &EpisodeRequest) -> Result<EpisodeResult, String> {
+        // paths longer than any file system allows are refused without echoing them (a
+        // refusal carrying a 10 MB path would grow the reply port for good)
+        for (what, p) in [
+            ("scenario", Some(&r.scenario)),
+            ("record", r.record.as_ref()),
+            ("rules", r.rules.as_ref()),
+        ] {
+            if let Some(p) = p.filter(|p| p.len() > MAX_PATH_BYTES) {
+                return Err(format!(
+                    "{what} path of {} bytes refused: at most {MAX_PATH_BYTES}",
+                    p.len()
+                ));
+            }
+        }
         let inst = self.opts.instance.clone();
         let _span = tracing::info_span!("episode", scenario = %r.scenario, seed = r.seed).entered();
         let max_timeout = self.opts.max_request_timeout;
