@@ -82,6 +82,58 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A venv `name` under the cargo target folder with the requirements file `req` (relative to
+/// the workspace) installed, created and filled on first use, checked by importing `module`.
+fn venv(name: &str, req: &str, module: &str) -> Result<PathBuf, String> {
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root().join("target"));
+    let venv = target.join(name);
+    let py = venv.join("bin").join("python");
+    let req = root().join(req);
+    let ready = |py: &Path| {
+        Command::new(py)
+            .args(["-c", &format!("import {module}")])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if ready(&py) {
+        return Ok(py);
+    }
+    let st = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .output()
+        .map_err(|e| format!("python3 cannot be started: {e}"))?;
+    if !st.status.success() {
+        return Err(format!(
+            "python3 -m venv {} failed: {}",
+            venv.display(),
+            stderr(&st)
+        ));
+    }
+    let o = Command::new(&py)
+        .args(["-m", "pip", "install", "-q", "-r"])
+        .arg(&req)
+        .output()
+        .map_err(|e| format!("pip cannot be started: {e}"))?;
+    if !o.status.success() {
+        return Err(format!(
+            "pip install -r {} failed (is PyPI reachable?): {}",
+            req.display(),
+            stderr(&o)
+        ));
+    }
+    if ready(&py) {
+        Ok(py)
+    } else {
+        Err(format!(
+            "{module} still not importable in {}",
+            venv.display()
+        ))
+    }
+}
+
 /// A Python with the project's client requirements (`client-sdk/python/requirements.txt`,
 /// i.e. the PyPI `iceoryx2` binding), in a venv under the cargo target folder, created and
 /// filled on first use. Panics loudly when Python or PyPI is unavailable: the Python tests
@@ -89,43 +141,12 @@ pub fn stderr(o: &Output) -> String {
 pub fn python() -> PathBuf {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
-        let target = std::env::var("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|_| root().join("target"));
-        let venv = target.join("rulesim-pyenv");
-        let py = venv.join("bin").join("python");
-        let req = root().join("client-sdk/python/requirements.txt");
-        let ready = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import iceoryx2"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        if !ready(&py) {
-            let st = Command::new("python3")
-                .args(["-m", "venv"])
-                .arg(&venv)
-                .status()
-                .expect("python3 must be installed for the Python client tests");
-            assert!(st.success(), "python3 -m venv {} failed", venv.display());
-            let o = Command::new(&py)
-                .args(["-m", "pip", "install", "-q", "-r"])
-                .arg(&req)
-                .output()
-                .expect("pip runs");
-            assert!(
-                o.status.success(),
-                "pip install -r {} failed (is PyPI reachable?): {}",
-                req.display(),
-                String::from_utf8_lossy(&o.stderr)
-            );
-            assert!(
-                ready(&py),
-                "iceoryx2 still not importable in {}",
-                venv.display()
-            );
-        }
-        py
+        venv(
+            "rulesim-pyenv",
+            "client-sdk/python/requirements.txt",
+            "iceoryx2",
+        )
+        .unwrap_or_else(|e| panic!("the Python client tests need Python and PyPI: {e}"))
     })
     .clone()
 }
@@ -136,52 +157,13 @@ pub fn python() -> PathBuf {
 /// skip, saying so.
 pub fn oracle_python() -> Option<PathBuf> {
     static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    let r = PY.get_or_init(|| {
-        let target = std::env::var("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|_| root().join("target"));
-        let venv = target.join("rulesim-oracle-env");
-        let py = venv.join("bin").join("python");
-        let req = root().join("tests/oracles/requirements.txt");
-        let ready = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import lanelet2"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        if ready(&py) {
-            return Ok(py);
-        }
-        let st = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .output()
-            .map_err(|e| format!("python3 cannot be started: {e}"))?;
-        if !st.status.success() {
-            return Err(format!("python3 -m venv failed: {}", stderr(&st)));
-        }
-        let o = Command::new(&py)
-            .args(["-m", "pip", "install", "-q", "-r"])
-            .arg(&req)
-            .output()
-            .map_err(|e| format!("pip cannot be started: {e}"))?;
-        if !o.status.success() {
-            return Err(format!(
-                "pip install -r {} failed: {}",
-                req.display(),
-                stderr(&o)
-            ));
-        }
-        if ready(&py) {
-            Ok(py)
-        } else {
-            Err(format!(
-                "lanelet2 still not importable in {}",
-                venv.display()
-            ))
-        }
-    });
-    match r {
+    match PY.get_or_init(|| {
+        venv(
+            "rulesim-oracle-env",
+            "tests/oracles/requirements.txt",
+            "lanelet2",
+        )
+    }) {
         Ok(p) => Some(p.clone()),
         Err(why) => {
             // the reason goes to the test log: a skip is never silent

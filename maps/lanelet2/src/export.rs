@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use rulesim_schemas::map::MapFile;
-use rulesim_world::map::Vec2;
+use rulesim_world::map::{Vec2, segment_foot};
 
 use crate::utm::LocalProjector;
 
@@ -92,23 +92,17 @@ fn edges(pts: &[Vec2], ws: &[f64]) -> (Vec<Vec2>, Vec<Vec2>) {
     (l, r)
 }
 
+/// The distance from a point to a polyline and the arc length of the nearest foot.
 fn dist_to(p: Vec2, line: &[Vec2]) -> (f64, f64) {
-    // (distance, arc length of the foot)
     let mut best = (f64::INFINITY, 0.0);
     let mut acc = 0.0;
     for w in line.windows(2) {
-        let ab = w[1] - w[0];
-        let l2 = ab.norm_squared();
-        let u = if l2 > 0.0 {
-            ((p - w[0]).dot(&ab) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let d = (p - (w[0] + ab * u)).norm();
+        let (d, u) = segment_foot(p, w[0], w[1]);
+        let len = (w[1] - w[0]).norm();
         if d < best.0 {
-            best = (d, acc + u * l2.sqrt());
+            best = (d, acc + u * len);
         }
-        acc += l2.sqrt();
+        acc += len;
     }
     best
 }

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use rulesim_world::map::{Polyline, Vec2};
+use rulesim_world::map::{Polyline, Vec2, segment_foot};
 
 use crate::ImportError;
 use crate::osm::{Osm, Pos, Relation, Way};
@@ -104,17 +104,7 @@ fn fractions(p: &[Vec2]) -> Vec<f64> {
 /// Distance from a point to a polyline.
 pub fn dist_to(p: Vec2, line: &[Vec2]) -> f64 {
     line.windows(2)
-        .map(|w| {
-            let (a, b) = (w[0], w[1]);
-            let ab = b - a;
-            let l2 = ab.norm_squared();
-            let u = if l2 > 0.0 {
-                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p - (a + ab * u)).norm()
-        })
+        .map(|w| segment_foot(p, w[0], w[1]).0)
         .fold(f64::INFINITY, f64::min)
 }
 

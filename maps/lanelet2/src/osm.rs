@@ -73,8 +73,6 @@ pub struct Osm {
     pub relations: Vec<Relation>,
     /// True if at least one node carried lat/lon (projected), false if all carried x/y.
     pub geographic: bool,
-    /// True if at least one node carried only x/y (local metres, an `.osm_xy` copy).
-    pub any_xy: bool,
 }
 
 /// The most elements a map may have (a guard against decompression-bomb-like inputs; the
@@ -156,7 +154,6 @@ pub fn parse(file: &str, text: &str, proj: &LocalProjector) -> Result<Osm, Impor
         ));
     }
     let mut osm = Osm::default();
-    let mut any_xy = false;
     for e in root.children().filter(|c| c.is_element()) {
         let at = pos(e);
         match e.tag_name().name() {
@@ -184,10 +181,7 @@ pub fn parse(file: &str, text: &str, proj: &LocalProjector) -> Result<Osm, Impor
                         let x = attr_f64(file, e, at, &what, "x")?;
                         let y = attr_f64(file, e, at, &what, "y")?;
                         match (x, y) {
-                            (Some(x), Some(y)) => {
-                                any_xy = true;
-                                (x, y)
-                            }
+                            (Some(x), Some(y)) => (x, y),
                             _ => {
                                 return Err(ImportError::element(
                                     file,
@@ -271,6 +265,5 @@ pub fn parse(file: &str, text: &str, proj: &LocalProjector) -> Result<Osm, Impor
             _ => {} // bounds, changesets and the like carry nothing for the road
         }
     }
-    osm.any_xy = any_xy;
     Ok(osm)
 }

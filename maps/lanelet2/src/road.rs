@@ -123,6 +123,18 @@ fn angle_diff(a: f64, b: f64) -> f64 {
     d.min(std::f64::consts::TAU - d)
 }
 
+/// The lanelets beside lanelet `i` (left, right, then those over lines that forbid changes).
+fn beside(topo: &Topology, i: usize) -> impl Iterator<Item = usize> + '_ {
+    [
+        topo.left[i],
+        topo.right[i],
+        topo.adjacent_left[i],
+        topo.adjacent_right[i],
+    ]
+    .into_iter()
+    .flatten()
+}
+
 /// The road of a topology.
 pub fn build(
     file: &str,
@@ -201,15 +213,7 @@ pub fn build(
                 return false;
             }
             let w_end = ll[i].widths[ll[i].widths.len() - 1];
-            let neighbour_goes_on = [
-                topo.left[i],
-                topo.right[i],
-                topo.adjacent_left[i],
-                topo.adjacent_right[i],
-            ]
-            .into_iter()
-            .flatten()
-            .any(has_succ);
+            let neighbour_goes_on = beside(topo, i).any(has_succ);
             !(w_end < CLOSED_END_WIDTH_M || neighbour_goes_on)
         })
         .collect();
@@ -266,16 +270,7 @@ pub fn build(
         }
         let end = ll[i].center[ll[i].center.len() - 1];
         let own = chain_of(i);
-        let beside = [
-            topo.left[i],
-            topo.right[i],
-            topo.adjacent_left[i],
-            topo.adjacent_right[i],
-        ]
-        .into_iter()
-        .flatten()
-        .next()
-        .or_else(|| {
+        let beside = beside(topo, i).next().or_else(|| {
             (0..n)
                 .filter(|j| !own.contains(j) && has_succ(*j))
                 .min_by(|&a, &b| {

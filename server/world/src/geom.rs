@@ -328,18 +328,10 @@ impl Polygon {
 
     /// The distance from a point to the polygon's boundary.
     pub fn boundary_distance(&self, p: Vec2) -> f64 {
-        let n = self.pts.len();
-        (0..n)
+        (0..self.pts.len())
             .map(|i| {
                 let (a, b) = self.edge(i);
-                let ab = b - a;
-                let l2 = ab.norm_squared();
-                let u = if l2 > 0.0 {
-                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                (p - (a + ab * u)).norm()
+                segment_foot(p, a, b).0
             })
             .fold(f64::INFINITY, f64::min)
     }
@@ -405,6 +397,19 @@ fn point_on_segment(p: Vec2, a: Vec2, b: Vec2) -> bool {
         && p.x <= a.x.max(b.x) + 1e-12
         && p.y >= a.y.min(b.y) - 1e-12
         && p.y <= a.y.max(b.y) + 1e-12
+}
+
+/// The distance from `p` to the segment `a`-`b` and the foot's parameter `u` in `[0, 1]`
+/// (0 for a degenerate segment).
+pub fn segment_foot(p: Vec2, a: Vec2, b: Vec2) -> (f64, f64) {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let u = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p - (a + ab * u)).norm(), u)
 }
 
 /// True if the closed segments ab and cd share a point.
