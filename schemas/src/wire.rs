@@ -27,21 +27,24 @@ use crate::scenario::BehaviorSpec;
 
 /// Version of the wire layout; every fixed-size message and every bincode message carries it.
 /// Bump it on any change of a layout, a type name or a bincode message.
-pub const WIRE_SCHEMA_VERSION: u32 = 3;
+pub const WIRE_SCHEMA_VERSION: u32 = 4;
 /// Maximum number of other agents in a [`Snapshot`] (the nearest ones to the ego).
 pub const MAX_AGENTS: usize = 32;
 /// Maximum number of rules whose violation counts a [`Snapshot`] carries.
 pub const MAX_RULES: usize = 16;
 
 /// iceoryx2 type name of [`Snapshot`].
-pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v3";
+pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v4";
 /// iceoryx2 type name of [`AgentState`].
-pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v3";
+pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v4";
 /// iceoryx2 type name of [`Action`].
-pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v3";
+pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v4";
 
 /// `Snapshot::status`: the episode is running.
 pub const STATUS_RUNNING: u32 = 0;
+/// `Snapshot::status`: the episode has ended; this is its final state (only in
+/// [`EpisodeEnd::final_snapshot`], never sent on `step`).
+pub const STATUS_ENDED: u32 = 1;
 
 /// `AgentState::flags` bit: the agent is changing lanes.
 pub const FLAG_CHANGING: u32 = 1;
@@ -50,7 +53,7 @@ pub const NO_INDEX: u32 = u32::MAX;
 
 /// One vehicle in a snapshot. 96 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rulesim::AgentState.v3")]
+#[type_name("rulesim::AgentState.v4")]
 #[repr(C)]
 pub struct AgentState {
     /// Agent id (as in the scenario).
@@ -83,9 +86,9 @@ pub struct AgentState {
     pub d: f64,
 }
 
-/// The per-tick request from the simulator to the planner. 3296 bytes, alignment 8.
+/// The per-tick request from the simulator to the planner. 3304 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Snapshot.v3")]
+#[type_name("rulesim::Snapshot.v4")]
 #[repr(C)]
 pub struct Snapshot {
     /// [`WIRE_SCHEMA_VERSION`].
@@ -98,12 +101,15 @@ pub struct Snapshot {
     pub tick: u64,
     /// This tick's planner seed (`planner_seed(episode seed, tick)`), for planners that sample.
     pub planner_seed: u64,
+    /// The world's state digest at `tick` (the one recordings and `--trace-csv` carry; the
+    /// last one is the episode's `final_digest`).
+    pub state_digest: u64,
     /// Simulated time at `tick` (s).
     pub sim_time_s: f64,
     /// Evaluator status: minimum gap to the ego's leader so far (m), NaN if none yet.
     pub min_front_gap_m: f64,
-    /// Evaluator status: [`STATUS_RUNNING`] (snapshots are only sent while the episode runs;
-    /// the outcome comes with the episode end).
+    /// Evaluator status: [`STATUS_RUNNING`] in every snapshot sent on `step`; [`STATUS_ENDED`]
+    /// in the final state of [`EpisodeEnd::final_snapshot`] (the outcome comes with the end).
     pub status: u32,
     /// Evaluator status: other vehicles that left at the exit so far.
     pub others_exited: u32,
@@ -127,6 +133,7 @@ impl Default for Snapshot {
             episode_id: 0,
             tick: 0,
             planner_seed: 0,
+            state_digest: 0,
             sim_time_s: 0.0,
             min_front_gap_m: f64::NAN,
             status: STATUS_RUNNING,
@@ -140,11 +147,144 @@ impl Default for Snapshot {
     }
 }
 
+impl AgentState {
+    fn write_le(&self, out: &mut Vec<u8>) {
+        for v in [self.id, self.lane, self.corridor, self.flags] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in [
+            self.x,
+            self.y,
+            self.theta,
+            self.v,
+            self.accel,
+            self.steer,
+            self.length,
+            self.width,
+            self.s,
+            self.d,
+        ] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+
+    fn read_le(r: &mut LeReader<'_>) -> Self {
+        Self {
+            id: r.u32(),
+            lane: r.u32(),
+            corridor: r.u32(),
+            flags: r.u32(),
+            x: r.f64(),
+            y: r.f64(),
+            theta: r.f64(),
+            v: r.f64(),
+            accel: r.f64(),
+            steer: r.f64(),
+            length: r.f64(),
+            width: r.f64(),
+            s: r.f64(),
+            d: r.f64(),
+        }
+    }
+}
+
+/// Reads little-endian fields from a buffer known to be long enough.
+struct LeReader<'a>(&'a [u8]);
+
+impl LeReader<'_> {
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let (head, rest) = self.0.split_at(N);
+        self.0 = rest;
+        head.try_into().expect("split at N")
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+    fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take())
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_le_bytes(self.take())
+    }
+}
+
+/// Size of a [`Snapshot`] in bytes (its C layout, as on the wire).
+pub const SNAPSHOT_BYTES: usize = 3304;
+
 impl Snapshot {
     /// The valid other agents.
     pub fn others(&self) -> &[AgentState] {
         let n = (self.n_others as usize).min(MAX_AGENTS);
         &self.others[..n]
+    }
+
+    /// The snapshot's bytes in its C layout (little-endian, [`SNAPSHOT_BYTES`] long), as
+    /// [`EpisodeEnd::final_snapshot`] carries it: a client reads them as it reads a snapshot
+    /// from the `step` service.
+    pub fn to_le_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(SNAPSHOT_BYTES);
+        for v in [self.schema_version, self.n_others] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in [
+            self.episode_id,
+            self.tick,
+            self.planner_seed,
+            self.state_digest,
+        ] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in [self.sim_time_s, self.min_front_gap_m] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in [
+            self.status,
+            self.others_exited,
+            self.n_others_total,
+            self.n_rules,
+        ] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in self.violations {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        self.ego.write_le(&mut out);
+        for a in &self.others {
+            a.write_le(&mut out);
+        }
+        out
+    }
+
+    /// A snapshot from the bytes of [`Snapshot::to_le_bytes`]; `None` unless exactly
+    /// [`SNAPSHOT_BYTES`] long.
+    pub fn from_le_bytes(b: &[u8]) -> Option<Self> {
+        if b.len() != SNAPSHOT_BYTES {
+            return None;
+        }
+        let mut r = LeReader(b);
+        let mut s = Snapshot {
+            schema_version: r.u32(),
+            n_others: r.u32(),
+            episode_id: r.u64(),
+            tick: r.u64(),
+            planner_seed: r.u64(),
+            state_digest: r.u64(),
+            sim_time_s: r.f64(),
+            min_front_gap_m: r.f64(),
+            status: r.u32(),
+            others_exited: r.u32(),
+            n_others_total: r.u32(),
+            n_rules: r.u32(),
+            ..Snapshot::default()
+        };
+        for v in &mut s.violations {
+            *v = r.u32();
+        }
+        s.ego = AgentState::read_le(&mut r);
+        for a in &mut s.others {
+            *a = AgentState::read_le(&mut r);
+        }
+        Some(s)
     }
 }
 
@@ -160,7 +300,7 @@ pub const REASON_BYTES: usize = 200;
 
 /// The planner's reply to a [`Snapshot`]. 256 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Action.v3")]
+#[type_name("rulesim::Action.v4")]
 #[repr(C)]
 pub struct Action {
     /// [`WIRE_SCHEMA_VERSION`].
@@ -379,6 +519,10 @@ pub struct EpisodeEnd {
     pub steps: u64,
     /// Final state digest.
     pub final_digest: u64,
+    /// The final state as a [`Snapshot`] in its C layout ([`Snapshot::to_le_bytes`], status
+    /// [`STATUS_ENDED`], the final violation counts); empty when the episode ended outside a
+    /// world step (an abort: the last snapshot sent is then the last state).
+    pub final_snapshot: Vec<u8>,
 }
 
 /// A request on the session service (simulator -> planner), bincode.
@@ -639,6 +783,16 @@ mod tests {
             let _ = decode::<SessionMsg>("session", &bytes);
             let _ = decode::<SessionAck>("session ack", &bytes);
         }
+
+        /// Every byte image of a snapshot's length reads back to the same bytes (NaN
+        /// payloads included): the final state travels without loss.
+        #[test]
+        fn snapshot_bytes_round_trip(
+            seed in proptest::collection::vec(any::<u8>(), SNAPSHOT_BYTES..=SNAPSHOT_BYTES),
+        ) {
+            let s = Snapshot::from_le_bytes(&seed).expect("right length");
+            prop_assert_eq!(s.to_le_bytes(), seed);
+        }
     }
     use core::mem::{align_of, offset_of, size_of};
 
@@ -648,11 +802,13 @@ mod tests {
         assert_eq!(align_of::<AgentState>(), 8);
         assert_eq!(offset_of!(AgentState, x), 16);
         assert_eq!(offset_of!(AgentState, d), 88);
-        assert_eq!(size_of::<Snapshot>(), 3296);
+        assert_eq!(size_of::<Snapshot>(), 3304);
+        assert_eq!(size_of::<Snapshot>(), SNAPSHOT_BYTES);
         assert_eq!(align_of::<Snapshot>(), 8);
-        assert_eq!(offset_of!(Snapshot, violations), 64);
-        assert_eq!(offset_of!(Snapshot, ego), 128);
-        assert_eq!(offset_of!(Snapshot, others), 224);
+        assert_eq!(offset_of!(Snapshot, state_digest), 32);
+        assert_eq!(offset_of!(Snapshot, violations), 72);
+        assert_eq!(offset_of!(Snapshot, ego), 136);
+        assert_eq!(offset_of!(Snapshot, others), 232);
         assert_eq!(size_of::<Action>(), 256);
         assert_eq!(offset_of!(Action, accel), 32);
         assert_eq!(offset_of!(Action, reason_len), 48);
@@ -690,6 +846,64 @@ mod tests {
         );
         bad.kind = 5;
         assert!(matches!(bad.to_ego(), Err(ActionError::Kind(5))));
+    }
+
+    /// The byte image puts every field at its C offset (the one `offset_of!` and WIRE.md
+    /// give) and reads back bit for bit.
+    #[test]
+    fn snapshot_bytes_follow_the_c_layout() {
+        let mut s = Snapshot {
+            n_others: 2,
+            episode_id: 0x0102_0304_0506_0708,
+            tick: 41,
+            planner_seed: 99,
+            state_digest: 0xdead_beef_0bad_f00d,
+            sim_time_s: 8.2,
+            min_front_gap_m: f64::NAN,
+            status: STATUS_ENDED,
+            others_exited: 3,
+            n_others_total: 5,
+            n_rules: 2,
+            ..Snapshot::default()
+        };
+        s.violations[1] = 7;
+        s.ego.x = 1.5;
+        s.ego.d = -0.25;
+        s.others[1].id = 12;
+        s.others[31].width = 2.0;
+        let b = s.to_le_bytes();
+        assert_eq!(b.len(), SNAPSHOT_BYTES);
+        let at = |o: usize, n: usize| &b[o..o + n];
+        assert_eq!(at(offset_of!(Snapshot, tick), 8), 41u64.to_le_bytes());
+        assert_eq!(
+            at(offset_of!(Snapshot, state_digest), 8),
+            s.state_digest.to_le_bytes()
+        );
+        assert_eq!(
+            at(offset_of!(Snapshot, status), 4),
+            STATUS_ENDED.to_le_bytes()
+        );
+        assert_eq!(at(offset_of!(Snapshot, n_rules), 4), 2u32.to_le_bytes());
+        assert_eq!(
+            at(offset_of!(Snapshot, violations) + 4, 4),
+            7u32.to_le_bytes()
+        );
+        let ego = offset_of!(Snapshot, ego);
+        assert_eq!(at(ego + offset_of!(AgentState, x), 8), 1.5f64.to_le_bytes());
+        assert_eq!(
+            at(ego + offset_of!(AgentState, d), 8),
+            (-0.25f64).to_le_bytes()
+        );
+        let o1 = offset_of!(Snapshot, others) + size_of::<AgentState>();
+        assert_eq!(at(o1, 4), 12u32.to_le_bytes());
+        let o31 = offset_of!(Snapshot, others) + 31 * size_of::<AgentState>();
+        assert_eq!(
+            at(o31 + offset_of!(AgentState, width), 8),
+            2.0f64.to_le_bytes()
+        );
+        let back = Snapshot::from_le_bytes(&b).unwrap();
+        assert_eq!(back.to_le_bytes(), b, "bit for bit, NaN included");
+        assert!(Snapshot::from_le_bytes(&b[1..]).is_none());
     }
 
     #[test]
@@ -732,6 +946,7 @@ mod tests {
             reason: Some("x".into()),
             steps: 3,
             final_digest: 7,
+            final_snapshot: Snapshot::default().to_le_bytes(),
         });
         let bytes = encode(&msg);
         assert_eq!(bytes[0], 1, "variant index first");

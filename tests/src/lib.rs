@@ -85,12 +85,18 @@ pub fn stderr(o: &Output) -> String {
 /// A venv `name` under the cargo target folder with the requirements file `req` (relative to
 /// the workspace) installed, created and filled on first use, checked by importing `module`.
 fn venv(name: &str, req: &str, module: &str) -> Result<PathBuf, String> {
+    let req = root().join(req);
+    venv_with(name, &["-r".as_ref(), req.as_os_str()], module)
+}
+
+/// A venv `name` under the cargo target folder, filled on first use by `pip install ARGS` run
+/// from the workspace root, checked by importing `module`.
+fn venv_with(name: &str, pip_args: &[&std::ffi::OsStr], module: &str) -> Result<PathBuf, String> {
     let target = std::env::var("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|_| root().join("target"));
     let venv = target.join(name);
     let py = venv.join("bin").join("python");
-    let req = root().join(req);
     let ready = |py: &Path| {
         Command::new(py)
             .args(["-c", &format!("import {module}")])
@@ -113,14 +119,19 @@ fn venv(name: &str, req: &str, module: &str) -> Result<PathBuf, String> {
         ));
     }
     let o = Command::new(&py)
-        .args(["-m", "pip", "install", "-q", "-r"])
-        .arg(&req)
+        .args(["-m", "pip", "install", "-q"])
+        .args(pip_args)
+        .current_dir(root())
         .output()
         .map_err(|e| format!("pip cannot be started: {e}"))?;
     if !o.status.success() {
         return Err(format!(
-            "pip install -r {} failed (is PyPI reachable?): {}",
-            req.display(),
+            "pip install {} failed (is PyPI reachable?): {}",
+            pip_args
+                .iter()
+                .map(|a| a.to_string_lossy())
+                .collect::<Vec<_>>()
+                .join(" "),
             stderr(&o)
         ));
     }
@@ -147,6 +158,47 @@ pub fn python() -> PathBuf {
             "iceoryx2",
         )
         .unwrap_or_else(|e| panic!("the Python client tests need Python and PyPI: {e}"))
+    })
+    .clone()
+}
+
+/// A Python with this checkout's `rulesim_client` installed as a user installs it, `pip install
+/// "./client-sdk/python[gym]"` (the extra's versions pinned by
+/// `client-sdk/python/constraints-gym.txt`), in a venv under the cargo target folder. The venv
+/// is filled on first use; the package itself is reinstalled from the checkout on every call,
+/// so the tests see the current sources. Panics loudly when Python or PyPI is unavailable.
+pub fn gym_python() -> PathBuf {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        let py = venv_with(
+            "rulesim-gymenv",
+            &[
+                "-c".as_ref(),
+                "client-sdk/python/constraints-gym.txt".as_ref(),
+                "./client-sdk/python[gym]".as_ref(),
+            ],
+            "gymnasium, rulesim_client.env",
+        )
+        .unwrap_or_else(|e| panic!("the Python environment tests need Python and PyPI: {e}"));
+        let o = Command::new(&py)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "--no-deps",
+                "--force-reinstall",
+                "./client-sdk/python",
+            ])
+            .current_dir(root())
+            .output()
+            .expect("pip runs");
+        assert!(
+            o.status.success(),
+            "reinstalling rulesim_client failed: {}",
+            stderr(&o)
+        );
+        py
     })
     .clone()
 }

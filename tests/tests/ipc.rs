@@ -685,7 +685,7 @@ fn python_layouts_match_rust() {
         wire::SNAPSHOT_TYPE_NAME: {
             "size": size_of::<Snapshot>(), "align": align_of::<Snapshot>(),
             "offsets": offsets!(Snapshot; schema_version, n_others, episode_id, tick,
-                planner_seed, sim_time_s, min_front_gap_m, status, others_exited,
+                planner_seed, state_digest, sim_time_s, min_front_gap_m, status, others_exited,
                 n_others_total, n_rules, violations, ego, others),
         },
         wire::ACTION_TYPE_NAME: {

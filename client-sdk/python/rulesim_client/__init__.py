@@ -1,4 +1,7 @@
-"""rulesim's Python planner client: attach to `rulesim serve --instance NAME` over iceoryx2.
+"""rulesim's Python client: planners, control requests and a Gymnasium environment over the
+iceoryx2 wire of a `rulesim serve` instance (schemas/WIRE.md).
+
+A planner:
 
     from rulesim_client import Attachment, wire
 
@@ -8,9 +11,15 @@
             return wire.macro(snapshot, wire.KEEP_0)
 
     Attachment("demo").run(Keep())
+
+An environment (needs the `[gym]` extra): `from rulesim_client.env import RulesimEnv`.
 """
 
 from .client import Attachment, ServerVanished
+from .control import ControlClient, EpisodeRefused
 from . import wire
 
-__all__ = ["Attachment", "ServerVanished", "wire"]
+#: the package version; the wire it speaks is `wire.WIRE_SCHEMA_VERSION`
+__version__ = "0.4.0"
+
+__all__ = ["Attachment", "ControlClient", "EpisodeRefused", "ServerVanished", "wire", "__version__"]

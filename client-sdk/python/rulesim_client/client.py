@@ -100,6 +100,32 @@ class Attachment:
         self.step = step_service.server_builder().create()
         action_ev = self.node.service_builder(name("action-ready")).event().open()
         self.action_notifier = action_ev.notifier_builder().create()
+        snapshot_ev = self.node.service_builder(name("snapshot-ready")).event().open()
+        self.snapshot_listener = snapshot_ev.listener_builder().create()
+        #: how the server of the current episode waits (from its header): "spin" or "event"
+        self.wait_mode = "spin"
+
+    def idle(self, timeout=0.001):
+        """Waits a little for the next message: sleeps on `snapshot-ready` (up to `timeout`
+        seconds) when the episode waits with events, else yields the CPU once."""
+        if self.wait_mode == "event":
+            self.snapshot_listener.timed_wait(iox2.Duration.from_secs_f64(timeout))
+        else:
+            os.sched_yield()
+
+    def answer(self, req, action):
+        """Sends `action` for the snapshot request `req` and wakes an event-waiting server."""
+        req.send_copy(action)
+        req.delete()
+        self.action_notifier.notify()
+
+    def close(self):
+        """Detaches: drops the ports (the server sees the planner leave)."""
+        for port in ("session", "step", "action_notifier", "snapshot_listener"):
+            p = getattr(self, port, None)
+            if p is not None:
+                p.delete()
+                setattr(self, port, None)
 
     def _server_present(self):
         return (
@@ -127,6 +153,8 @@ class Attachment:
                 if kind == wire.SESSION_HEADER:
                     _, pos = wire.read_varint(buf)
                     version, _ = wire.read_varint(buf, pos)
+                    if version == wire.WIRE_SCHEMA_VERSION:
+                        self.wait_mode = wire.parse_header(buf)["wait_mode"]
                     if version != wire.WIRE_SCHEMA_VERSION:
                         error = (
                             f"wire schema version {version} but this planner speaks "
@@ -152,10 +180,8 @@ class Attachment:
                     action = planner.act(snapshot)
                 except Exception as e:  # the episode ends aborted with the error, not the loop
                     action = wire.give_up(snapshot, f"{type(e).__name__}: {e}")
-                req.send_copy(action)
-                req.delete()
                 # wakes a server that waits on events; a spinning one does not care
-                self.action_notifier.notify()
+                self.answer(req, action)
                 continue
             now = time.monotonic()
             if now - last_check > 0.05:
@@ -168,4 +194,4 @@ class Attachment:
                     raise ServerVanished(
                         f"the rulesim server of instance '{self.instance}' vanished"
                     )
-            os.sched_yield()
+            self.idle()

@@ -6,12 +6,14 @@ and field offsets must agree too (the end-to-end test `python_layouts_match_rust
 
 import ctypes
 
-WIRE_SCHEMA_VERSION = 3
+WIRE_SCHEMA_VERSION = 4
 MAX_AGENTS = 32
 MAX_RULES = 16
 
 FLAG_CHANGING = 1
 NO_INDEX = 0xFFFFFFFF
+STATUS_RUNNING = 0
+STATUS_ENDED = 1
 
 ACTION_MACRO = 0
 ACTION_RAW = 1
@@ -20,6 +22,18 @@ REASON_BYTES = 200
 
 # macro action wire indices (schemas/src/action.rs)
 KEEP_0, KEEP_PLUS_1, KEEP_MINUS_2, KEEP_MINUS_8, CHANGE_LEFT, CHANGE_RIGHT, GAP_KEEPING = range(7)
+#: the macro actions' names by wire index (as in action scripts)
+MACRO_NAMES = (
+    "keep_0",
+    "keep_+1",
+    "keep_-2",
+    "keep_-8",
+    "change_left",
+    "change_right",
+    "gap_keeping",
+)
+#: outcomes by bincode variant index
+OUTCOMES = ("goal", "collision", "off_road", "timeout", "aborted")
 
 
 class AgentState(ctypes.Structure):
@@ -45,11 +59,11 @@ class AgentState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::AgentState.v3"
+        return "rulesim::AgentState.v4"
 
 
 class Snapshot(ctypes.Structure):
-    """The per-tick request from the simulator (3296 bytes, alignment 8)."""
+    """The per-tick request from the simulator (3304 bytes, alignment 8)."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),
@@ -57,6 +71,7 @@ class Snapshot(ctypes.Structure):
         ("episode_id", ctypes.c_uint64),
         ("tick", ctypes.c_uint64),
         ("planner_seed", ctypes.c_uint64),
+        ("state_digest", ctypes.c_uint64),
         ("sim_time_s", ctypes.c_double),
         ("min_front_gap_m", ctypes.c_double),
         ("status", ctypes.c_uint32),
@@ -71,7 +86,7 @@ class Snapshot(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Snapshot.v3"
+        return "rulesim::Snapshot.v4"
 
 
 class Action(ctypes.Structure):
@@ -94,7 +109,12 @@ class Action(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Action.v3"
+        return "rulesim::Action.v4"
+
+
+def others(snapshot: Snapshot) -> list:
+    """The valid entries of `snapshot.others` (the first `n_others`, ascending id)."""
+    return [snapshot.others[k] for k in range(min(snapshot.n_others, MAX_AGENTS))]
 
 
 def macro(snapshot: Snapshot, index: int) -> Action:
@@ -175,6 +195,64 @@ def header_episode_id(buf: bytes) -> int:
     _, pos = read_varint(buf)  # variant
     _, pos = read_varint(buf, pos)  # schema_version
     return read_varint(buf, pos)[0]
+
+
+def parse_header(buf: bytes) -> dict:
+    """The fields of a SessionMsg::Header a client needs (WIRE.md, `EpisodeHeader`)."""
+    from .bincode import Reader
+
+    r = Reader(buf)
+    if r.varint() != SESSION_HEADER:
+        raise ValueError("not an episode header")
+    h = {
+        "schema_version": r.varint(),
+        "episode_id": r.varint(),
+        "scenario_name": r.string(),
+        "scenario_path": r.string(),
+    }
+    r.string()  # scenario_text
+    h["map_path"] = r.string()
+    r.string()  # map_text
+    h["ego"] = r.varint()
+    h["seed"] = r.varint()
+    h["step_ms"] = r.varint()
+    h["substeps"] = r.varint()
+    h["max_ticks"] = r.varint()
+    h["step_timeout_ms"] = r.varint()
+    h["wait_mode"] = ("spin", "event")[r.varint()]
+    agents = []
+    for _ in range(r.varint()):
+        a = {"id": r.varint(), "length": r.f64(), "width": r.f64(), "entry_tick": r.varint()}
+        for _ in range(13):
+            r.option(r.f64)
+        r.option(r.varint)  # lane_change_gaps
+        r.option(r.bool)  # cut_in_check
+        agents.append(a)
+    h["agents"] = agents
+    h["rules_text"] = r.string()
+    return h
+
+
+def parse_end(buf: bytes) -> dict:
+    """A SessionMsg::End as a dict: episode_id, outcome (name), reason, steps, final_digest
+    (16 hex digits), final_snapshot (a Snapshot, or None after an abort)."""
+    from .bincode import Reader
+
+    r = Reader(buf)
+    if r.varint() != SESSION_END:
+        raise ValueError("not an episode end")
+    end = {
+        "episode_id": r.varint(),
+        "outcome": OUTCOMES[r.varint()],
+        "reason": r.option(r.string),
+        "steps": r.varint(),
+        "final_digest": f"{r.varint():016x}",
+    }
+    raw = r.bytes()
+    end["final_snapshot"] = (
+        Snapshot.from_buffer_copy(raw) if len(raw) == ctypes.sizeof(Snapshot) else None
+    )
+    return end
 
 
 def session_ack(planner: str, error: str = "") -> bytes:

@@ -138,6 +138,7 @@ pub fn snapshot_of(w: &World, episode_id: u64, planner_seed: u64, min_gap: f64) 
         episode_id,
         tick: w.tick(),
         planner_seed,
+        state_digest: w.digest(),
         sim_time_s: w.time(),
         min_front_gap_m: min_gap,
         others_exited: w.exited(),

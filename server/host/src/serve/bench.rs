@@ -60,6 +60,7 @@ impl SimServer {
             reason: None,
             steps,
             final_digest: 0,
+            final_snapshot: Vec::new(),
         });
         self.session_call(&end, Duration::from_millis(500))?;
         Ok((rtts, wall))

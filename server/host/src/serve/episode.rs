@@ -123,6 +123,10 @@ impl SimServer {
         remote.violations = vec![0; n_rules];
         let record = record.as_deref();
         let result = run_episode(&prepared, &mut remote, record, None);
+        let final_snapshot = remote
+            .final_snapshot
+            .take()
+            .map_or_else(Vec::new, |s| s.to_le_bytes());
         self.ports.cleanup();
         let result = result.map_err(|e| e.to_string())?;
         if self.ports.planner_attached() {
@@ -132,6 +136,7 @@ impl SimServer {
                 reason: result.reason.clone(),
                 steps: result.steps,
                 final_digest: u64::from_str_radix(&result.final_digest, 16).unwrap_or(0),
+                final_snapshot,
             });
             if let Err(e) = self.session_call(&end, Duration::from_millis(500)) {
                 tracing::warn!("episode end not acknowledged: {e}");

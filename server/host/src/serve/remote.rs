@@ -25,6 +25,8 @@ pub(super) struct RemotePlanner<'a> {
     iterations: u32,
     /// When control requests were last served (status, cancel, shutdown).
     last_poll: Instant,
+    /// The final state, once a step ended the episode (for the episode end message).
+    pub(super) final_snapshot: Option<Snapshot>,
 }
 
 /// How often a running episode serves control requests, also when every step is fast.
@@ -40,19 +42,11 @@ impl Planner for RemotePlanner<'_> {
         world: &World,
         seed: u64,
     ) -> Result<rulesim_schemas::EgoAction, PlanError> {
-        let tick = world.tick();
-        debug_assert_eq!(seed, rulesim_world::episode::planner_seed(self.seed, tick));
-        if let Some((_, gap)) = world.leader_on(world.ego_index(), world.ego_corridor()) {
-            self.min_gap = if self.min_gap.is_nan() {
-                gap
-            } else {
-                self.min_gap.min(gap)
-            };
-        }
-        let mut snap = snapshot_of(world, self.episode_id, seed, self.min_gap);
-        let n = self.violations.len().min(wire::MAX_RULES);
-        snap.n_rules = n as u32;
-        snap.violations[..n].copy_from_slice(&self.violations[..n]);
+        debug_assert_eq!(
+            seed,
+            rulesim_world::episode::planner_seed(self.seed, world.tick())
+        );
+        let snap = self.snapshot(world);
         self.exchange(snap)
     }
 
@@ -64,6 +58,11 @@ impl Planner for RemotePlanner<'_> {
         if let Some(l) = e.ltl() {
             self.violations.clear();
             self.violations.extend(l.tallies().iter().map(|t| t.count));
+        }
+        if e.outcome().is_some() {
+            let mut last = self.snapshot(e.world());
+            last.status = wire::STATUS_ENDED;
+            self.final_snapshot = Some(last);
         }
     }
 }
@@ -87,7 +86,26 @@ impl<'a> RemotePlanner<'a> {
             violations: Vec::new(),
             iterations: 0,
             last_poll: Instant::now(),
+            final_snapshot: None,
         }
+    }
+
+    /// The snapshot of `world` as the planner sees it (the evaluator status and the violation
+    /// counts of the server's evaluators filled in).
+    fn snapshot(&mut self, world: &World) -> Snapshot {
+        if let Some((_, gap)) = world.leader_on(world.ego_index(), world.ego_corridor()) {
+            self.min_gap = if self.min_gap.is_nan() {
+                gap
+            } else {
+                self.min_gap.min(gap)
+            };
+        }
+        let seed = rulesim_world::episode::planner_seed(self.seed, world.tick());
+        let mut snap = snapshot_of(world, self.episode_id, seed, self.min_gap);
+        let n = self.violations.len().min(wire::MAX_RULES);
+        snap.n_rules = n as u32;
+        snap.violations[..n].copy_from_slice(&self.violations[..n]);
+        snap
     }
 
     /// Serves the control requests that arrived, at most every [`CONTROL_POLL`]; an error if

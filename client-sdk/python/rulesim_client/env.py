@@ -1,0 +1,527 @@
+"""`RulesimEnv`: a Gymnasium environment over rulesim's wire.
+
+The Python process is both the control client and the planner of a server instance: the
+environment starts its own `rulesim serve` (unique instance and iceoryx2 prefix, stopped and
+cleaned up by `close()`), or attaches to a running one with `instance=`. `reset()` asks for an
+episode and returns the first snapshot; `step(action)` answers the current snapshot and returns
+the next. One `step` is one world step (the scenario's `step_ms`, 200 ms in the bundled ones).
+
+    import gymnasium as gym
+    from rulesim_client.env import RulesimEnv
+
+    env = RulesimEnv("scenarios/hand/hand_03_zipper.toml")
+    obs, info = env.reset(seed=1)
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        done = terminated or truncated
+    print(info["outcome"], info["violations"])
+    env.close()
+
+Observation (a float64 `Box` of `OBS_EGO + n_others * OBS_OTHER` values):
+
+- ego, 10 values: `x, y` (m, map frame), `theta` (rad), `v` (m/s), `accel` (m/s², applied in
+  the last step), `steer` (rad, last step), `s, d` (Frenet coordinates along the ego's corridor,
+  m, left positive), `lane` (lane index in map order, -1 unknown), `changing` (1 while changing
+  lanes);
+- then `n_others` slots of 10 values for the nearest other vehicles (ascending distance of box
+  centres, ties to the lower id): `present` (the mask: 1 for a vehicle, 0 for padding, whose
+  other values are 0), `dx, dy` (its centre relative to the ego's, in the ego's frame: dx ahead,
+  dy to the left, m), `dtheta` (its heading minus the ego's, wrapped to [-pi, pi)), `v` (m/s),
+  `accel` (m/s²), `length, width` (m), `lane` (-1 unknown), `changing`.
+
+Actions: `Discrete(7)`, the paper's macro actions by wire index (`wire.MACRO_NAMES`: keep_0,
+keep_+1, keep_-2, keep_-8, change_left, change_right, gap_keeping), or with
+`action_type="continuous"` a `Box` of (acceleration m/s² in [-10, 10], front-wheel steering rad
+in [-0.6, 0.6]).
+
+Reward: the scalar SA reward of the MCTS planner for one edge of one world step (rulesim-mcts's
+`DriveModel::step` with `edge_steps = 1`, its default weights): `r_base = -w_a a² dt - w_lat
+|v tan(steer) / L| v² dt - w_v |v0 - v_r| dt + (gamma phi(v) - phi(v0))`, `phi(v) = -w_phi |v -
+v_r| dt`, plus `sa_collision_weight * r_col` with `r_col = -1` when the ego collides or leaves the
+road. `info["reward_vector"]` is the vector reward of `reward_variant` in priority order
+(`info["reward_elements"]` names them): `collision` (r_col), `zipper` / `safe_distance` (-1 per
+violation of that rule the server's evaluators count in this step, the final transits included
+on the last step), `base` (r_base). Weights: `reward_params` (the keys of `DEFAULT_REWARD`).
+
+`terminated`: goal, collision or off road; `truncated`: the time limit. `info`: `tick`,
+`sim_time_s`, `state_digest` (16 hex digits, as in recordings; the last step's is the
+result's `final_digest`), `violations` (per rule so far), `violations_step` (this step's),
+`evaluators` (`min_front_gap_m`, `others_exited`), `reward_vector`, `reward_elements` (the
+server's episode id is `env.episode_id`, outside `info` so that equal seeds give equal infos);
+on the last step also `outcome`, `reason` and `result` (the `rulesim run --json`
+result of the episode without its wall-clock timings; `env.last_result` has them).
+"""
+
+import gc
+import math
+import os
+import time
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+try:
+    import gymnasium as gym
+    from gymnasium import spaces
+except ImportError as e:  # pragma: no cover - the [gym] extra is missing
+    raise ImportError(
+        "rulesim_client.env needs gymnasium: pip install 'rulesim-client[gym]'"
+    ) from e
+
+try:
+    import tomllib
+except ImportError:  # Python < 3.11
+    import tomli as tomllib  # type: ignore[no-redef]
+
+from . import wire
+from .client import Attachment, ServerVanished, iox_config
+from .control import ControlClient, EpisodeRefused, Pending
+from .server import ServerProcess
+
+OBS_EGO = 10
+OBS_OTHER = 10
+WHEELBASE = 2.7
+RAW_ACCEL = (-10.0, 10.0)
+RAW_STEER = (-0.6, 0.6)
+PLANNER_NAME = "gym"
+
+#: the MCTS planner's reward weights (rulesim-mcts `MctsConfig` defaults)
+DEFAULT_REWARD = {
+    "w_accel": 0.5,
+    "w_lat": 0.0,
+    "w_speed": 5.0,
+    "w_potential": 32.0,
+    "desired_speed": 14.0,
+    "discount": 0.9,
+    "sa_collision_weight": 400.0,
+    "zipper_rule": "zipper",
+    "safe_distance_rule": "safe_distance",
+}
+
+#: the reward vector of each variant, in priority order (rulesim-mcts `config::elements`)
+VARIANT_ELEMENTS = {
+    "sa": ("collision_and_base",),
+    "sa-lex": ("collision", "base"),
+    "sa-lex-zip": ("collision", "zipper", "base"),
+    "sa-lex-sd": ("collision", "safe_distance", "base"),
+    "sa-lex-zip-sd": ("collision", "zipper", "safe_distance", "base"),
+    "sa-lex-sd-zip": ("collision", "safe_distance", "zipper", "base"),
+}
+
+
+class EpisodeAborted(RuntimeError):
+    """The episode ended `aborted` without this environment asking (cancelled from outside,
+    the server shutting down, a step timeout); the message is the server's reason."""
+
+
+def _copy(snap: wire.Snapshot) -> wire.Snapshot:
+    return wire.Snapshot.from_buffer_copy(bytes(memoryview(snap).cast("B")))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def rule_names(rules_text: str) -> List[str]:
+    """The rule names of a rule set file's text, in its order."""
+    if not rules_text:
+        return []
+    return [r.get("name", "") for r in tomllib.loads(rules_text).get("rules", [])]
+
+
+def observe(snap: wire.Snapshot, n_others: int) -> np.ndarray:
+    """The observation vector of a snapshot (see the module docs)."""
+    out = np.zeros(OBS_EGO + n_others * OBS_OTHER, dtype=np.float64)
+    e = snap.ego
+    lane = lambda a: -1.0 if a.lane == wire.NO_INDEX else float(a.lane)  # noqa: E731
+    changing = lambda a: float(a.flags & wire.FLAG_CHANGING)  # noqa: E731
+    out[:OBS_EGO] = (
+        e.x, e.y, e.theta, e.v, e.accel, e.steer, e.s, e.d, lane(e), changing(e)
+    )
+    others = wire.others(snap)
+    others.sort(key=lambda a: ((a.x - e.x) ** 2 + (a.y - e.y) ** 2, a.id))
+    c, s = math.cos(e.theta), math.sin(e.theta)
+    for k, a in enumerate(others[:n_others]):
+        dx, dy = a.x - e.x, a.y - e.y
+        base = OBS_EGO + k * OBS_OTHER
+        out[base : base + OBS_OTHER] = (
+            1.0,
+            c * dx + s * dy,
+            -s * dx + c * dy,
+            _wrap(a.theta - e.theta),
+            a.v,
+            a.accel,
+            a.length,
+            a.width,
+            lane(a),
+            changing(a),
+        )
+    return out
+
+
+class RulesimEnv(gym.Env):
+    """A rulesim episode as a Gymnasium environment (see the module docs)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        scenario: Optional[str] = None,
+        *,
+        rules: Optional[str] = None,
+        no_rules: bool = False,
+        ego: Optional[int] = None,
+        time_limit_s: Optional[float] = None,
+        action_type: str = "discrete",
+        n_others: int = 8,
+        reward_variant: str = "sa-lex-zip-sd",
+        reward_params: Optional[Dict[str, Any]] = None,
+        instance: Optional[str] = None,
+        prefix: Optional[str] = None,
+        server_binary: Optional[str] = None,
+        wait: str = "event",
+        step_timeout_ms: int = 600_000,
+        server_args: Sequence[str] = (),
+        timeout_s: float = 30.0,
+    ) -> None:
+        super().__init__()
+        if action_type not in ("discrete", "continuous"):
+            raise ValueError(
+                f"action_type must be 'discrete' or 'continuous', not {action_type!r}"
+            )
+        if reward_variant not in VARIANT_ELEMENTS:
+            raise ValueError(
+                f"unknown reward_variant {reward_variant!r}: one of "
+                + ", ".join(VARIANT_ELEMENTS)
+            )
+        if not isinstance(n_others, int) or not 0 <= n_others <= wire.MAX_AGENTS:
+            raise ValueError(f"n_others must be an int in 0..={wire.MAX_AGENTS}, not {n_others!r}")
+        unknown = set(reward_params or {}) - set(DEFAULT_REWARD)
+        if unknown:
+            raise ValueError(
+                f"unknown reward_params {sorted(unknown)}: known are {sorted(DEFAULT_REWARD)}"
+            )
+        self.defaults = {
+            "scenario": scenario,
+            "rules": rules,
+            "no_rules": no_rules,
+            "ego": ego,
+            "time_limit_s": time_limit_s,
+        }
+        self.action_type = action_type
+        self.n_others = n_others
+        self.reward_variant = reward_variant
+        self.reward = dict(DEFAULT_REWARD, **(reward_params or {}))
+        self.step_timeout_ms = step_timeout_ms
+        self.timeout_s = timeout_s
+        if action_type == "discrete":
+            self.action_space = spaces.Discrete(len(wire.MACRO_NAMES))
+        else:
+            self.action_space = spaces.Box(
+                low=np.array([RAW_ACCEL[0], RAW_STEER[0]]),
+                high=np.array([RAW_ACCEL[1], RAW_STEER[1]]),
+                dtype=np.float64,
+            )
+        self.observation_space = spaces.Box(
+            -np.inf, np.inf, shape=(OBS_EGO + n_others * OBS_OTHER,), dtype=np.float64
+        )
+        self.server: Optional[ServerProcess] = None
+        if instance is None:
+            self.server = ServerProcess(
+                server_binary, wait=wait, extra_args=server_args
+            )
+            instance, prefix = self.server.instance, self.server.prefix
+        self.instance = instance
+        cfg = iox_config(prefix)
+        try:
+            self.control = ControlClient(instance, cfg, timeout=timeout_s)
+            status = self.control.status()
+            if status["schema_version"] != wire.WIRE_SCHEMA_VERSION:
+                raise RuntimeError(
+                    f"the rulesim server of instance '{instance}' speaks wire schema version "
+                    f"{status['schema_version']}, this client {wire.WIRE_SCHEMA_VERSION}: use "
+                    "the rulesim-client of the server's version"
+                )
+            self.attachment = Attachment(instance, prefix, attach_timeout=timeout_s)
+        except BaseException as e:
+            if self.server is not None:
+                out = self.server.output()
+                # the ports and nodes go before the server's files
+                self.control = self.attachment = None
+                gc.collect()
+                self.server.stop()
+                if out:
+                    raise RuntimeError(f"{e}; the server said: {out}") from e
+            raise
+        self._pending: Optional[Pending] = None
+        self._request = None  # the snapshot request being answered
+        self._snap: Optional[wire.Snapshot] = None
+        self._header: Dict[str, Any] = {}
+        self._rules: List[str] = []
+        #: the last finished episode's result (the `rulesim run --json` dict)
+        self.last_result: Optional[Dict[str, Any]] = None
+
+    # --- the wire ---------------------------------------------------------------------------
+
+    def _alive(self) -> None:
+        if self.server is not None and not self.server.alive():
+            raise ServerVanished(
+                f"the rulesim server exited with {self.server.proc.returncode}: "
+                f"{self.server.output()}"
+            )
+
+    def _wait(self) -> Tuple[str, Any]:
+        """Serves session messages until the next snapshot ("snapshot", Snapshot) or the
+        episode's end ("end", (end dict, result dict))."""
+        att = self.attachment
+        deadline = time.monotonic() + self.timeout_s + self.step_timeout_ms / 1000.0
+        end = None
+        last_alive = time.monotonic()
+        while True:
+            req = att.session.receive()
+            if req is not None:
+                buf = bytes(req.payload().as_memory_view())
+                kind = wire.session_kind(buf)
+                error = ""
+                if kind == wire.SESSION_HEADER:
+                    version = wire.read_varint(buf, wire.read_varint(buf)[1])[0]
+                    if version != wire.WIRE_SCHEMA_VERSION:
+                        error = (
+                            f"wire schema version {version} but this client speaks "
+                            f"{wire.WIRE_SCHEMA_VERSION}"
+                        )
+                    else:
+                        self._header = wire.parse_header(buf)
+                        att.wait_mode = self._header["wait_mode"]
+                        self._rules = rule_names(self._header["rules_text"])
+                elif kind == wire.SESSION_END:
+                    end = wire.parse_end(buf)
+                att._ack(req, PLANNER_NAME, error)
+                req.delete()
+                if kind == wire.SESSION_SHUTDOWN:
+                    raise ServerVanished(f"the rulesim server of '{self.instance}' shut down")
+                continue
+            req = att.step.receive()
+            if req is not None:
+                self._request = req
+                self._snap = _copy(req.payload().contents)
+                return "snapshot", self._snap
+            if self._pending is not None:
+                got = self._pending.poll()
+                if got is not None:
+                    kind, value = got
+                    self._pending.delete()
+                    self._pending = None
+                    if kind == "refused":
+                        raise EpisodeRefused(value)
+                    if kind != "episode":
+                        raise RuntimeError(f"the episode request was answered with {kind}")
+                    return "end", (end, value)
+            now = time.monotonic()
+            if now - last_alive > 0.05:
+                last_alive = now
+                self._alive()
+                if now > deadline:
+                    raise TimeoutError(
+                        f"the rulesim server of '{self.instance}' sent nothing for "
+                        f"{self.timeout_s + self.step_timeout_ms / 1000.0:.0f} s"
+                    )
+            att.idle()
+
+    def _give_up(self, reason: str) -> Optional[Dict[str, Any]]:
+        """Ends the running episode (`aborted`, "planner gave up: REASON"); its result."""
+        if self._request is None and self._pending is None:
+            return None
+        while True:
+            if self._request is not None:
+                req, self._request = self._request, None
+                self.attachment.answer(req, wire.give_up(self._snap, reason))
+            kind, value = self._wait()
+            if kind == "end":
+                self.last_result = value[1]
+                return self.last_result
+
+    # --- the environment ----------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        """Starts an episode: `options` may set `scenario`, `ego`, `rules`, `no_rules`,
+        `time_limit_s` (else the constructor's). The episode seed is `seed`, else drawn from
+        the environment's generator. An episode still running is given up first."""
+        super().reset(seed=seed)
+        if self._request is not None or self._pending is not None:
+            self._give_up("reset before the episode ended")
+        opts = dict(self.defaults)
+        for k, v in (options or {}).items():
+            if k not in opts:
+                raise ValueError(f"unknown reset option {k!r}: known are {sorted(opts)}")
+            opts[k] = v
+        if not opts["scenario"]:
+            raise ValueError("no scenario: pass RulesimEnv(scenario) or reset(options={'scenario': PATH})")
+        if seed is None:
+            seed = int(self.np_random.integers(0, 2**63))
+        if not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+            raise ValueError(f"seed must be an int in 0..2**64, not {seed!r}")
+        path = lambda p: None if p is None else os.path.abspath(os.fspath(p))  # noqa: E731
+        self._pending = self.control.start_episode(
+            scenario=path(opts["scenario"]),
+            seed=int(seed),
+            ego=opts["ego"],
+            time_limit_s=opts["time_limit_s"],
+            step_timeout_ms=self.step_timeout_ms,
+            attach_timeout_ms=int(self.timeout_s * 1000),
+            rules=path(opts["rules"]),
+            no_rules=bool(opts["no_rules"]),
+        )
+        kind, value = self._wait()
+        if kind != "snapshot":  # an episode without a single decision
+            end, result = value
+            self.last_result = result
+            raise EpisodeAborted(f"the episode ended before its first step: {result['reason']}")
+        self._dt = self._header["step_ms"] / 1000.0
+        return observe(value, self.n_others), self._info(value, value, [])
+
+    def _action(self, action: Any) -> wire.Action:
+        snap = self._snap
+        if self.action_type == "discrete":
+            if isinstance(action, np.ndarray) and action.shape == ():
+                action = action.item()
+            if not isinstance(action, (int, np.integer)) or isinstance(action, bool) or not self.action_space.contains(action):
+                raise ValueError(
+                    f"action {action!r} is not in the action space Discrete(7): an int 0..6 "
+                    f"({', '.join(f'{i} {n}' for i, n in enumerate(wire.MACRO_NAMES))})"
+                )
+            return wire.macro(snap, int(action))
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            a = np.full(1, np.nan)
+        if a.shape != (2,) or not np.all(np.isfinite(a)) or not self.action_space.contains(a):
+            raise ValueError(
+                f"action {action!r} is not in the action space: (acceleration in "
+                f"[{RAW_ACCEL[0]}, {RAW_ACCEL[1]}] m/s², steering in [{RAW_STEER[0]}, "
+                f"{RAW_STEER[1]}] rad), finite"
+            )
+        return wire.raw(snap, float(a[0]), float(a[1]))
+
+    def step(self, action: Any) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
+        if self._request is None:
+            raise RuntimeError("no episode running: call reset() first")
+        msg = self._action(action)
+        prev = self._snap
+        req, self._request = self._request, None
+        self.attachment.answer(req, msg)
+        kind, value = self._wait()
+        if kind == "snapshot":
+            reward, vec = self._reward(prev, value, None)
+            info = self._info(value, prev, vec)
+            return observe(value, self.n_others), reward, False, False, info
+        end, result = value
+        self.last_result = result
+        if result["outcome"] == "aborted":
+            raise EpisodeAborted(result["reason"] or "aborted")
+        last = end["final_snapshot"] if end and end["final_snapshot"] is not None else prev
+        reward, vec = self._reward(prev, last, result["outcome"])
+        info = self._info(last, prev, vec)
+        # the wall-clock timings stay out of info (equal seeds give equal infos); they are in
+        # last_result
+        timing = ("planning_ms_mean", "planning_ms_max", "iterations_per_s")
+        stable = {k: v for k, v in result.items() if k not in timing}
+        info.update(outcome=result["outcome"], reason=result["reason"], result=stable)
+        terminated = result["outcome"] in ("goal", "collision", "off_road")
+        return observe(last, self.n_others), reward, terminated, not terminated, info
+
+    def abort(self, reason: Any = "aborted by the user") -> Optional[Dict[str, Any]]:
+        """Gives up the running episode: it ends `aborted` with "planner gave up: REASON" (an
+        exception gives "ExceptionType: message"); returns its result (None if none ran)."""
+        if isinstance(reason, BaseException):
+            reason = f"{type(reason).__name__}: {reason}"
+        return self._give_up(str(reason))
+
+    def _counts(self, snap: wire.Snapshot) -> List[int]:
+        n = min(snap.n_rules, len(self._rules))
+        return [int(snap.violations[i]) for i in range(n)]
+
+    def _reward(
+        self, prev: wire.Snapshot, cur: wire.Snapshot, outcome: Optional[str]
+    ) -> Tuple[float, List[float]]:
+        p, dt = self.reward, self._dt
+        v0, v1 = prev.ego.v, cur.ego.v
+        a, st = cur.ego.accel, cur.ego.steer
+        lat = abs(v1 * math.tan(st) / WHEELBASE) * v1 * v1
+        phi = lambda v: -p["w_potential"] * abs(v - p["desired_speed"]) * dt  # noqa: E731
+        base = (
+            -p["w_accel"] * a * a * dt
+            - p["w_lat"] * lat * dt
+            - p["w_speed"] * abs(v0 - p["desired_speed"]) * dt
+            + (p["discount"] * phi(v1) - phi(v0))
+        )
+        col = -1.0 if outcome in ("collision", "off_road") else 0.0
+        step = [c - b for c, b in zip(self._counts(cur), self._counts(prev))]
+        by_name = dict(zip(self._rules, step))
+        values = {
+            "collision_and_base": p["sa_collision_weight"] * col + base,
+            "collision": col,
+            "zipper": -float(by_name.get(p["zipper_rule"], 0)),
+            "safe_distance": -float(by_name.get(p["safe_distance_rule"], 0)),
+            "base": base,
+        }
+        vec = [values[e] for e in VARIANT_ELEMENTS[self.reward_variant]]
+        return float(values["collision_and_base"]), vec
+
+    def _info(self, snap: wire.Snapshot, prev: wire.Snapshot, vec: List[float]) -> Dict[str, Any]:
+        now, before = self._counts(snap), self._counts(prev)
+        gap = snap.min_front_gap_m
+        self.episode_id = int(snap.episode_id)
+        return {
+            "tick": int(snap.tick),
+            "sim_time_s": float(snap.sim_time_s),
+            "state_digest": f"{snap.state_digest:016x}",
+            "violations": dict(zip(self._rules, now)),
+            "violations_step": {r: c - b for r, c, b in zip(self._rules, now, before)},
+            "evaluators": {
+                "min_front_gap_m": None if math.isnan(gap) else float(gap),
+                "others_exited": int(snap.others_exited),
+            },
+            "reward_vector": [float(x) for x in vec] if vec else [0.0] * len(
+                VARIANT_ELEMENTS[self.reward_variant]
+            ),
+            "reward_elements": list(VARIANT_ELEMENTS[self.reward_variant]),
+        }
+
+    def close(self) -> None:
+        """Gives up a running episode, detaches, and stops the server it started (removing
+        its shared-memory files)."""
+        if getattr(self, "attachment", None) is not None:
+            if self.server is None or self.server.alive():
+                try:
+                    self._give_up("the environment was closed")
+                except Exception:  # the server is going away anyway
+                    pass
+            self.attachment.close()
+            self.attachment = None
+        control = getattr(self, "control", None)
+        sent = False
+        if self.server is not None and control is not None and self.server.alive():
+            try:
+                control.shutdown()
+                sent = True
+            except Exception:  # stop() below terminates it
+                pass
+        if control is not None:
+            control.delete()
+            self.control = None
+        if self.server is not None:
+            # every port and node of this process is gone: the files can go
+            gc.collect()
+            self.server.stop(shutdown_sent=sent)
+            self.server = None
+        super().close()
+
+
+#: `gymnasium.make("rulesim/Rulesim-v0", scenario=PATH, ...)` builds a `RulesimEnv`
+ENV_ID = "rulesim/Rulesim-v0"
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="rulesim_client.env:RulesimEnv")
