@@ -64,7 +64,8 @@ pub fn episode_of_header(h: &EpisodeHeader) -> Result<HeaderEpisode, HeaderError
 }
 
 /// The first difference between a snapshot and the planner's copy of the world, if any: the
-/// tick, an agent missing, or an agent's state not equal bit for bit.
+/// tick, an agent missing, an agent's state not equal bit for bit, or (for what the snapshot
+/// does not show: agents beyond the nearest 32, hidden behavior state) the state digest.
 pub fn snapshot_mismatch(w: &World, s: &Snapshot) -> Option<String> {
     if w.tick() != s.tick {
         return Some(format!(
@@ -81,6 +82,13 @@ pub fn snapshot_mismatch(w: &World, s: &Snapshot) -> Option<String> {
         if (v.x, v.y, v.theta, v.v) != (a.x, a.y, a.theta, a.v) {
             return Some(format!("agent {} differs", a.id));
         }
+    }
+    let here = w.digest();
+    if s.state_digest != here {
+        return Some(format!(
+            "state digest {here:016x} here, {:016x} in the snapshot",
+            s.state_digest
+        ));
     }
     None
 }
@@ -187,5 +195,29 @@ mod tests {
                 assert!(dist(&agent_state(w, i)) >= farthest_kept);
             }
         }
+    }
+
+    /// A copy of the world matches its own snapshot; a snapshot whose digest differs (state the
+    /// snapshot does not show) is a mismatch, as is a moved agent.
+    #[test]
+    fn mismatches_are_found_by_state_and_by_digest() {
+        let big = dense_merge(MAX_AGENTS + 8, 7);
+        let w = big.world();
+        let s = snapshot_of(w, 1, 0, f64::NAN);
+        assert_eq!(s.state_digest, w.digest());
+        assert_eq!(snapshot_mismatch(w, &s), None);
+        let mut d = s;
+        d.state_digest ^= 1;
+        assert!(
+            snapshot_mismatch(w, &d).is_some_and(|m| m.starts_with("state digest")),
+            "{:?}",
+            snapshot_mismatch(w, &d)
+        );
+        let mut m = s;
+        m.others[0].x += 1e-9;
+        assert_eq!(
+            snapshot_mismatch(w, &m),
+            Some(format!("agent {} differs", m.others[0].id))
+        );
     }
 }
