@@ -7,8 +7,8 @@ class MyPlanner:
     name = "my-planner"  # reported in results and recordings
 
     def act(self, s: wire.Snapshot) -> wire.Action:  # s.ego, wire.others(s), s.violations
-        if s.ego.v < 8.0:
-            return wire.macro(s, wire.KEEP_PLUS_1)  # or wire.raw(s, accel, steer)
+        if s.ego.v > 15.0:
+            return wire.macro(s, wire.KEEP_MINUS_2)  # or wire.raw(s, accel, steer)
         return wire.macro(s, wire.GAP_KEEPING)  # an exception gives the episode up
 
 

@@ -174,21 +174,29 @@ class ControlClient:
         )
         name = iox2.ServiceName.new(f"rulesim/{instance}/control")
         start = time.monotonic()
+        self.service = None
         while True:
+            why = "its control service has no server port"
             try:
-                self.service = (
-                    self.node.service_builder(name)
-                    .request_response(iox2.Slice[ctypes.c_uint8], iox2.Slice[ctypes.c_uint8])
-                    .open()
+                if self.service is None:
+                    self.service = (
+                        self.node.service_builder(name)
+                        .request_response(
+                            iox2.Slice[ctypes.c_uint8], iox2.Slice[ctypes.c_uint8]
+                        )
+                        .open()
+                    )
+                # a request sent before the server's port exists would never be delivered
+                if self.service.dynamic_config.number_of_servers > 0:
+                    break
+            except Exception as e:  # the server has not created the service yet
+                why = str(e)
+            if time.monotonic() - start > timeout:
+                raise ControlError(
+                    f"no rulesim server for instance '{instance}' within {timeout:.1f} s "
+                    f"({why})"
                 )
-                break
-            except Exception as e:  # the server has not created it yet
-                if time.monotonic() - start > timeout:
-                    raise ControlError(
-                        f"no rulesim server for instance '{instance}' within {timeout:.1f} s "
-                        f"({e})"
-                    ) from e
-                time.sleep(0.02)
+            time.sleep(0.02)
         self.client = (
             self.service.client_builder()
             .initial_max_slice_len(CONTROL_SLICE_LEN)

@@ -29,6 +29,19 @@ def find_binary(binary: Optional[str] = None) -> str:
     )
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the process that started it dies (Linux
+    `PR_SET_PDEATHSIG`), so a crashed environment leaves no server behind."""
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the server outlives a crash
+        pass
+
+
 class ServerProcess:
     """A `rulesim serve` child with a unique instance name and iceoryx2 prefix of its own;
     `stop()` shuts it down and removes the shared-memory files of that prefix."""
@@ -39,10 +52,11 @@ class ServerProcess:
         wait: str = "event",
         data_dir: Optional[str] = None,
         extra_args: Sequence[str] = (),
+        instance: Optional[str] = None,
     ) -> None:
         self.binary = find_binary(binary)
         n = next(_count)
-        self.instance = f"gym{os.getpid()}x{n}"
+        self.instance = instance or f"gym{os.getpid()}x{n}"
         # short: iceoryx2 file names are limited; unique per process and server
         self.prefix = f"rsg{os.getpid()}x{n}_"
         self._tmp = None
@@ -66,7 +80,12 @@ class ServerProcess:
         env[PREFIX_ENV] = self.prefix
         env.setdefault("RUST_LOG", "warn")
         self.proc = subprocess.Popen(
-            args, stdin=subprocess.DEVNULL, stdout=self.log, stderr=self.log, env=env
+            args,
+            stdin=subprocess.DEVNULL,
+            stdout=self.log,
+            stderr=self.log,
+            env=env,
+            preexec_fn=_die_with_parent,
         )
 
     def alive(self) -> bool:

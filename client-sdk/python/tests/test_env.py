@@ -5,11 +5,14 @@ this package with its `[gym]` extra into a venv), or by hand:
 `RULESIM_BIN=target/debug/rulesim python -m unittest discover -s client-sdk/python/tests`.
 """
 
+import functools
+import gc
 import glob
 import json
 import math
 import os
 import subprocess
+import sys
 import tempfile
 import unittest
 import warnings
@@ -19,7 +22,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
-from rulesim_client import EpisodeRefused, wire
+from rulesim_client import ControlClient, EpisodeRefused, wire
+from rulesim_client.client import iox_config
+from rulesim_client.server import ServerProcess
 from rulesim_client.env import (
     OBS_EGO,
     OBS_OTHER,
@@ -32,6 +37,7 @@ BIN = os.environ.get("RULESIM_BIN", str(ROOT / "target" / "debug" / "rulesim"))
 ZIPPER = str(ROOT / "scenarios" / "hand" / "hand_03_zipper.toml")
 NOISY = str(ROOT / "scenarios" / "hand" / "hand_10_noisy_drivers.toml")
 WAITING = str(ROOT / "scenarios" / "scripted" / "zipper_waiting.toml")
+EXAMPLES = ROOT / "client-sdk" / "python" / "examples"
 CUT_OFF = ROOT / "scenarios" / "scripted" / "cut_off.txt"
 
 
@@ -201,8 +207,11 @@ class EnvTest(unittest.TestCase):
         # noisy drivers: every seed gives another episode, so crossed wires would show
         steps = 30
         acts = [wire.GAP_KEEPING] * 4
+        # forkserver: a forked child would inherit this process's iceoryx2 state (the other
+        # tests' nodes), which iceoryx2 does not support
         venv = gym.vector.AsyncVectorEnv(
-            [lambda: RulesimEnv(NOISY, server_binary=BIN) for _ in range(4)]
+            [functools.partial(RulesimEnv, NOISY, server_binary=BIN) for _ in range(4)],
+            context="forkserver",
         )
         try:
             _, infos = venv.reset(seed=100)
@@ -291,6 +300,54 @@ class EnvTest(unittest.TestCase):
             self.assertEqual(obs.shape, env.observation_space.shape)
         finally:
             env.close()
+
+    def test_the_random_policy_example_prints_each_episode(self):
+        out = subprocess.run(
+            [sys.executable, str(EXAMPLES / "random_policy.py"), "--episodes", "2"],
+            capture_output=True, text=True, timeout=300, env=dict(os.environ, RULESIM_BIN=BIN),
+        )
+        self.assertEqual(out.returncode, 0, out.stderr)
+        lines = out.stdout.splitlines()
+        self.assertEqual(len(lines), 2, out.stdout)
+        for k, line in enumerate(lines):
+            self.assertRegex(line, rf"^episode {k}: (goal|collision|off_road|timeout) after \d+ steps, "
+                             r"return -?\d+\.\d, violations \{'zipper': \d+, 'safe_distance': \d+, 'collision': \d+\}$")
+
+    def test_the_planner_template_plays_an_episode(self):
+        # the template attaches to instance "demo" (under this server's own prefix)
+        server = ServerProcess(BIN, instance="demo")
+        env = dict(os.environ, RULESIM_IOX_PREFIX=server.prefix)
+        planner = None
+        control = None
+        try:
+            planner = subprocess.Popen(
+                [sys.executable, str(EXAMPLES / "planner_template.py")], env=env,
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )
+            control = ControlClient("demo", iox_config(server.prefix))
+            try:
+                kind, res = control.start_episode(
+                    scenario=ZIPPER, seed=3, attach_timeout_ms=30_000
+                ).wait(120)
+            except Exception as e:
+                planner.kill()
+                _, err = planner.communicate()
+                raise AssertionError(f"{e}; server: {server.output()}; planner: {err}") from e
+            self.assertEqual(kind, "episode", res)
+            self.assertEqual(res["planner"], "my-planner")
+            self.assertIn(res["outcome"], ("goal", "timeout"), res)
+            control.shutdown()
+            _, err = planner.communicate(timeout=30)
+            self.assertEqual(planner.returncode, 0, err)
+        finally:
+            if planner is not None and planner.poll() is None:
+                planner.kill()
+                planner.communicate()
+            if control is not None:
+                control.delete()
+                control = None
+            gc.collect()
+            server.stop(shutdown_sent=True)
 
     @classmethod
     def tearDownClass(cls):
