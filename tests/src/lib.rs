@@ -163,7 +163,7 @@ pub fn python() -> PathBuf {
 }
 
 /// A Python with this checkout's `rulesim_client` installed as a user installs it, `pip install
-/// "./client-sdk/python[gym]"` (the extra's versions pinned by
+/// "./client-sdk/python[gym]"` (plus `dev`, the type checker; versions pinned by
 /// `client-sdk/python/constraints-gym.txt`), in a venv under the cargo target folder. The venv
 /// is filled on first use; the package itself is reinstalled from the checkout on every call,
 /// so the tests see the current sources. Panics loudly when Python or PyPI is unavailable.
@@ -175,9 +175,9 @@ pub fn gym_python() -> PathBuf {
             &[
                 "-c".as_ref(),
                 "client-sdk/python/constraints-gym.txt".as_ref(),
-                "./client-sdk/python[gym]".as_ref(),
+                "./client-sdk/python[gym,dev]".as_ref(),
             ],
-            "gymnasium, rulesim_client.env",
+            "gymnasium, mypy, rulesim_client.env",
         )
         .unwrap_or_else(|e| panic!("the Python environment tests need Python and PyPI: {e}"));
         let o = Command::new(&py)

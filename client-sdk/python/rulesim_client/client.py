@@ -3,10 +3,14 @@
 import ctypes
 import os
 import time
+from typing import Any, Optional
 
-import iceoryx2 as iox2
+import iceoryx2 as _iceoryx2
 
 from . import wire
+
+# the binding ships no type information: use it untyped
+iox2: Any = _iceoryx2
 
 PREFIX_ENV = "RULESIM_IOX_PREFIX"
 
@@ -15,7 +19,7 @@ class ServerVanished(RuntimeError):
     """The server went away without a shutdown message."""
 
 
-def iox_config(prefix=None):
+def iox_config(prefix: Optional[str] = None) -> Any:
     """The iceoryx2 config for a file prefix (default: $RULESIM_IOX_PREFIX or iceoryx2's)."""
     cfg = iox2.config.default()
     prefix = prefix or os.environ.get(PREFIX_ENV)
@@ -24,7 +28,13 @@ def iox_config(prefix=None):
     return cfg
 
 
-def node_state(cfg, name):
+def make_node(cfg: Any, name: str) -> Any:
+    """An iceoryx2 node of the `ipc` service type named `name` with the config `cfg`."""
+    builder: Any = iox2.NodeBuilder.new()
+    return builder.config(cfg).name(iox2.NodeName.new(name)).create(iox2.ServiceType.Ipc)
+
+
+def node_state(cfg: Any, name: str) -> Optional[bool]:
     """True if a node of that name is alive, False if only dead ones exist, None if none."""
     found = None
     for state in iox2.Node.list(iox2.ServiceType.Ipc, cfg):
@@ -53,17 +63,18 @@ class Attachment:
     return `wire.give_up(snapshot, reason)`.
     """
 
-    def __init__(self, instance, prefix=None, attach_timeout=10.0, server_timeout=2.0):
+    def __init__(
+        self,
+        instance: str,
+        prefix: Optional[str] = None,
+        attach_timeout: float = 10.0,
+        server_timeout: float = 2.0,
+    ) -> None:
         self.instance = instance
         self.server_timeout = server_timeout
         self.cfg = iox_config(prefix)
         self.server_name = f"rulesim-server/{instance}"
-        self.node = (
-            iox2.NodeBuilder.new()
-            .config(self.cfg)
-            .name(iox2.NodeName.new(f"rulesim-planner/{instance}"))
-            .create(iox2.ServiceType.Ipc)
-        )
+        self.node = make_node(self.cfg, f"rulesim-planner/{instance}")
         start = time.monotonic()
         while True:
             try:
@@ -79,8 +90,9 @@ class Attachment:
                     ) from e
                 time.sleep(0.02)
 
-    def _open(self):
-        name = lambda s: iox2.ServiceName.new(f"rulesim/{self.instance}/{s}")  # noqa: E731
+    def _open(self) -> None:
+        def name(s: str) -> Any:
+            return iox2.ServiceName.new(f"rulesim/{self.instance}/{s}")
         self.session_service = (
             self.node.service_builder(name("session"))
             .request_response(iox2.Slice[ctypes.c_uint8], iox2.Slice[ctypes.c_uint8])
@@ -105,7 +117,7 @@ class Attachment:
         #: how the server of the current episode waits (from its header): "spin" or "event"
         self.wait_mode = "spin"
 
-    def idle(self, timeout=0.001):
+    def idle(self, timeout: float = 0.001) -> None:
         """Waits a little for the next message: sleeps on `snapshot-ready` (up to `timeout`
         seconds) when the episode waits with events, else yields the CPU once."""
         if self.wait_mode == "event":
@@ -113,13 +125,13 @@ class Attachment:
         else:
             os.sched_yield()
 
-    def answer(self, req, action):
+    def answer(self, req: Any, action: wire.Action) -> None:
         """Sends `action` for the snapshot request `req` and wakes an event-waiting server."""
         req.send_copy(action)
         req.delete()
         self.action_notifier.notify()
 
-    def close(self):
+    def close(self) -> None:
         """Detaches: drops the ports (the server sees the planner leave)."""
         for port in ("session", "step", "action_notifier", "snapshot_listener"):
             p = getattr(self, port, None)
@@ -127,19 +139,19 @@ class Attachment:
                 p.delete()
                 setattr(self, port, None)
 
-    def _server_present(self):
+    def _server_present(self) -> bool:
         return (
             node_state(self.cfg, self.server_name) is True
             and self.session_service.dynamic_config.number_of_clients > 0
         )
 
-    def _ack(self, req, planner, error=""):
+    def _ack(self, req: Any, planner: str, error: str = "") -> None:
         data = wire.session_ack(planner, error)
         resp = req.loan_slice_uninit(len(data))
         ctypes.memmove(resp.payload().as_ptr(), data, len(data))
         resp.assume_init().send()
 
-    def run(self, planner, max_episodes=None):
+    def run(self, planner: Any, max_episodes: Optional[int] = None) -> int:
         """Answers snapshots until the server shuts down (returns) or vanishes (raises)."""
         episodes = 0
         last_check = time.monotonic()

@@ -7,10 +7,14 @@ import os
 import time
 from typing import Any, Dict, Optional, Tuple
 
-import iceoryx2 as iox2
+import iceoryx2 as _iceoryx2
 
 from . import wire
 from .bincode import Reader, Writer
+from .client import make_node
+
+# the binding ships no type information: use it untyped
+iox2: Any = _iceoryx2
 
 CONTROL_SLICE_LEN = 4096
 
@@ -166,12 +170,7 @@ class ControlClient:
 
     def __init__(self, instance: str, cfg: Any, timeout: float = 10.0) -> None:
         self.instance = instance
-        self.node = (
-            iox2.NodeBuilder.new()
-            .config(cfg)
-            .name(iox2.NodeName.new(f"rulesim-control/{instance}"))
-            .create(iox2.ServiceType.Ipc)
-        )
+        self.node = make_node(cfg, f"rulesim-control/{instance}")
         name = iox2.ServiceName.new(f"rulesim/{instance}/control")
         start = time.monotonic()
         self.service = None

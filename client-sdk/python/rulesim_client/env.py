@@ -134,8 +134,13 @@ def observe(snap: wire.Snapshot, n_others: int) -> np.ndarray:
     """The observation vector of a snapshot (see the module docs)."""
     out = np.zeros(OBS_EGO + n_others * OBS_OTHER, dtype=np.float64)
     e = snap.ego
-    lane = lambda a: -1.0 if a.lane == wire.NO_INDEX else float(a.lane)  # noqa: E731
-    changing = lambda a: float(a.flags & wire.FLAG_CHANGING)  # noqa: E731
+
+    def lane(a: wire.AgentState) -> float:
+        return -1.0 if a.lane == wire.NO_INDEX else float(a.lane)
+
+    def changing(a: wire.AgentState) -> float:
+        return float(a.flags & wire.FLAG_CHANGING)
+
     out[:OBS_EGO] = (
         e.x, e.y, e.theta, e.v, e.accel, e.steer, e.s, e.d, lane(e), changing(e)
     )
@@ -227,6 +232,8 @@ class RulesimEnv(gym.Env):
             -np.inf, np.inf, shape=(OBS_EGO + n_others * OBS_OTHER,), dtype=np.float64
         )
         self.server: Optional[ServerProcess] = None
+        self.control: Optional[ControlClient] = None
+        self.attachment: Optional[Attachment] = None
         if instance is None:
             self.server = ServerProcess(
                 server_binary, wait=wait, extra_args=server_args
@@ -264,6 +271,18 @@ class RulesimEnv(gym.Env):
 
     # --- the wire ---------------------------------------------------------------------------
 
+    @property
+    def _att(self) -> Attachment:
+        if self.attachment is None:
+            raise RuntimeError("the environment is closed")
+        return self.attachment
+
+    @property
+    def _ctl(self) -> ControlClient:
+        if self.control is None:
+            raise RuntimeError("the environment is closed")
+        return self.control
+
     def _alive(self) -> None:
         if self.server is not None and not self.server.alive():
             raise ServerVanished(
@@ -274,7 +293,7 @@ class RulesimEnv(gym.Env):
     def _wait(self) -> Tuple[str, Any]:
         """Serves session messages until the next snapshot ("snapshot", Snapshot) or the
         episode's end ("end", (end dict, result dict))."""
-        att = self.attachment
+        att = self._att
         deadline = time.monotonic() + self.timeout_s + self.step_timeout_ms / 1000.0
         end = None
         last_alive = time.monotonic()
@@ -310,13 +329,13 @@ class RulesimEnv(gym.Env):
             if self._pending is not None:
                 got = self._pending.poll()
                 if got is not None:
-                    kind, value = got
+                    reply, value = got
                     self._pending.delete()
                     self._pending = None
-                    if kind == "refused":
+                    if reply == "refused":
                         raise EpisodeRefused(value)
-                    if kind != "episode":
-                        raise RuntimeError(f"the episode request was answered with {kind}")
+                    if reply != "episode":
+                        raise RuntimeError(f"the episode request was answered with {reply}")
                     return "end", (end, value)
             now = time.monotonic()
             if now - last_alive > 0.05:
@@ -336,7 +355,7 @@ class RulesimEnv(gym.Env):
         while True:
             if self._request is not None:
                 req, self._request = self._request, None
-                self.attachment.answer(req, wire.give_up(self._snap, reason))
+                self._att.answer(req, wire.give_up(self._snap, reason))
             kind, value = self._wait()
             if kind == "end":
                 self.last_result = value[1]
@@ -364,8 +383,10 @@ class RulesimEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**63))
         if not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
             raise ValueError(f"seed must be an int in 0..2**64, not {seed!r}")
-        path = lambda p: None if p is None else os.path.abspath(os.fspath(p))  # noqa: E731
-        self._pending = self.control.start_episode(
+        def path(p: Any) -> Optional[str]:
+            return None if p is None else os.path.abspath(os.fspath(p))
+
+        self._pending = self._ctl.start_episode(
             scenario=path(opts["scenario"]),
             seed=int(seed),
             ego=opts["ego"],
@@ -385,6 +406,7 @@ class RulesimEnv(gym.Env):
 
     def _action(self, action: Any) -> wire.Action:
         snap = self._snap
+        assert snap is not None, "a snapshot is being answered"
         if self.action_type == "discrete":
             if isinstance(action, np.ndarray) and action.shape == ():
                 action = action.item()
@@ -412,7 +434,7 @@ class RulesimEnv(gym.Env):
         msg = self._action(action)
         prev = self._snap
         req, self._request = self._request, None
-        self.attachment.answer(req, msg)
+        self._att.answer(req, msg)
         kind, value = self._wait()
         if kind == "snapshot":
             reward, vec = self._reward(prev, value, None)
@@ -451,7 +473,9 @@ class RulesimEnv(gym.Env):
         v0, v1 = prev.ego.v, cur.ego.v
         a, st = cur.ego.accel, cur.ego.steer
         lat = abs(v1 * math.tan(st) / WHEELBASE) * v1 * v1
-        phi = lambda v: -p["w_potential"] * abs(v - p["desired_speed"]) * dt  # noqa: E731
+        def phi(v: float) -> float:
+            return float(-p["w_potential"] * abs(v - p["desired_speed"]) * dt)
+
         base = (
             -p["w_accel"] * a * a * dt
             - p["w_lat"] * lat * dt
@@ -494,13 +518,14 @@ class RulesimEnv(gym.Env):
     def close(self) -> None:
         """Gives up a running episode, detaches, and stops the server it started (removing
         its shared-memory files)."""
-        if getattr(self, "attachment", None) is not None:
+        att = getattr(self, "attachment", None)
+        if att is not None:
             if self.server is None or self.server.alive():
                 try:
                     self._give_up("the environment was closed")
                 except Exception:  # the server is going away anyway
                     pass
-            self.attachment.close()
+            att.close()
             self.attachment = None
         control = getattr(self, "control", None)
         sent = False

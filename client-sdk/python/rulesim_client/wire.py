@@ -5,6 +5,9 @@ and field offsets must agree too (the end-to-end test `python_layouts_match_rust
 """
 
 import ctypes
+from typing import Any
+
+from .bincode import Reader, Writer
 
 WIRE_SCHEMA_VERSION = 4
 MAX_AGENTS = 32
@@ -112,7 +115,7 @@ class Action(ctypes.Structure):
         return "rulesim::Action.v4"
 
 
-def others(snapshot: Snapshot) -> list:
+def others(snapshot: Snapshot) -> "list[AgentState]":
     """The valid entries of `snapshot.others` (the first `n_others`, ascending id)."""
     return [snapshot.others[k] for k in range(min(snapshot.n_others, MAX_AGENTS))]
 
@@ -160,29 +163,21 @@ def raw(snapshot: Snapshot, accel: float, steer: float) -> Action:
 SESSION_HEADER, SESSION_END, SESSION_SHUTDOWN = 0, 1, 2
 
 
-def read_varint(buf: bytes, pos: int = 0) -> tuple:
+def read_varint(buf: bytes, pos: int = 0) -> "tuple[int, int]":
     """Decodes one bincode-2 varint at `pos`; returns (value, next position)."""
-    b = buf[pos]
-    if b < 251:
-        return b, pos + 1
-    width = {251: 2, 252: 4, 253: 8, 254: 16}[b]
-    return int.from_bytes(buf[pos + 1 : pos + 1 + width], "little"), pos + 1 + width
+    r = Reader(buf)
+    r.pos = pos
+    return r.varint(), r.pos
 
 
 def write_varint(v: int) -> bytes:
     """Encodes an unsigned integer as a bincode-2 varint."""
-    if v < 251:
-        return bytes([v])
-    for tag, width in ((251, 2), (252, 4), (253, 8), (254, 16)):
-        if v < 1 << (8 * width):
-            return bytes([tag]) + v.to_bytes(width, "little")
-    raise ValueError("integer too large")
+    return Writer().varint(v).finish()
 
 
 def write_string(s: str) -> bytes:
     """Encodes a string: varint byte length, then UTF-8."""
-    b = s.encode("utf-8")
-    return write_varint(len(b)) + b
+    return Writer().string(s).finish()
 
 
 def session_kind(buf: bytes) -> int:
@@ -197,10 +192,8 @@ def header_episode_id(buf: bytes) -> int:
     return read_varint(buf, pos)[0]
 
 
-def parse_header(buf: bytes) -> dict:
+def parse_header(buf: bytes) -> "dict[str, Any]":
     """The fields of a SessionMsg::Header a client needs (WIRE.md, `EpisodeHeader`)."""
-    from .bincode import Reader
-
     r = Reader(buf)
     if r.varint() != SESSION_HEADER:
         raise ValueError("not an episode header")
@@ -233,11 +226,9 @@ def parse_header(buf: bytes) -> dict:
     return h
 
 
-def parse_end(buf: bytes) -> dict:
+def parse_end(buf: bytes) -> "dict[str, Any]":
     """A SessionMsg::End as a dict: episode_id, outcome (name), reason, steps, final_digest
     (16 hex digits), final_snapshot (a Snapshot, or None after an abort)."""
-    from .bincode import Reader
-
     r = Reader(buf)
     if r.varint() != SESSION_END:
         raise ValueError("not an episode end")
@@ -260,13 +251,13 @@ def session_ack(planner: str, error: str = "") -> bytes:
     return write_varint(WIRE_SCHEMA_VERSION) + write_string(planner) + write_string(error)
 
 
-def layout() -> dict:
+def layout() -> "dict[str, Any]":
     """Sizes, alignments, offsets and type names of the mirrors (for the layout test)."""
     out = {}
     for t in (AgentState, Snapshot, Action):
         out[t.type_name()] = {
             "size": ctypes.sizeof(t),
             "align": ctypes.alignment(t),
-            "offsets": {name: getattr(t, name).offset for name, _ in t._fields_},
+            "offsets": {f[0]: getattr(t, f[0]).offset for f in t._fields_},
         }
     return out

@@ -349,6 +349,19 @@ class EnvTest(unittest.TestCase):
             gc.collect()
             server.stop(shutdown_sent=True)
 
+    def test_the_installed_package_is_typed_and_passes_mypy_strict(self):
+        import rulesim_client
+
+        pkg = Path(rulesim_client.__file__).parent
+        self.assertTrue((pkg / "py.typed").is_file(), "py.typed is installed")
+        # as a user's checker sees it: the installed package, found through its py.typed
+        out = subprocess.run(
+            [sys.executable, "-m", "mypy", "--strict", "--ignore-missing-imports",
+             "-p", "rulesim_client"],
+            capture_output=True, text=True, timeout=600, cwd=tempfile.gettempdir(),
+        )
+        self.assertEqual(out.returncode, 0, out.stdout + out.stderr)
+
     @classmethod
     def tearDownClass(cls):
         left = shm_entries() - cls.shm_before
