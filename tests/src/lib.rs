@@ -324,35 +324,8 @@ impl Ipc {
     }
 
     fn remove_own_files(&self) {
-        for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-            let _ = remove_prefixed(Path::new(dir), &self.prefix);
-        }
+        rulesim_client::remove_prefix_files(&self.prefix);
     }
-}
-
-/// Removes the entries under `dir` whose name starts with `prefix`; returns true if it
-/// removed any. A folder emptied that way (iceoryx2 names node folders by node id) goes too.
-fn remove_prefixed(dir: &Path, prefix: &str) -> bool {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return false;
-    };
-    let mut removed = false;
-    for e in entries.flatten() {
-        let p = e.path();
-        let own = e.file_name().to_string_lossy().starts_with(prefix);
-        if p.is_dir() && !p.is_symlink() {
-            if own {
-                removed |= std::fs::remove_dir_all(&p).is_ok();
-            } else if remove_prefixed(&p, prefix) {
-                removed = true;
-                // only succeeds if nothing else is left in it
-                let _ = std::fs::remove_dir(&p);
-            }
-        } else if own {
-            removed |= std::fs::remove_file(&p).is_ok();
-        }
-    }
-    removed
 }
 
 impl Drop for Ipc {

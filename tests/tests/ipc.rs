@@ -1034,3 +1034,61 @@ fn requests_beyond_the_servers_limits_are_refused_and_it_carries_on() {
     assert_eq!(st["instance"], inst, "{st}");
     shutdown(&ipc, inst, &mut server);
 }
+
+/// `rulesim run` over IPC (no prefix set) gives its server and planner a private iceoryx2
+/// prefix and removes that prefix's files when both are gone: nothing of the run stays in
+/// `/dev/shm` or `/tmp/iceoryx2`.
+#[test]
+fn a_run_over_ipc_leaves_no_shared_memory_files() {
+    let mut cmd = std::process::Command::new(rulesim_e2e::rulesim_bin());
+    cmd.args(["run", "--scenario", ZIPPER, "--planner", "idm", "--json"])
+        .current_dir(rulesim_e2e::root())
+        .env_remove("RULESIM_IOX_PREFIX")
+        .env("RULESIM_LOG", "rulesim_eval=debug")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let child = cmd.spawn().expect("rulesim starts");
+    // the pair's private prefix: "rsp" + the run's pid in hex + "x0_"
+    let prefix = format!("rsp{:x}x", child.id());
+    let out = child.wait_with_output().expect("rulesim ends");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["outcome"], "timeout", "{r}");
+    // the log says which prefix went and that it had files (iceoryx2's management file)
+    let log = String::from_utf8_lossy(&out.stderr);
+    let mut plain = String::new();
+    let mut esc = false;
+    for c in log.chars() {
+        match (esc, c) {
+            (false, '\u{1b}') => esc = true,
+            (true, 'm') => esc = false,
+            (false, c) => plain.push(c),
+            _ => {}
+        }
+    }
+    let removed = plain
+        .lines()
+        .find(|l| l.contains("private prefix removed"))
+        .unwrap_or_else(|| panic!("no removal logged: {plain}"));
+    assert!(removed.contains(&format!("prefix={prefix}0_")), "{removed}");
+    let files: u32 = removed
+        .rsplit("files=")
+        .next()
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("{removed}"));
+    assert!(files >= 1, "{removed}");
+    let mut left = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                left.push(format!("{dir}/{name}"));
+            }
+        }
+    }
+    assert!(left.is_empty(), "left behind: {left:?}");
+}

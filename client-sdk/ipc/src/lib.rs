@@ -5,18 +5,22 @@
 //! the node and service names of an instance ([`names`]), node creation and liveness, targeted
 //! dead-node cleanup ([`node`]), the services with the limits both sides declare and the ports
 //! with their loan sizes ([`services`]), sending and replying with slices, and the mapping of
-//! iceoryx2 failures to readable errors ([`IpcError`]). What the messages mean (the session
+//! iceoryx2 failures to readable errors ([`IpcError`]), and private prefixes whose files are
+//! removed once their processes are gone ([`files`]). What the messages mean (the session
 //! loop, the lock-step protocol, timeouts) is the server's and the client's business; the
 //! message types are `rulesim_schemas::wire`. `schemas/WIRE.md` documents all of it.
 //!
-//! May depend on: `rulesim-schemas` only (external: iceoryx2, thiserror). Reads no clock.
+//! May depend on: `rulesim-schemas` only (external: iceoryx2, thiserror). Reads no clock; the
+//! only file access is [`files`]' removal of a prefix's files.
 
 pub mod error;
+pub mod files;
 pub mod names;
 pub mod node;
 pub mod services;
 
 pub use error::IpcError;
+pub use files::{private_prefix, remove_prefix_files};
 pub use node::{
     Role, cleanup_dead_nodes, cleanup_instance, cleanup_role, config, create_node, node_alive,
     node_state, other_live_node,

@@ -48,7 +48,7 @@ use rulesim_schemas::wire::{
     WaitMode,
 };
 
-pub use rulesim_ipc::PREFIX_ENV;
+pub use rulesim_ipc::{PREFIX_ENV, private_prefix, remove_prefix_files};
 
 /// What can go wrong on the planner side.
 #[derive(Debug, thiserror::Error)]

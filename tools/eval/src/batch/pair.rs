@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use rulesim_client::{ClientError, ControlClient};
+use rulesim_client::{ClientError, ControlClient, PREFIX_ENV};
 use rulesim_schemas::EpisodeResult;
 use rulesim_schemas::wire::{ControlReply, ControlRequest, EpisodeRequest};
 
@@ -87,7 +87,21 @@ pub struct ChildGuard {
 impl ChildGuard {
     /// Starts `exe` with arguments (stdin and stdout closed, stderr inherited).
     pub fn spawn(what: &'static str, exe: &Path, args: &[&str]) -> Result<Self, PairError> {
-        let child = Command::new(exe)
+        Self::spawn_with_prefix(what, exe, args, None)
+    }
+
+    /// [`ChildGuard::spawn`] with the iceoryx2 prefix `prefix` (else the inherited one).
+    pub fn spawn_with_prefix(
+        what: &'static str,
+        exe: &Path,
+        args: &[&str],
+        prefix: Option<&str>,
+    ) -> Result<Self, PairError> {
+        let mut cmd = Command::new(exe);
+        if let Some(p) = prefix {
+            cmd.env(PREFIX_ENV, p);
+        }
+        let child = cmd
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -144,7 +158,8 @@ impl Drop for ChildGuard {
 }
 
 /// A server and a planner process on a fresh instance, shut down on [`Pair::close`] (and
-/// killed if dropped).
+/// killed if dropped). Unless `$RULESIM_IOX_PREFIX` names a prefix, the pair gets a private
+/// one whose files are removed once both processes are gone (nothing stays in `/dev/shm`).
 pub struct Pair {
     /// The instance.
     pub instance: String,
@@ -152,6 +167,20 @@ pub struct Pair {
     pub client: ControlClient,
     server: ChildGuard,
     planner: ChildGuard,
+    // declared last: dropped after the processes and the client
+    files: PrivateFiles,
+}
+
+/// The private prefix of a pair, its files removed when dropped.
+struct PrivateFiles(Option<String>);
+
+impl Drop for PrivateFiles {
+    fn drop(&mut self) {
+        if let Some(p) = self.0.take() {
+            let n = rulesim_client::remove_prefix_files(&p);
+            tracing::debug!(prefix = %p, files = n, "private prefix removed");
+        }
+    }
 }
 
 /// A fresh instance name for processes of this one: `PREFIX-PID-NANOS`.
@@ -169,20 +198,28 @@ impl Pair {
     /// server stops when this process is gone.
     pub fn spawn(exe: &Path, server_args: &[&str], planner: &[String]) -> Result<Self, PairError> {
         let instance = fresh_instance("run");
+        let inherited = std::env::var(PREFIX_ENV).ok().filter(|p| !p.is_empty());
+        let files = PrivateFiles(
+            inherited
+                .is_none()
+                .then(|| rulesim_client::private_prefix("p")),
+        );
+        let prefix = inherited.as_deref().or(files.0.as_deref());
         let me = std::process::id().to_string();
         let mut sargs = vec!["serve", "--instance", &instance, "--parent-pid", &me];
         sargs.extend_from_slice(server_args);
-        let server = ChildGuard::spawn("server", exe, &sargs)?;
-        let client = ControlClient::connect(&instance, None, Duration::from_secs(10))
+        let server = ChildGuard::spawn_with_prefix("server", exe, &sargs, prefix)?;
+        let client = ControlClient::connect(&instance, prefix, Duration::from_secs(10))
             .map_err(PairError::NoServer)?;
         let mut args: Vec<&str> = vec!["plan", "--instance", &instance];
         args.extend(planner.iter().map(String::as_str));
-        let planner = ChildGuard::spawn("planner", exe, &args)?;
+        let planner = ChildGuard::spawn_with_prefix("planner", exe, &args, prefix)?;
         Ok(Self {
             instance,
             client,
             server,
             planner,
+            files,
         })
     }
 
@@ -193,6 +230,7 @@ impl Pair {
             client,
             server,
             planner,
+            files,
         } = self;
         let reply = client.request(&ControlRequest::Shutdown, Duration::from_secs(10));
         if !matches!(
@@ -206,6 +244,7 @@ impl Pair {
         drop(client);
         let s = server.finish(Duration::from_secs(5));
         let p = planner.finish(Duration::from_secs(5));
+        drop(files);
         s.and(p)
     }
 }
