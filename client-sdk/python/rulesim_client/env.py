@@ -400,7 +400,8 @@ class RulesimEnv(gym.Env):
         if kind != "snapshot":  # an episode without a single decision
             end, result = value
             self.last_result = result
-            raise EpisodeAborted(f"the episode ended before its first step: {result['reason']}")
+            why = result["reason"] or result["outcome"]
+            raise EpisodeAborted(f"the episode ended before its first step: {why}")
         self._dt = self._header["step_ms"] / 1000.0
         return observe(value, self.n_others), self._info(value, value, [])
 

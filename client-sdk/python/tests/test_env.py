@@ -301,6 +301,31 @@ class EnvTest(unittest.TestCase):
         finally:
             env.close()
 
+    def test_attaches_to_a_running_server_and_leaves_it_running(self):
+        server = ServerProcess(BIN)
+        try:
+            env = RulesimEnv(ZIPPER, instance=server.instance, prefix=server.prefix)
+            try:
+                play(env, 0, lambda o, i: wire.GAP_KEEPING)
+                self.assertEqual(env.last_result["planner"], "gym")
+            finally:
+                env.close()
+            self.assertTrue(server.alive(), "close() leaves a server it did not start")
+            # and the next client finds the instance free again
+            env = RulesimEnv(ZIPPER, instance=server.instance, prefix=server.prefix)
+            try:
+                env.reset(seed=1)
+                self.assertEqual(env.step(wire.GAP_KEEPING)[4]["tick"], 1)
+            finally:
+                env.close()
+            control = ControlClient(server.instance, iox_config(server.prefix))
+            self.assertEqual(control.status()["episodes_served"], 2)
+            control.shutdown()
+            control.delete()
+        finally:
+            gc.collect()
+            server.stop(shutdown_sent=True)
+
     def test_the_random_policy_example_prints_each_episode(self):
         out = subprocess.run(
             [sys.executable, str(EXAMPLES / "random_policy.py"), "--episodes", "2"],
