@@ -100,6 +100,12 @@ pub const EVENT_MAX_NOTIFIERS: usize = 16;
 /// See [`EVENT_MAX_NOTIFIERS`].
 pub const EVENT_MAX_LISTENERS: usize = 16;
 
+/// With event waiting, how long a side polls (yielding the CPU between polls) after it sent
+/// before it sleeps on its listener: an answer that comes within this window skips the
+/// scheduler round trip of a wake-up (9-80 µs on the VM), a slow planner still gets the CPU
+/// after it. A reading of the time, never part of the simulation.
+pub const EVENT_SPIN: std::time::Duration = std::time::Duration::from_micros(200);
+
 /// Initial largest control message (bytes) of both control ports; larger ones grow the port's
 /// memory by powers of two.
 pub const CONTROL_SLICE_LEN: usize = 4096;

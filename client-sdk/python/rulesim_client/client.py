@@ -13,6 +13,9 @@ from . import wire
 iox2: Any = _iceoryx2
 
 PREFIX_ENV = "RULESIM_IOX_PREFIX"
+#: with event waiting, how long to poll after an action before sleeping (rulesim-ipc's
+#: `EVENT_SPIN`, schemas/WIRE.md "Waiting and its cost")
+EVENT_SPIN_S = 200e-6
 
 
 class ServerVanished(RuntimeError):
@@ -116,11 +119,13 @@ class Attachment:
         self.snapshot_listener = snapshot_ev.listener_builder().create()
         #: how the server of the current episode waits (from its header): "spin" or "event"
         self.wait_mode = "spin"
+        self.last_sent = 0.0
 
     def idle(self, timeout: float = 0.001) -> None:
-        """Waits a little for the next message: sleeps on `snapshot-ready` (up to `timeout`
-        seconds) when the episode waits with events, else yields the CPU once."""
-        if self.wait_mode == "event":
+        """Waits a little for the next message: with event waiting, yields the CPU for the
+        first `EVENT_SPIN_S` after the last action and then sleeps on `snapshot-ready` (up to
+        `timeout` seconds); with spin waiting, yields once."""
+        if self.wait_mode == "event" and time.monotonic() - self.last_sent >= EVENT_SPIN_S:
             self.snapshot_listener.timed_wait(iox2.Duration.from_secs_f64(timeout))
         else:
             os.sched_yield()
@@ -130,6 +135,7 @@ class Attachment:
         req.send_copy(action)
         req.delete()
         self.action_notifier.notify()
+        self.last_sent = time.monotonic()
 
     def close(self) -> None:
         """Detaches: drops the ports (the server sees the planner leave)."""

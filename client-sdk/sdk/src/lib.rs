@@ -300,6 +300,7 @@ impl Attachment {
         let mut mode: Option<WaitMode> = None; // Some while an episode runs
         let mut begun = 0u64; // headers accepted (an end message may be lost after a timeout)
         let mut last_check = Instant::now();
+        let mut last_sent = Instant::now();
         let mut gone_since: Option<Instant> = None;
         let check_every = Duration::from_millis(50);
         loop {
@@ -371,6 +372,7 @@ impl Attachment {
                 if mode == Some(WaitMode::Event) {
                     let _ = self.action_notifier.notify();
                 }
+                last_sent = Instant::now();
                 sum.steps += 1;
                 continue;
             }
@@ -397,6 +399,10 @@ impl Attachment {
             }
             match mode {
                 Some(WaitMode::Spin) => std::thread::yield_now(),
+                // the next snapshot often comes within the spin window: poll until then
+                Some(WaitMode::Event) if last_sent.elapsed() < services::EVENT_SPIN => {
+                    std::thread::yield_now();
+                }
                 Some(WaitMode::Event) => {
                     let _ = self
                         .snapshot_listener

@@ -199,7 +199,7 @@ impl<'a> RemotePlanner<'a> {
                     Busy::Cancel => return Err(PlanError(CANCELLED.into())),
                 }
             }
-            if event {
+            if event && waited >= rulesim_ipc::services::EVENT_SPIN {
                 let _ = srv
                     .ports
                     .action_listener
