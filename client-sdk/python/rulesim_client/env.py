@@ -411,7 +411,11 @@ class RulesimEnv(gym.Env):
         if self.action_type == "discrete":
             if isinstance(action, np.ndarray) and action.shape == ():
                 action = action.item()
-            if not isinstance(action, (int, np.integer)) or isinstance(action, bool) or not self.action_space.contains(action):
+            if (
+                not isinstance(action, (int, np.integer))
+                or isinstance(action, bool)
+                or not 0 <= int(action) < len(wire.MACRO_NAMES)
+            ):
                 raise ValueError(
                     f"action {action!r} is not in the action space Discrete(7): an int 0..6 "
                     f"({', '.join(f'{i} {n}' for i, n in enumerate(wire.MACRO_NAMES))})"
@@ -464,8 +468,7 @@ class RulesimEnv(gym.Env):
         return self._give_up(str(reason))
 
     def _counts(self, snap: wire.Snapshot) -> List[int]:
-        n = min(snap.n_rules, len(self._rules))
-        return [int(snap.violations[i]) for i in range(n)]
+        return list(snap.violations[: min(snap.n_rules, len(self._rules))])
 
     def _reward(
         self, prev: wire.Snapshot, cur: wire.Snapshot, outcome: Optional[str]
