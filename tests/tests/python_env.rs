@@ -40,7 +40,9 @@ fn the_python_environment_suite_passes() {
         .find_map(|l| l.strip_prefix("Ran ").and_then(|r| r.split(' ').next()))
         .and_then(|n| n.parse::<u32>().ok())
         .unwrap_or_else(|| panic!("no 'Ran N tests' line: {log}"));
-    assert!(ran >= 16, "only {ran} tests ran: {log}");
+    assert!(ran >= 17, "only {ran} tests ran: {log}");
     assert!(!log.contains("skipped"), "{log}");
     assert!(log.trim_end().ends_with("OK"), "{log}");
+    // nothing of iceoryx2 outlived its files (iceoryx2 prints this when it does)
+    assert!(!log.contains("static storage was already removed"), "{log}");
 }

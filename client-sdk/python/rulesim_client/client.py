@@ -138,12 +138,16 @@ class Attachment:
         self.last_sent = time.monotonic()
 
     def close(self) -> None:
-        """Detaches: drops the ports (the server sees the planner leave)."""
+        """Detaches: drops the ports (the server sees the planner leave), then the service
+        and the node, so that nothing of iceoryx2 outlives this call through a reference
+        someone still holds to this object."""
         for port in ("session", "step", "action_notifier", "snapshot_listener"):
             p = getattr(self, port, None)
             if p is not None:
                 p.delete()
                 setattr(self, port, None)
+        self.session_service = None
+        self.node = None
 
     def _server_present(self) -> bool:
         return (

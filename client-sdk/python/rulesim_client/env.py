@@ -189,6 +189,7 @@ class RulesimEnv(gym.Env):
         step_timeout_ms: int = 600_000,
         server_args: Sequence[str] = (),
         timeout_s: float = 30.0,
+        data_dir: Optional[str] = None,
     ) -> None:
         super().__init__()
         if action_type not in ("discrete", "continuous"):
@@ -213,6 +214,7 @@ class RulesimEnv(gym.Env):
             "no_rules": no_rules,
             "ego": ego,
             "time_limit_s": time_limit_s,
+            "record": None,
         }
         self.action_type = action_type
         self.n_others = n_others
@@ -236,7 +238,10 @@ class RulesimEnv(gym.Env):
         self.attachment: Optional[Attachment] = None
         if instance is None:
             self.server = ServerProcess(
-                server_binary, wait=wait, extra_args=server_args
+                server_binary,
+                wait=wait,
+                extra_args=server_args,
+                data_dir=None if data_dir is None else os.path.abspath(data_dir),
             )
             instance, prefix = self.server.instance, self.server.prefix
         self.instance = instance
@@ -367,7 +372,9 @@ class RulesimEnv(gym.Env):
         self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
     ) -> Tuple[np.ndarray, Dict[str, Any]]:
         """Starts an episode: `options` may set `scenario`, `ego`, `rules`, `no_rules`,
-        `time_limit_s` (else the constructor's). The episode seed is `seed`, else drawn from
+        `time_limit_s` (else the constructor's) and `record` (a recording of the episode, for
+        `rulesim replay` and the viewer: a path relative to `data_dir`, which an environment's
+        own server may write in; without `data_dir` a temporary folder removed by `close()`). The episode seed is `seed`, else drawn from
         the environment's generator. An episode still running is given up first."""
         super().reset(seed=seed)
         if self._request is not None or self._pending is not None:
@@ -395,6 +402,7 @@ class RulesimEnv(gym.Env):
             attach_timeout_ms=int(self.timeout_s * 1000),
             rules=path(opts["rules"]),
             no_rules=bool(opts["no_rules"]),
+            record=self._record_path(opts["record"]),
         )
         kind, value = self._wait()
         if kind != "snapshot":  # an episode without a single decision
@@ -404,6 +412,19 @@ class RulesimEnv(gym.Env):
             raise EpisodeAborted(f"the episode ended before its first step: {why}")
         self._dt = self._header["step_ms"] / 1000.0
         return observe(value, self.n_others), self._info(value, value, [])
+
+    def _record_path(self, record: Any) -> Optional[str]:
+        """A recording path for the server: relative ones inside its data folder."""
+        if record is None:
+            return None
+        p = str(os.fspath(record))
+        if os.path.isabs(p):
+            return p
+        if self.server is None:
+            raise ValueError(
+                f"record={p!r}: give an absolute path inside the attached server's --data-dir"
+            )
+        return os.path.join(self.server.data_dir, p)
 
     def _action(self, action: Any) -> wire.Action:
         snap = self._snap

@@ -326,6 +326,22 @@ class EnvTest(unittest.TestCase):
             gc.collect()
             server.stop(shutdown_sent=True)
 
+    def test_a_recorded_episode_replays_with_its_digests(self):
+        out = Path(tempfile.mkdtemp())
+        env = self.make(data_dir=str(out))
+        env.reset(seed=6, options={"record": "ep.rsrec"})
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(wire.GAP_KEEPING)
+            done = term or trunc
+        rec = out / "ep.rsrec"
+        self.assertEqual(env.last_result["recording"], str(rec))
+        rep = subprocess.run([BIN, "replay", str(rec), "--json"], capture_output=True, text=True, cwd=ROOT)
+        self.assertEqual(rep.returncode, 0, rep.stderr)
+        self.assertEqual(json.loads(rep.stdout)["final_digest"], info["state_digest"])
+        with self.assertRaisesRegex(EpisodeRefused, "outside"):
+            env.reset(options={"record": "/elsewhere/ep.rsrec"})
+
     def test_the_random_policy_example_prints_each_episode(self):
         out = subprocess.run(
             [sys.executable, str(EXAMPLES / "random_policy.py"), "--episodes", "2"],
