@@ -1,8 +1,10 @@
 """Tests of `rulesim_client.env.RulesimEnv` against a real `rulesim serve` ($RULESIM_BIN).
 
 Run by the end-to-end test `tests/tests/python_env.rs` (which builds the binary and installs
-this package with its `[gym]` extra into a venv), or by hand:
+this package with its `[gym,dev]` extras into a venv), or by hand after
+`pip install "./client-sdk/python[gym,dev]"`:
 `RULESIM_BIN=target/debug/rulesim python -m unittest discover -s client-sdk/python/tests`.
+Checked by hand with Python 3.9 (gymnasium 1.1.1, numpy 2.0.2), 3.11 and 3.13.
 """
 
 import functools
