@@ -159,13 +159,14 @@ impl Runner {
     }
 
     /// Spawns the server and planner; the server may write recordings in `data_dir` (where
-    /// this run's `--record` points).
+    /// this run's `--record` points). They wait with events (polling briefly first), so a
+    /// searching planner has the cores to itself while the server waits.
     fn start_pair(&mut self, data_dir: &Path) -> Result<()> {
         let exe = std::env::current_exe().context("cannot locate the rulesim binary")?;
         let dir = data_dir.display().to_string();
         self.pair = Some(Pair::spawn(
             &exe,
-            &["--data-dir", &dir],
+            &["--wait", "event", "--data-dir", &dir],
             &self.planner.plan_args()?,
         )?);
         Ok(())
