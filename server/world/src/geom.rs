@@ -28,6 +28,8 @@ pub struct Polyline {
     /// Bounding boxes of the inner segments `1..n-1` in groups of [`CHUNK`], for the
     /// projection's broad phase (empty for short polylines).
     boxes: Vec<(Vec2, Vec2)>,
+    /// Bounding box (min, max) of all points.
+    bbox: (Vec2, Vec2),
 }
 
 /// Inner segments per bounding box of [`Polyline::project`]'s broad phase; polylines with at
@@ -90,11 +92,18 @@ impl Polyline {
         } else {
             Vec::new()
         };
+        let mut lo = pts[0];
+        let mut hi = pts[0];
+        for q in &pts {
+            lo = lo.inf(q);
+            hi = hi.sup(q);
+        }
         Ok(Self {
             pts,
             cum,
             dirs,
             boxes,
+            bbox: (lo, hi),
         })
     }
 
@@ -214,9 +223,39 @@ impl Polyline {
         idx.saturating_sub(1).min(n - 1)
     }
 
+    /// [`Polyline::segment_at`] with a guess (e.g. the segment of a projection nearby): the
+    /// same index, found without the binary search when `s` lies on segment `hint`.
+    #[inline]
+    pub fn segment_at_hint(&self, s: f64, hint: usize) -> usize {
+        let n = self.dirs.len();
+        // cum is strictly increasing: cum[h] <= s < cum[h + 1] is exactly the binary search's
+        // answer h (the last segment also takes every s beyond the end)
+        if hint < n && self.cum[hint] <= s && (hint + 1 == n || s < self.cum[hint + 1]) {
+            return hint;
+        }
+        self.segment_at(s)
+    }
+
     /// The point at arc length `s` (extended beyond the ends) and the unit tangent there.
     pub fn point_at(&self, s: f64) -> (Vec2, Vec2) {
         self.point_dir_on_segment(self.segment_at(s), s)
+    }
+
+    /// [`Polyline::to_cartesian`] with a segment guess ([`Polyline::segment_at_hint`]): the
+    /// same point.
+    #[inline]
+    pub fn to_cartesian_hint(&self, s: f64, d: f64, hint: usize) -> Vec2 {
+        let (p, dir) = self.point_dir_on_segment(self.segment_at_hint(s, hint), s);
+        p + Vec2::new(-dir.y, dir.x) * d
+    }
+
+    /// The squared distance from `p` to the bounding box of the points (0 inside).
+    #[inline]
+    pub fn bbox_dist2(&self, p: Vec2) -> f64 {
+        let (lo, hi) = self.bbox;
+        let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
+        let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
+        dx * dx + dy * dy
     }
 
     /// Converts Frenet coordinates back to a point.
@@ -542,6 +581,23 @@ mod tests {
             let (seg, s) = project_by_scan(&l, p);
             prop_assert_eq!(f.seg, seg);
             prop_assert_eq!(f.s.to_bits(), s.to_bits());
+        }
+
+        /// A segment guess never changes the answer: any hint, any arc length (segment
+        /// boundaries, beyond the ends, NaN), the same segment and point as without it.
+        #[test]
+        fn segment_hints_change_nothing(
+            s in prop_oneof![-5.0f64..35.0, Just(0.0), Just(10.0), Just(f64::NAN), Just(1e9)],
+            hint in 0usize..6, boundary in 0usize..4, on_boundary in any::<bool>(),
+        ) {
+            let l = bent();
+            let s = if on_boundary { l.cumulative()[boundary] } else { s };
+            prop_assert_eq!(l.segment_at_hint(s, hint), l.segment_at(s));
+            let (a, b) = (l.to_cartesian_hint(s, 0.7, hint), l.to_cartesian(s, 0.7));
+            prop_assert_eq!((a.x.to_bits(), a.y.to_bits()), (b.x.to_bits(), b.y.to_bits()));
+            // and the projection's own segment as the guess
+            let f = l.project(Vec2::new(s.clamp(-1e3, 1e3), 1.3));
+            prop_assert_eq!(l.segment_at_hint(f.s, f.seg), l.segment_at(f.s));
         }
 
         #[test]

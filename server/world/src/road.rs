@@ -45,12 +45,17 @@ pub struct Lane {
     pub exit: bool,
     /// The corridor this lane belongs to primarily.
     pub corridor: CorridorIdx,
+    /// Half the largest of `widths` (the broad phase of [`Road::lane_at`]).
+    max_half_width: f64,
+    /// The corridor made of this lane alone, if any: its reference line is this centerline
+    /// (same points, so the same projection to the bit) and its widths are this lane's.
+    solo: Option<CorridorIdx>,
 }
 
 impl Lane {
     /// Width at arc length `s` along the lane's centerline (clamped to the ends).
     pub fn width_at(&self, s: f64) -> f64 {
-        interp_width(&self.centerline, &self.widths, s)
+        interp_width(&self.centerline, &self.widths, s, 0)
     }
 }
 
@@ -106,7 +111,14 @@ impl Corridor {
 
     /// Lane width at arc length `s` (clamped to the ends).
     pub fn width_at(&self, s: f64) -> f64 {
-        interp_width(&self.line, &self.widths, s)
+        interp_width(&self.line, &self.widths, s, 0)
+    }
+
+    /// [`Corridor::width_at`] of a projection onto this corridor (its segment as the guess):
+    /// the same width.
+    #[inline]
+    pub fn width_at_frame(&self, f: Frenet) -> f64 {
+        interp_width(&self.line, &self.widths, f.s, f.seg)
     }
 
     /// Projects a point onto the reference line.
@@ -127,7 +139,10 @@ impl Corridor {
     }
 }
 
-fn interp_width(line: &Polyline, widths: &[f64], s: f64) -> f64 {
+/// The width at arc length `s`, interpolated between the points' widths; `hint` is a guess of
+/// the segment (see [`Polyline::segment_at_hint`]), which does not change the result.
+#[inline]
+fn interp_width(line: &Polyline, widths: &[f64], s: f64, hint: usize) -> f64 {
     let cum = line.cumulative();
     if s <= 0.0 {
         return widths[0];
@@ -135,7 +150,7 @@ fn interp_width(line: &Polyline, widths: &[f64], s: f64) -> f64 {
     if s >= line.length() {
         return widths[widths.len() - 1];
     }
-    let i = line.segment_at(s);
+    let i = line.segment_at_hint(s, hint);
     let t = (s - cum[i]) / (cum[i + 1] - cum[i]);
     widths[i] + (widths[i + 1] - widths[i]) * t
 }
@@ -180,6 +195,10 @@ const UNSET_CORRIDOR: CorridorIdx = CorridorIdx::from_raw(u16::MAX);
 
 /// How far outside the drivable area a centerline point may lie (its edge, rounded).
 const EDGE_TOLERANCE_M: f64 = 1e-3;
+
+/// The slack of [`Road::lane_at`]'s broad phase (m): far more than the rounding of a foot
+/// point or an interpolated width, far less than anything a lane test could hinge on.
+const LANE_AT_SLACK_M: f64 = 1e-6;
 
 /// How far a successor's first point may be from its predecessor's last point.
 const JOIN_TOLERANCE_M: f64 = 0.05;
@@ -285,6 +304,8 @@ impl Road {
             lanes.push(Lane {
                 id: l.id.clone(),
                 centerline: line,
+                max_half_width: l.widths.iter().fold(0.0f64, |m, &w| m.max(w)) / 2.0,
+                solo: None,
                 widths: l.widths.clone(),
                 left,
                 right,
@@ -378,6 +399,9 @@ impl Road {
                     lane.corridor = ci;
                 }
             }
+            if let [only] = chain[..] {
+                lanes[usize::from(only)].solo = Some(ci);
+            }
             let usable_end = (!exit).then(|| usable_end(&line, &widths, MIN_USABLE_WIDTH));
             corridors.push(Corridor {
                 lanes: chain,
@@ -440,13 +464,33 @@ impl Road {
     /// The lane a point lies in (inside its width, between its ends), preferring the lane
     /// whose centre is nearest relative to its half width; `None` when on no lane.
     pub fn lane_at(&self, p: Vec2) -> Option<(LaneIdx, Frenet)> {
+        self.lane_at_framed(p, None)
+    }
+
+    /// The projection of `p` onto lane `l`: read from `frames` (the projections of `p` onto
+    /// every corridor) when the lane is a corridor of its own, else computed; the same bits.
+    fn lane_frame(&self, l: &Lane, p: Vec2, frames: Option<&[Frenet]>) -> Frenet {
+        match (l.solo, frames) {
+            (Some(c), Some(f)) => f[usize::from(c)],
+            _ => l.centerline.project(p),
+        }
+    }
+
+    fn lane_at_framed(&self, p: Vec2, frames: Option<&[Frenet]>) -> Option<(LaneIdx, Frenet)> {
         let mut best: Option<(LaneIdx, Frenet, f64)> = None;
         for (i, l) in self.lanes.iter().enumerate() {
-            let f = l.centerline.project(p);
+            // broad phase: a point that projects between the lane's ends has its foot on the
+            // centerline, inside the points' bounding box (to rounding); farther from that box
+            // than the lane's widest half width, it lies in no part of the lane
+            let reach = l.max_half_width + LANE_AT_SLACK_M;
+            if l.centerline.bbox_dist2(p) > reach * reach {
+                continue;
+            }
+            let f = self.lane_frame(l, p, frames);
             if f.s < 0.0 || f.s > l.centerline.length() {
                 continue;
             }
-            let half = l.width_at(f.s) / 2.0;
+            let half = interp_width(&l.centerline, &l.widths, f.s, f.seg) / 2.0;
             let margin = f.d.abs() - half;
             if margin <= 0.0 && best.is_none_or(|b| margin < b.2) {
                 best = Some((lane_idx(i), f, margin));
@@ -458,12 +502,23 @@ impl Road {
     /// The lane nearest to a point (the one it lies in, else the one whose edge is nearest,
     /// with arc length clamped to the lane).
     pub fn nearest_lane(&self, p: Vec2) -> LaneIdx {
-        if let Some((i, _)) = self.lane_at(p) {
+        self.nearest_lane_framed(p, None)
+    }
+
+    /// [`Road::nearest_lane`] given the projections of `p` onto every corridor (in corridor
+    /// order), which it reuses for the lanes that are corridors of their own: the same lane.
+    pub fn nearest_lane_with(&self, p: Vec2, corridor_frames: &[Frenet]) -> LaneIdx {
+        debug_assert_eq!(corridor_frames.len(), self.corridors.len());
+        self.nearest_lane_framed(p, Some(corridor_frames))
+    }
+
+    fn nearest_lane_framed(&self, p: Vec2, frames: Option<&[Frenet]>) -> LaneIdx {
+        if let Some((i, _)) = self.lane_at_framed(p, frames) {
             return i;
         }
         let mut best = (LaneIdx::default(), f64::INFINITY);
         for (i, l) in self.lanes.iter().enumerate() {
-            let f = l.centerline.project(p);
+            let f = self.lane_frame(l, p, frames);
             let s = f.s.clamp(0.0, l.centerline.length());
             let q = l.centerline.to_cartesian(s, 0.0);
             let dist = ((p - q).norm() - l.width_at(s) / 2.0).max(0.0);
@@ -554,6 +609,105 @@ pub(crate) mod tests {
         assert_eq!(r.nearest_lane(Vec2::new(100.0, -3.0)), down);
         assert!(r.drivable.contains_point(Vec2::new(20.0, -4.0)));
         assert!(!r.drivable.contains_point(Vec2::new(90.0, -2.0)));
+    }
+
+    /// [`Road::lane_at`] and [`Road::nearest_lane`] as plain scans of every lane, without the
+    /// broad phase or reused corridor projections (the definition the fast paths keep).
+    fn lane_at_by_scan(r: &Road, p: Vec2) -> Option<(LaneIdx, Frenet)> {
+        let mut best: Option<(LaneIdx, Frenet, f64)> = None;
+        for (i, l) in r.lanes.iter().enumerate() {
+            let f = l.centerline.project(p);
+            if f.s < 0.0 || f.s > l.centerline.length() {
+                continue;
+            }
+            let margin = f.d.abs() - l.width_at(f.s) / 2.0;
+            if margin <= 0.0 && best.is_none_or(|b| margin < b.2) {
+                best = Some((lane_idx(i), f, margin));
+            }
+        }
+        best.map(|(i, f, _)| (i, f))
+    }
+
+    proptest::proptest! {
+        /// The lane of a point is the plain scan's, with and without the corridor projections,
+        /// on the bundled map and on a bent many-point one, near and far from the lanes.
+        #[test]
+        fn lane_lookups_equal_the_plain_scan(
+            x in -10.0f64..140.0, y in -8.0f64..6.0, bent in proptest::bool::ANY,
+        ) {
+            let r = if bent { bent_road() } else { merge_road() };
+            let p = if bent {
+                // the bent map lies along an arc: sample around its lanes
+                let c = &r.corridors[0];
+                c.line.to_cartesian(x, y)
+            } else {
+                Vec2::new(x, y)
+            };
+            let frames: Vec<Frenet> = r.corridors.iter().map(|c| c.project(p)).collect();
+            let want = lane_at_by_scan(&r, p);
+            let got = r.lane_at(p);
+            proptest::prop_assert_eq!(got.map(|g| (g.0, g.1.s.to_bits(), g.1.d.to_bits(), g.1.seg)),
+                want.map(|g| (g.0, g.1.s.to_bits(), g.1.d.to_bits(), g.1.seg)));
+            let framed = r.lane_at_framed(p, Some(&frames));
+            proptest::prop_assert_eq!(framed.map(|g| (g.0, g.1.s.to_bits(), g.1.d.to_bits())),
+                want.map(|g| (g.0, g.1.s.to_bits(), g.1.d.to_bits())));
+            proptest::prop_assert_eq!(r.nearest_lane_with(p, &frames), r.nearest_lane(p));
+        }
+    }
+
+    /// The bundled map's shape with many-point curved lanes (a lane that is its own corridor
+    /// among them).
+    fn bent_road() -> Road {
+        let n = 40;
+        let arc = |y0: f64, x0: f64, x1: f64| -> Vec<[f64; 2]> {
+            (0..=n)
+                .map(|k| {
+                    let x = x0 + (x1 - x0) * k as f64 / n as f64;
+                    [x, y0 + 0.002 * x * x]
+                })
+                .collect()
+        };
+        let fmt = |pts: &[[f64; 2]]| {
+            pts.iter()
+                .map(|p| format!("[{}, {}]", p[0], p[1]))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let left = arc(0.0, 0.0, 70.0);
+        let right = arc(-2.975, 0.0, 70.0);
+        let down = arc(0.0, 70.0, 125.0);
+        let widths = |w: f64| vec![format!("{w}"); n + 1].join(", ");
+        let text = format!(
+            r#"format = "rulesim-map"
+version = 1
+name = "bent"
+speed_limit_mps = 13.89
+drivable_area = [[-1.0, 60.0], [-1.0, -8.0], [130.0, -8.0], [130.0, 60.0]]
+[[lanes]]
+id = "left"
+centerline = [{}]
+widths = [{}]
+right = "right"
+successors = ["down"]
+[[lanes]]
+id = "right"
+centerline = [{}]
+widths = [{}]
+left = "left"
+[[lanes]]
+id = "down"
+centerline = [{}]
+widths = [{}]
+exit = true
+"#,
+            fmt(&left),
+            widths(2.8),
+            fmt(&right),
+            widths(3.15),
+            fmt(&down),
+            widths(2.8)
+        );
+        with(&text).unwrap()
     }
 
     fn with(text: &str) -> Result<Road, MapError> {

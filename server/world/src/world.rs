@@ -373,16 +373,20 @@ impl World {
         self.centre_in.clear();
         self.lanes.clear();
         for v in &self.vehicles {
-            self.lanes.push(self.road.nearest_lane(v.state.pos()));
+            let first = self.frames.len();
             for cor in &self.road.corridors {
                 let f = cor.project(v.state.pos());
                 let within = f.s >= -v.length / 2.0 && f.s <= cor.length() + v.length / 2.0;
-                let width = cor.width_at(f.s);
+                let width = cor.width_at_frame(f);
                 let occupies = within && f.d.abs() < width / 2.0 + v.width / 2.0 - OCCUPY_OVERLAP;
                 self.frames.push(f);
                 self.occ.push(occupies);
                 self.centre_in.push(f.d.abs() <= width / 2.0);
             }
+            let lane = self
+                .road
+                .nearest_lane_with(v.state.pos(), &self.frames[first..]);
+            self.lanes.push(lane);
         }
         debug_assert_eq!(self.frames.len(), self.vehicles.len() * nc);
         self.sorted.clear();
@@ -448,7 +452,7 @@ impl World {
             .map(|&j| j.index())
             .find(|&j| {
                 let f = self.frame(j, c);
-                j != i && f.d.abs() <= cor.width_at(f.s) / 2.0
+                j != i && f.d.abs() <= cor.width_at_frame(f) / 2.0
             })
             .map(|j| {
                 let gap = self.frame(j, c).s
@@ -648,7 +652,7 @@ impl World {
             }
             let f = self.frame(i, tc);
             let cor = &self.road.corridors[usize::from(tc)];
-            if f.s < 0.0 || f.s > cor.length() || cor.width_at(f.s) < veh.width {
+            if f.s < 0.0 || f.s > cor.length() || cor.width_at_frame(f) < veh.width {
                 continue;
             }
             // rulesim's physical check (BARK has none): never start a change the new follower
@@ -732,9 +736,9 @@ impl World {
     pub fn pursuit(&self, i: usize, c: CorridorIdx) -> f64 {
         let v = &self.vehicles[i];
         let cor = &self.road.corridors[usize::from(c)];
-        let s = self.frame(i, c).s;
+        let f = self.frame(i, c);
         let ld = self.tracking.lookahead(v.state.v);
-        let target = cor.line.to_cartesian(s + ld, 0.0);
+        let target = cor.line.to_cartesian_hint(f.s + ld, 0.0, f.seg);
         let to = target - v.state.pos();
         let alpha = wrap_angle(to.y.atan2(to.x) - v.state.theta);
         let dist = to.norm().max(1e-6);
@@ -995,6 +999,10 @@ fn integrate(s: &mut VehicleState, ctl: Control, h: f64, n: u32) {
 /// Wraps an angle to (-π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::PI;
+    if a > -PI && a <= PI {
+        // `a % 2π` is `a` itself for |a| < 2π (fmod is exact): nothing to wrap
+        return a;
+    }
     let mut a = a % (2.0 * PI);
     if a > PI {
         a -= 2.0 * PI;
@@ -1133,6 +1141,30 @@ mod tests {
         let after: Vec<AgentId> = w.vehicles.iter().map(|v| v.id).collect();
         assert_eq!(after, vec![ids[0], ids[2]]);
         assert_eq!(w.exited(), 1);
+    }
+
+    /// The wrap as written before its fast path (fmod first).
+    fn wrap_by_fmod(a: f64) -> f64 {
+        use std::f64::consts::PI;
+        let mut a = a % (2.0 * PI);
+        if a > PI {
+            a -= 2.0 * PI;
+        } else if a <= -PI {
+            a += 2.0 * PI;
+        }
+        a
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn wrap_angle_fast_path_changes_no_bit(
+            a in proptest::prop_oneof![-20.0f64..20.0, -4.0f64..4.0,
+                proptest::strategy::Just(std::f64::consts::PI),
+                proptest::strategy::Just(-std::f64::consts::PI),
+                proptest::strategy::Just(f64::NAN)],
+        ) {
+            proptest::prop_assert_eq!(wrap_angle(a).to_bits(), wrap_by_fmod(a).to_bits());
+        }
     }
 
     #[test]
