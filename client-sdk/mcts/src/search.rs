@@ -255,6 +255,10 @@ impl<M: Model> Search<M> {
         assert!(p.bounds.len() >= k && p.thresholds.len() >= k);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         self.nodes.clear();
+        // a search adds at most one node per iteration: the arena's index grows once
+        self.nodes.reserve(p.iterations as usize + 1);
+        self.states
+            .reserve((p.iterations as usize + 1).saturating_sub(self.states.len()));
         self.counts = SearchCounts::default();
         if self.states.is_empty() {
             self.states.push(model.blank(root));

@@ -264,6 +264,22 @@ impl World {
         self.tracking = other.tracking;
         self.tick = other.tick;
         self.ego = other.ego;
+        // room for every vehicle this state and its successors can hold (the active ones and
+        // those still to enter; exits only shrink it): a buffer reused for the states of a
+        // search grows once, not whenever a state with more vehicles lands in it
+        let most = other.vehicles.len() + other.pending.len();
+        let nc = other.road.corridors.len();
+        reserve_total(&mut self.vehicles, most);
+        reserve_total(&mut self.pending, other.pending.len());
+        reserve_total(&mut self.frames, most * nc);
+        reserve_total(&mut self.occ, most * nc);
+        reserve_total(&mut self.centre_in, most * nc);
+        reserve_total(&mut self.lanes, most);
+        reserve_total(&mut self.sorted, most * nc);
+        reserve_total(&mut self.sorted_starts, nc + 1);
+        reserve_total(&mut self.controls, most);
+        reserve_total(&mut self.targets, most);
+        reserve_total(&mut self.gone, nc);
         self.vehicles.clone_from(&other.vehicles);
         self.pending.clone_from(&other.pending);
         self.frames.clone_from(&other.frames);
@@ -977,6 +993,13 @@ impl World {
         }
         d.u64(self.pending.len() as u64);
         d.finish()
+    }
+}
+
+/// Makes room in `v` for `n` elements in all (no allocation when it has it already).
+fn reserve_total<T>(v: &mut Vec<T>, n: usize) {
+    if v.capacity() < n {
+        v.reserve(n - v.len());
     }
 }
 

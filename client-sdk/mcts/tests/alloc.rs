@@ -1,0 +1,64 @@
+//! The search allocates nothing per iteration once its arena has grown: a counting global
+//! allocator (this test binary's only test, so no other test allocates meanwhile) watches
+//! whole searches of the SA-Lex (Zip > SD) planner on a dense merge after a warm-up, with
+//! seeds the warm-up did not use (the trees, rollouts and predicted states all differ).
+
+use std::alloc::System;
+use std::path::Path;
+use std::sync::Arc;
+
+use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner, Search, Variant};
+use rulesim_schemas::{EgoAction, MacroAction, SourceText};
+use rulesim_world::generation::dense_merge;
+use rulesim_world::{Planner, RuleBook};
+use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+#[test]
+fn searches_allocate_nothing_per_iteration_in_steady_state() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let text = std::fs::read_to_string(root.join("scenarios/rules/merge.toml")).unwrap();
+    let book = Arc::new(RuleBook::load(&SourceText::new("merge.toml", text)).unwrap());
+    let iterations = 300;
+    let cfg = MctsConfig {
+        iterations,
+        ..MctsConfig::default()
+    };
+    // a state 2 s into a 15-vehicle merge, with rule history (as `rulesim bench mcts`)
+    let mut e = dense_merge(15, 3).with_rules(book.clone()).unwrap();
+    for _ in 0..10 {
+        e.step(&EgoAction::Macro(MacroAction::GapKeeping)).unwrap();
+    }
+    let variant = Variant::SaLexZipSd;
+    let mut p =
+        MctsPlanner::new(cfg.clone(), variant, Some(book.clone()), e.goal().clone()).unwrap();
+    p.decide(e.world(), 0).unwrap();
+    let mut model = DriveModel::new(cfg, variant, Some(book), e.goal().clone()).unwrap();
+    model.set_instances(p.model().instances().to_vec());
+    let params = model.search_params();
+    let state = p.search().node_state(0).clone();
+    let mut search: Search<DriveModel> = Search::new();
+    // warm-up: the arena and its states' buffers grow (four searches)
+    for seed in 1..=4 {
+        search.run(&mut model, &state, &params, seed);
+    }
+    // then four searches with other seeds (other trees, other rollouts) allocate nothing
+    let region = Region::new(GLOBAL);
+    let mut steps = 0;
+    for seed in 101..=104 {
+        search.run(&mut model, &state, &params, seed);
+        steps += search.counts().steps;
+    }
+    let change = region.change();
+    assert!(steps > 1000, "{steps} model steps");
+    assert_eq!(
+        (change.allocations, change.reallocations),
+        (0, 0),
+        "{} allocations and {} reallocations in {} iterations ({steps} model steps)",
+        change.allocations,
+        change.reallocations,
+        4 * iterations
+    );
+}
