@@ -81,7 +81,22 @@ fn snapshots_carry_the_violation_counts_so_far() {
 
 #[test]
 fn mcts_over_ipc_plays_the_in_process_actions() {
-    let ipc = Ipc::new("ipc_rules_mcts");
+    mcts_ipc_equals_in_process("ipc_rules_mcts", &[]);
+}
+
+/// The root-parallel search (two trees merged in a fixed order) is as reproducible: the
+/// planner process plays the in-process actions, and a second in-process run the same again.
+#[test]
+fn mcts_with_two_threads_over_ipc_plays_the_in_process_actions() {
+    let actions = mcts_ipc_equals_in_process("ipc_rules_mcts_t2", &["--threads", "2"]);
+    let again = mcts_ipc_equals_in_process("ipc_rules_mcts_t2b", &["--threads", "2"]);
+    assert_eq!(actions, again, "the same actions in a second pair of runs");
+}
+
+/// Runs hand_03 with an MCTS planner over IPC and in-process (with `extra` options), checks
+/// that both give the same actions, violations and results, and returns the actions.
+fn mcts_ipc_equals_in_process(name: &str, extra: &[&str]) -> Vec<EgoAction> {
+    let ipc = Ipc::new(name);
     let scenario = "scenarios/hand/hand_03_zipper.toml";
     let mut results = Vec::new();
     for (label, mode) in [("ipc", None), ("local", Some("--in-process"))] {
@@ -104,6 +119,7 @@ fn mcts_over_ipc_plays_the_in_process_actions() {
             "--json",
         ];
         args.extend(mode);
+        args.extend_from_slice(extra);
         let r = ipc.run(label, &args, T).json();
         assert_eq!(r["planner"], "mcts:sa-lex-sd-zip:40");
         assert!(
@@ -124,6 +140,7 @@ fn mcts_over_ipc_plays_the_in_process_actions() {
         v
     };
     assert_eq!(strip(&ipc_r.0), strip(&local_r.0));
+    ipc_r.1.clone()
 }
 
 #[test]

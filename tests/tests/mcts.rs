@@ -111,6 +111,29 @@ fn bench_mcts_prints_its_figures() {
         .as_f64()
         .unwrap();
     assert!((0.0..1.0).contains(&share), "{share}");
+    // with --threads 2 the same run also times 1 and 2 threads, with the speed-up of each
+    let j = ok_json(&rulesim(&[
+        "bench",
+        "mcts",
+        "--variant",
+        "sa-lex",
+        "--iterations",
+        "30",
+        "--vehicles",
+        "6",
+        "--decisions",
+        "2",
+        "--threads",
+        "2",
+        "--json",
+    ]));
+    assert_eq!(j["threads"], 2);
+    let per = j["speedup_by_threads"].as_array().unwrap();
+    assert_eq!(per.len(), 2);
+    assert_eq!(per[0]["threads"], 1);
+    assert_eq!(per[0]["speedup"], 1.0);
+    assert!(per[1]["speedup"].as_f64().unwrap() > 0.0);
+    assert!(per[1]["model_steps_per_decision"].as_f64().unwrap() > 0.0);
 }
 
 /// One in-process MCTS episode of a scenario, as JSON.

@@ -29,7 +29,14 @@
 //! desired_speed = 14.0      # v_r, the ego's desired speed (m/s)
 //! zipper_rule = "zipper"    # which rules of the rule set are r_zip and r_sd
 //! safe_distance_rule = "safe_distance"
+//! threads = 1               # root-parallel search: N trees, iterations split between them
 //! ```
+//!
+//! `threads` is part of what a decision depends on: with `threads = 1` the search is the one
+//! tree of the reference; with N > 1 it runs N independent trees (root parallelisation, see
+//! [`crate::search::split_iterations`] and [`crate::search::thread_seed`]) and merges their root
+//! statistics in thread order, so the action depends only on the seed and N, never on the
+//! scheduling. The budget stays the total number of iterations.
 
 use serde::{Deserialize, Serialize};
 
@@ -112,6 +119,8 @@ pub struct MctsConfig {
     pub zipper_rule: String,
     /// Name of the safe-distance rule in the rule set.
     pub safe_distance_rule: String,
+    /// Search threads (root parallelisation; 1: the single tree).
+    pub threads: u32,
 }
 
 impl Default for MctsConfig {
@@ -138,12 +147,15 @@ impl Default for MctsConfig {
             desired_speed: 14.0,
             zipper_rule: "zipper".into(),
             safe_distance_rule: "safe_distance".into(),
+            threads: 1,
         }
     }
 }
 
 /// The config file's format tag.
 pub const CONFIG_FORMAT: &str = "rulesim-mcts";
+/// The most search threads a planner may use.
+pub const MAX_THREADS: u32 = 256;
 /// The config format version this build reads.
 pub const CONFIG_VERSION: u32 = 1;
 
@@ -237,6 +249,12 @@ impl MctsConfig {
         if self.iterations == 0 || self.horizon == 0 || self.edge_steps == 0 {
             return bad("iterations, horizon and edge_steps must be at least 1".into());
         }
+        if !(1..=MAX_THREADS).contains(&self.threads) {
+            return bad(format!(
+                "threads must be in 1..={MAX_THREADS}, found {}",
+                self.threads
+            ));
+        }
         if !(0.0..1.0).contains(&self.epsilon) {
             return bad(format!("epsilon must be in [0, 1), found {}", self.epsilon));
         }
@@ -311,6 +329,14 @@ mod tests {
         assert!(e.to_string().contains("discount must be in (0, 1]"), "{e}");
         let e = MctsConfig::load(Some(("c.toml", "horizon = \n")), &[]).unwrap_err();
         assert!(e.to_string().starts_with("c.toml: 1:"), "{e}");
+        let e = MctsConfig::load(None, &["threads=0".into()]).unwrap_err();
+        assert!(e.to_string().contains("threads must be in 1..=256"), "{e}");
+        assert_eq!(
+            MctsConfig::load(None, &["threads=2".into()])
+                .unwrap()
+                .threads,
+            2
+        );
         let e = MctsConfig::load(None, &["iterations".into()]).unwrap_err();
         assert!(e.to_string().contains("expected key=value"), "{e}");
         assert!("sa-lex-zip-sd".parse::<Variant>().is_ok());

@@ -30,7 +30,10 @@ use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{Planner, RuleBook, World};
 
 use crate::config::{Element, MctsConfig, Variant, elements};
-use crate::search::{MAX_ELEMENTS, Model, Rewards, Search, SearchCounts, SearchParams};
+use crate::search::{
+    MAX_ELEMENTS, Model, Rewards, RootTotals, Search, SearchCounts, SearchParams, merged_choice,
+    split_iterations, thread_seed,
+};
 
 /// A product state: predicted world and monitor states of every planner instance.
 #[derive(Debug, Clone)]
@@ -72,6 +75,7 @@ pub enum PlannerError {
 }
 
 /// The model: how edges are simulated and rewarded.
+#[derive(Clone)]
 pub struct DriveModel {
     cfg: MctsConfig,
     elements: Vec<Element>,
@@ -190,6 +194,15 @@ impl DriveModel {
     /// placeholders or the instances name more than `u16::MAX` agents.
     pub fn set_instances(&mut self, instances: Vec<PlannerInstance>) {
         self.instances = instances;
+        self.index_instances();
+    }
+
+    /// Makes this model plan what `other` plans (its instances and world step; a helper of a
+    /// root-parallel search built as a clone of it).
+    fn sync_from(&mut self, other: &DriveModel) {
+        self.cfg.clone_from(&other.cfg);
+        self.instances.clone_from(&other.instances);
+        self.world_dt = other.world_dt;
         self.index_instances();
     }
 
@@ -435,6 +448,9 @@ pub struct MctsPlanner {
     root: Option<DriveState>,
     last: PlanStats,
     real_frame: LabelFrame,
+    /// The trees of threads 1.. of a root-parallel search (`threads > 1`), each with its own
+    /// model (scratch buffers) and arena, kept from one decision to the next.
+    helpers: Vec<(DriveModel, Search<DriveModel>)>,
 }
 
 impl MctsPlanner {
@@ -462,6 +478,7 @@ impl MctsPlanner {
             root: None,
             last: PlanStats::default(),
             real_frame: LabelFrame::new(),
+            helpers: Vec::new(),
         })
     }
 
@@ -547,10 +564,67 @@ impl Planner for MctsPlanner {
         };
         root.world.clear_noise();
         let params = self.model.search_params();
-        let a = self.search.run(&mut self.model, root, &params, seed);
+        let threads = self.model.cfg.threads.max(1);
+        if threads == 1 {
+            let a = self.search.run(&mut self.model, root, &params, seed);
+            self.last = PlanStats {
+                iterations: params.iterations,
+                counts: self.search.counts(),
+            };
+            return Ok(EgoAction::Macro(ACTIONS[a]));
+        }
+        // root parallelisation: `threads` independent trees on the split budget, each seeded
+        // from (seed, thread), merged in thread order: the same action whatever the scheduling
+        let extra = threads as usize - 1;
+        while self.helpers.len() < extra {
+            self.helpers.push((self.model.clone(), Search::new()));
+        }
+        for (m, _) in &mut self.helpers[..extra] {
+            m.sync_from(&self.model);
+        }
+        let root: &DriveState = root;
+        let share = |t: u32| SearchParams {
+            iterations: split_iterations(params.iterations, threads, t),
+            ..params.clone()
+        };
+        let (model, search, helpers) = (&mut self.model, &mut self.search, &mut self.helpers);
+        std::thread::scope(|sc| {
+            let running: Vec<_> = helpers[..extra]
+                .iter_mut()
+                .zip(1u32..)
+                .map(|((m, s), t)| {
+                    let p = share(t);
+                    sc.spawn(move || {
+                        s.run(m, root, &p, thread_seed(seed, t));
+                    })
+                })
+                .collect();
+            search.run(model, root, &share(0), thread_seed(seed, 0));
+            for h in running {
+                if let Err(panic) = h.join() {
+                    std::panic::resume_unwind(panic);
+                }
+            }
+        });
+        let mut totals: Vec<RootTotals> = Vec::with_capacity(threads as usize);
+        let mut counts = self.search.counts();
+        totals.push(self.search.root_totals());
+        for (_, s) in &self.helpers[..extra] {
+            totals.push(s.root_totals());
+            let c = s.counts();
+            counts.steps += c.steps;
+            counts.nodes += c.nodes;
+            counts.max_depth = counts.max_depth.max(c.max_depth);
+        }
+        let a = merged_choice(
+            &totals,
+            &params,
+            self.model.elements(),
+            self.model.num_actions(),
+        );
         self.last = PlanStats {
             iterations: params.iterations,
-            counts: self.search.counts(),
+            counts,
         };
         Ok(EgoAction::Macro(ACTIONS[a]))
     }

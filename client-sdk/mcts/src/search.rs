@@ -133,6 +133,66 @@ pub struct SearchCounts {
     pub max_depth: u32,
 }
 
+/// Per action, a root child's visits and sum of returns ([`Search::root_totals`]).
+pub type RootTotals = [(u32, Rewards); MAX_ACTIONS];
+
+/// The iterations of thread `t` of `n` when a budget of `total` is split: `total / n` each,
+/// the first `total % n` threads one more (the shares add up to the budget).
+pub fn split_iterations(total: u32, n: u32, t: u32) -> u32 {
+    total / n + u32::from(t < total % n)
+}
+
+/// The seed of thread `t`'s tree in a root-parallel search seeded with `seed` (SplitMix64 of
+/// the seed offset by the thread index): independent streams, fixed by `seed` and `t`.
+pub fn thread_seed(seed: u64, t: u32) -> u64 {
+    let mut z = seed.wrapping_add(
+        u64::from(t)
+            .wrapping_add(1)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    );
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The final choice of a root-parallel search: the root statistics of the trees summed per
+/// action in the order given (visits, and returns element by element: a fixed order of float
+/// additions), then the TLO-best action by raw mean return with the raw thresholds as a single
+/// search chooses ([`Search::run`]); actions no tree expanded count as worst, ties go to the
+/// lowest index.
+pub fn merged_choice(trees: &[RootTotals], p: &SearchParams, k: usize, na: usize) -> usize {
+    let mut best: Option<(usize, Rewards)> = None;
+    for a in 0..na {
+        let mut visits = 0u32;
+        let mut sum = [0.0; MAX_ELEMENTS];
+        for t in trees {
+            let (v, s) = &t[a];
+            if *v == 0 {
+                continue;
+            }
+            visits += v;
+            for i in 0..k {
+                sum[i] += s[i];
+            }
+        }
+        if visits == 0 {
+            continue;
+        }
+        let mut mean = [0.0; MAX_ELEMENTS];
+        for i in 0..k {
+            mean[i] = sum[i] / f64::from(visits);
+        }
+        let better = match &best {
+            None => true,
+            Some((_, b)) => tlo_cmp(&mean[..k], &b[..k], &p.thresholds[..k]).is_gt(),
+        };
+        if better {
+            best = Some((a, mean));
+        }
+    }
+    best.map_or(0, |b| b.0)
+}
+
 /// The search and its reused arena.
 pub struct Search<M: Model> {
     nodes: Vec<Node>,
@@ -194,6 +254,21 @@ impl<M: Model> Search<M> {
                 }
             })
             .collect()
+    }
+
+    /// Per action, the root child's visits and sum of returns after the last search (visits 0:
+    /// not expanded), for merging the roots of several trees ([`merged_choice`]).
+    pub fn root_totals(&self) -> RootTotals {
+        let mut t = [(0u32, [0.0; MAX_ELEMENTS]); MAX_ACTIONS];
+        if let Some(root) = self.nodes.first() {
+            for (a, &c) in root.children.iter().enumerate() {
+                if c != NONE {
+                    let n = &self.nodes[c as usize];
+                    t[a] = (n.visits, n.sum);
+                }
+            }
+        }
+        t
     }
 
     /// The state stored in node `i` (0 = root), for tests of the product state.

@@ -172,3 +172,71 @@ fn the_same_seed_gives_the_same_actions() {
     let (a3, _) = run(6);
     assert_ne!(a1, a3, "another seed plans differently");
 }
+
+/// Root parallelisation: with two threads the decisions depend only on the seed and the
+/// thread count (two planners agree on every decision of an episode, and with the tree
+/// statistics of each search); `threads = 1` set explicitly is the single tree of the default.
+#[test]
+fn two_threads_decide_reproducibly_and_one_thread_is_the_single_tree() {
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    let sc =
+        ScenarioFile::parse(&read("scenarios/hand/hand_02_ego_left_merger_ahead.toml")).unwrap();
+    let run = |threads: u32, seed: u64| {
+        let mut e = build_episode(&map, &sc, seed, SimParams::default())
+            .unwrap()
+            .with_rules(book())
+            .unwrap();
+        let cfg = MctsConfig {
+            iterations: 101,
+            threads,
+            ..MctsConfig::default()
+        };
+        let mut p =
+            MctsPlanner::new(cfg, Variant::SaLexZip, Some(book()), e.goal().clone()).unwrap();
+        let mut actions = Vec::new();
+        let mut steps = Vec::new();
+        for _ in 0..12 {
+            let a = p.decide(e.world(), seed + e.world().tick()).unwrap();
+            actions.push(a);
+            steps.push(p.last_stats().counts);
+            e.step(&a).unwrap();
+        }
+        (actions, steps, e.world().digest())
+    };
+    let (a1, s1, d1) = run(2, 5);
+    let (a2, s2, d2) = run(2, 5);
+    assert_eq!(a1, a2);
+    assert_eq!(s1, s2);
+    assert_eq!(d1, d2);
+    // every iteration ran: the two trees' nodes add up to the budget plus two roots (an
+    // iteration adds at most one node; with 101 iterations on a fresh tree each adds one)
+    assert!(s1.iter().all(|c| c.nodes <= 101 + 2), "{s1:?}");
+    let (a3, _, _) = run(3, 5);
+    assert_eq!(a3.len(), a1.len());
+    // one thread set explicitly: the default search, decision for decision
+    let default_cfg = |e: &Episode| {
+        MctsPlanner::new(
+            MctsConfig {
+                iterations: 101,
+                ..MctsConfig::default()
+            },
+            Variant::SaLexZip,
+            Some(book()),
+            e.goal().clone(),
+        )
+        .unwrap()
+    };
+    let (one, one_steps, one_digest) = run(1, 5);
+    let mut e = build_episode(&map, &sc, 5, SimParams::default())
+        .unwrap()
+        .with_rules(book())
+        .unwrap();
+    let mut p = default_cfg(&e);
+    for (k, want) in one.iter().enumerate() {
+        let a = p.decide(e.world(), 5 + e.world().tick()).unwrap();
+        assert_eq!(&a, want, "decision {k}");
+        assert_eq!(p.last_stats().counts, one_steps[k]);
+        e.step(&a).unwrap();
+    }
+    assert_eq!(e.world().digest(), one_digest);
+}

@@ -40,6 +40,10 @@ enum BenchCommand {
         /// Number of planning steps to time.
         #[arg(long, default_value_t = 10)]
         decisions: u32,
+        /// Search threads (root parallelisation). With N > 1 the planner is also timed at
+        /// 1..N threads in the same run, interleaved, for the speed-up per thread count.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+        threads: u32,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -85,6 +89,7 @@ pub fn command(a: Args) -> Result<()> {
             iterations,
             vehicles,
             decisions,
+            threads,
             json,
         } => mcts(
             &MctsBench {
@@ -92,6 +97,7 @@ pub fn command(a: Args) -> Result<()> {
                 iterations,
                 vehicles,
                 decisions,
+                threads,
             },
             json,
         ),
@@ -106,6 +112,7 @@ struct MctsBench {
     iterations: u32,
     vehicles: usize,
     decisions: u32,
+    threads: u32,
 }
 
 /// Steps per segment before the dense merge is reset to its start (keeps the vehicle count).
@@ -185,6 +192,7 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
         iterations,
         vehicles,
         decisions,
+        threads,
     } = *b;
     let variant = name;
     if vehicles == 0 || iterations == 0 || decisions == 0 {
@@ -193,6 +201,7 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
     let book = crate::rules::bundled()?;
     let cfg = MctsConfig {
         iterations,
+        threads,
         ..MctsConfig::default()
     };
     // a state 2 s into the merge, with rule history
@@ -200,19 +209,50 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
     for _ in 0..10 {
         e.step(&EgoAction::Macro(MacroAction::GapKeeping))?;
     }
-    let mut p = MctsPlanner::new(cfg.clone(), variant, Some(book.clone()), e.goal().clone())?;
-    p.decide(e.world(), 0)?; // warm-up: the arena grows once
-    let mut total = 0.0;
-    let mut max_ms: f64 = 0.0;
-    let mut steps = 0u64;
-    for seed in 1..=u64::from(decisions) {
-        let t0 = Instant::now();
-        p.decide(e.world(), seed)?;
-        let dt = t0.elapsed().as_secs_f64();
-        total += dt;
-        max_ms = max_ms.max(dt * 1e3);
-        steps += p.last_stats().counts.steps;
+    // one planner per thread count 1..=threads (only `threads` itself without a sweep), timed
+    // in interleaved rounds so that the machine's load hits them alike
+    let counts: Vec<u32> = if threads > 1 {
+        (1..=threads).collect()
+    } else {
+        vec![1]
+    };
+    let mut planners = Vec::new();
+    for &t in &counts {
+        let c = MctsConfig {
+            threads: t,
+            ..cfg.clone()
+        };
+        let mut p = MctsPlanner::new(c, variant, Some(book.clone()), e.goal().clone())?;
+        p.decide(e.world(), 0)?; // warm-up: the arenas grow once
+        planners.push(p);
     }
+    let mut per_count = vec![(0.0f64, 0.0f64, 0u64); counts.len()];
+    for seed in 1..=u64::from(decisions) {
+        for (p, acc) in planners.iter_mut().zip(per_count.iter_mut()) {
+            let t0 = Instant::now();
+            p.decide(e.world(), seed)?;
+            let dt = t0.elapsed().as_secs_f64();
+            acc.0 += dt;
+            acc.1 = acc.1.max(dt * 1e3);
+            acc.2 += p.last_stats().counts.steps;
+        }
+    }
+    let (total, max_ms, steps) = per_count[per_count.len() - 1];
+    let p = &planners[0];
+    let one_ms = per_count[0].0 / f64::from(decisions) * 1e3;
+    let speedup: Vec<serde_json::Value> = counts
+        .iter()
+        .zip(&per_count)
+        .map(|(&t, &(tot, _, st))| {
+            let ms = tot / f64::from(decisions) * 1e3;
+            serde_json::json!({
+                "threads": t,
+                "planning_ms_mean": ms,
+                "speedup": one_ms / ms,
+                "model_steps_per_decision": st as f64 / f64::from(decisions),
+            })
+        })
+        .collect();
     // the share outside the model: the same searches with a model wrapper that times every
     // model call (prediction, labels, monitors); the clock is read here, not in the planner
     struct TimedModel {
@@ -264,7 +304,8 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
         search.run(&mut timed, &root, &params, seed);
         timed_total += t0.elapsed().as_secs_f64();
     }
-    let per_step = timed.spent / steps.max(1) as f64;
+    let one_thread_steps = per_count[0].2;
+    let per_step = timed.spent / one_thread_steps.max(1) as f64;
     let ms_mean = total / f64::from(decisions) * 1e3;
     let ips = f64::from(iterations) * f64::from(decisions) / total;
     let outside = 1.0 - timed.spent / timed_total;
@@ -281,15 +322,27 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
             "model_steps_per_decision": steps as f64 / f64::from(decisions),
             "model_step_us": per_step * 1e6,
             "share_outside_prediction_labels_monitors": outside,
+            "threads": threads,
+            "speedup_by_threads": speedup,
         })
         .to_string())?;
     } else {
         out(&format!(
-            "{} at {iterations} iterations, {vehicles} vehicles: {ms_mean:.1} ms per planning step (max {max_ms:.1}), {ips:.0} iterations/s, {:.1} µs per model step, {:.0} % of the time outside prediction, labels and monitors",
+            "{} at {iterations} iterations, {vehicles} vehicles, {threads} threads: {ms_mean:.1} ms per planning step (max {max_ms:.1}), {ips:.0} iterations/s, {:.1} µs per model step, {:.0} % of the time outside prediction, labels and monitors",
             variant.name(),
             per_step * 1e6,
             outside * 100.0
         ))?;
+        if counts.len() > 1 {
+            for v in &speedup {
+                out(&format!(
+                    "  {} threads: {:.1} ms per planning step, speed-up {:.2}x",
+                    v["threads"],
+                    v["planning_ms_mean"].as_f64().unwrap_or(0.0),
+                    v["speedup"].as_f64().unwrap_or(0.0)
+                ))?;
+            }
+        }
     }
     Ok(())
 }

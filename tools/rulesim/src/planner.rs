@@ -28,16 +28,24 @@ pub struct PlannerArgs {
     /// Override one MCTS parameter: --set key=value (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// MCTS search threads (root parallelisation; the action depends on the seed and this
+    /// number only): the same as --set threads=N.
+    #[arg(long)]
+    pub threads: Option<u32>,
 }
 
 impl PlannerArgs {
     /// The planner these options name.
     pub fn spec(&self) -> Result<PlannerSpec> {
+        let mut sets = self.sets.clone();
+        if let Some(n) = self.threads {
+            sets.push(format!("threads={n}"));
+        }
         Ok(self.planner.clone().with_mcts_options(
             self.variant,
             self.iterations,
             self.mcts_config.clone(),
-            self.sets.clone(),
+            sets,
         )?)
     }
 }
