@@ -19,9 +19,13 @@ pub struct Args {
     /// Output folder: results*.csv, results*.parquet, recordings/.
     #[arg(long, default_value = "results/batch")]
     out: PathBuf,
-    /// Parallel server/planner pairs.
-    #[arg(long, default_value_t = 1)]
-    workers: usize,
+    /// Parallel server/planner pairs (default: the number of cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Search threads of each MCTS planner process (results depend on the seed and this
+    /// number; see `rulesim run --threads`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    threads: u32,
     /// Run the slice INDEX/COUNT of the grid.
     #[arg(long, conflicts_with = "shards")]
     shard: Option<String>,
@@ -48,17 +52,26 @@ pub fn command(a: Args) -> Result<()> {
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,
-        workers: a.workers,
+        workers: a.workers.unwrap_or_else(crate::progress::cores),
         shard,
         record: a.record,
         fault_first: a.fault_first,
+        planner_threads: a.threads,
     };
-    let summary = run_grid_file(&a.grid, &opts, &BatchBar::new(!a.json))?;
+    let bar = BatchBar::new(!a.json);
+    let summary = run_grid_file(&a.grid, &opts, &bar)?;
     if a.json {
         return out(&serde_json::to_string(&summary)?);
     }
     out(&format!(
-        "{} jobs: {} run now ({} failed), {} done before; results in {} and {}",
-        summary.jobs, summary.ran, summary.failed, summary.skipped, summary.csv, summary.parquet
+        "{} jobs: {} run now ({} failed, {:.1} episodes/min on {} workers), {} done before; results in {} and {}",
+        summary.jobs,
+        summary.ran,
+        summary.failed,
+        bar.rate().0,
+        opts.workers,
+        summary.skipped,
+        summary.csv,
+        summary.parquet
     ))
 }

@@ -22,9 +22,13 @@ pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "results/experiment")]
     out: PathBuf,
-    /// Parallel server/planner pairs.
-    #[arg(long, default_value_t = 2)]
-    workers: usize,
+    /// Parallel server/planner pairs (default: the number of cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Search threads of each MCTS planner process (results depend on the seed and this
+    /// number; see `rulesim run --threads`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    threads: u32,
 }
 
 /// The default subset: this many scenarios spread evenly over the bundled set (18 episodes
@@ -52,12 +56,15 @@ pub fn command(a: Args) -> Result<()> {
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out.clone(),
-        workers: a.workers,
+        workers: a.workers.unwrap_or_else(crate::progress::cores),
         shard: Shard::ALL,
         record: true,
         fault_first: None,
+        planner_threads: a.threads,
     };
-    let summary = run_grid(&grid, Path::new("."), &opts, &BatchBar::new(true))?;
+    let bar = BatchBar::new(true);
+    let summary = run_grid(&grid, Path::new("."), &opts, &bar)?;
+    let per_min = bar.rate().0;
     // viewer files for the episodes with violations, then the report (which links them)
     let rows = read_csv(Path::new(&summary.csv))?;
     let mut rendered = 0;
@@ -76,10 +83,11 @@ pub fn command(a: Args) -> Result<()> {
     }
     crate::report::write(&[PathBuf::from(&summary.csv)], Some(&a.out))?;
     out(&format!(
-        "experiment: {} episodes ({} run now, {} failed, {} done before), {rendered} viewer files; results {} and {}, report {} and {}",
+        "experiment: {} episodes ({} run now, {} failed, {per_min:.1} episodes/min on {} workers, {} done before), {rendered} viewer files; results {} and {}, report {} and {}",
         summary.jobs,
         summary.ran,
         summary.failed,
+        opts.workers,
         summary.skipped,
         summary.csv,
         summary.parquet,

@@ -48,6 +48,9 @@ pub struct BatchOptions {
     pub record: bool,
     /// Testing aid: `--fault` for the planner process of the first pair.
     pub fault_first: Option<String>,
+    /// Search threads of every MCTS planner process (`--set threads=N`; 1: the single tree,
+    /// nothing added). A job's key does not include it: a resumed batch keeps the rows it has.
+    pub planner_threads: u32,
 }
 
 /// What a batch run did.
@@ -314,6 +317,10 @@ impl<'a> Worker<'a> {
     /// The pair for a planner: the running one if it has the same planner, else a new one.
     fn pair_for(&mut self, job: &Job) -> Result<&Pair, BatchError> {
         let mut args = job.planner.plan_args()?;
+        let threads = self.pool.opts.planner_threads;
+        if threads > 1 && matches!(job.planner, rulesim_schemas::PlannerSpec::Mcts(_)) {
+            args.extend(["--set".into(), format!("threads={threads}")]);
+        }
         if let Some(f) = self.fault.take() {
             args.extend(["--fault".into(), f]);
         }
