@@ -148,27 +148,15 @@ impl Polyline {
         let nseg = self.dirs.len();
         let mut best = Frenet::default();
         let mut best_dist = f64::INFINITY;
-        // the nearest segment, ties to the lowest index, whatever order segments are tried in
-        let consider = |i: usize, best: &mut Frenet, best_dist: &mut f64| {
-            let (dist, t) = self.segment_dist2(i, p);
-            if dist < *best_dist || (dist == *best_dist && i < best.seg) {
-                *best_dist = dist;
-                *best = Frenet {
-                    s: self.cum[i] + t,
-                    d: 0.0,
-                    seg: i,
-                };
-            }
-        };
         if self.boxes.is_empty() {
             for i in 0..nseg {
-                consider(i, &mut best, &mut best_dist);
+                self.consider(i, p, &mut best, &mut best_dist);
             }
         } else {
             // the two extended end segments, then the box nearest to the point, then every box
             // that could hold a nearer segment: the same answer as the full scan
-            consider(0, &mut best, &mut best_dist);
-            consider(nseg - 1, &mut best, &mut best_dist);
+            self.consider(0, p, &mut best, &mut best_dist);
+            self.consider(nseg - 1, p, &mut best, &mut best_dist);
             let lower = |&(lo, hi): &(Vec2, Vec2)| {
                 let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
                 let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
@@ -178,7 +166,7 @@ impl Polyline {
                 let a = 1 + k * CHUNK;
                 let b = (a + CHUNK).min(nseg - 1);
                 for i in a..b {
-                    consider(i, best, best_dist);
+                    self.consider(i, p, best, best_dist);
                 }
             };
             let mut first = 0;
@@ -208,6 +196,21 @@ impl Polyline {
         };
         best.d = sign * off.norm();
         best
+    }
+
+    /// One segment of [`Polyline::project`]'s search: the nearest segment, ties to the lowest
+    /// index, whatever order segments are tried in.
+    #[inline(always)]
+    fn consider(&self, i: usize, p: Vec2, best: &mut Frenet, best_dist: &mut f64) {
+        let (dist, t) = self.segment_dist2(i, p);
+        if dist < *best_dist || (dist == *best_dist && i < best.seg) {
+            *best_dist = dist;
+            *best = Frenet {
+                s: self.cum[i] + t,
+                d: 0.0,
+                seg: i,
+            };
+        }
     }
 
     fn point_dir_on_segment(&self, i: usize, s: f64) -> (Vec2, Vec2) {
