@@ -91,6 +91,9 @@ pub struct DriveModel {
     inst_slots: Vec<u16>,
     /// The book rules the instances use, ascending.
     rules_used: Vec<usize>,
+    /// Maximal runs of consecutive instances of one rule (and so one element), in instance
+    /// order: the monitor loop hoists what they share.
+    runs: Vec<InstanceRun>,
     /// Scratch: per used rule, its ego part and its per-agent parts on the current frame.
     ego_parts: Vec<u64>,
     parts: Vec<Vec<u64>>,
@@ -103,6 +106,17 @@ pub struct DriveModel {
     world_dt: f64,
     /// Time spent is not measured here (no clocks); these count the work.
     pub label_steps: u64,
+}
+
+/// Consecutive instances `start..end` of the book rule `rule` (position `used` in
+/// `rules_used`), paying into reward element `element`.
+#[derive(Debug, Clone, Copy)]
+struct InstanceRun {
+    start: usize,
+    end: usize,
+    rule: usize,
+    used: usize,
+    element: usize,
 }
 
 const ACTIONS: [MacroAction; 7] = MacroAction::ALL;
@@ -165,6 +179,7 @@ impl DriveModel {
             inst_rule: Vec::new(),
             inst_slots: Vec::new(),
             rules_used: Vec::new(),
+            runs: Vec::new(),
             ego_parts: Vec::new(),
             parts: Vec::new(),
             slot_frame: Vec::new(),
@@ -238,6 +253,21 @@ impl DriveModel {
                 self.inst_slots.push(slot);
             }
         }
+        self.runs.clear();
+        for (x, inst) in self.instances.iter().enumerate() {
+            match self.runs.last_mut() {
+                Some(r) if r.rule == inst.rule && r.element == inst.element && r.end == x => {
+                    r.end = x + 1;
+                }
+                _ => self.runs.push(InstanceRun {
+                    start: x,
+                    end: x + 1,
+                    rule: inst.rule,
+                    used: usize::from(self.inst_rule[x]),
+                    element: inst.element,
+                }),
+            }
+        }
         self.parts.resize_with(self.rules_used.len(), Vec::new);
         self.ego_parts.resize(self.rules_used.len(), 0);
     }
@@ -271,23 +301,31 @@ impl DriveModel {
                 u32::MAX
             });
         }
-        for (x, (inst, q)) in self.instances.iter().zip(monitors.iter_mut()).enumerate() {
-            let u = usize::from(self.inst_rule[x]);
-            let parts = &self.parts[u];
-            let mut letter = self.ego_parts[u];
-            for (k, &slot) in self.inst_slots[x * MAX_PLACEHOLDERS..(x + 1) * MAX_PLACEHOLDERS]
-                .iter()
-                .enumerate()
+        // per run of one rule: its monitor, parts and element once; the element's sum stays in
+        // a register (the same additions in the same order as one `r[e] +=` per instance)
+        for run in &self.runs {
+            let monitor = book.rules()[run.rule].rule.monitor();
+            let parts = &self.parts[run.used];
+            let ego = self.ego_parts[run.used];
+            let mut acc = r[run.element];
+            let slots = &self.inst_slots[run.start * MAX_PLACEHOLDERS..run.end * MAX_PLACEHOLDERS];
+            for (slots, q) in slots
+                .chunks_exact(MAX_PLACEHOLDERS)
+                .zip(&mut monitors[run.start..run.end])
             {
-                if slot == NO_SLOT {
-                    break;
+                let mut letter = ego;
+                for (k, &slot) in slots.iter().enumerate() {
+                    if slot == NO_SLOT {
+                        break;
+                    }
+                    let fj = self.slot_frame[usize::from(slot)];
+                    if fj != u32::MAX {
+                        letter |= parts[k * n + fj as usize];
+                    }
                 }
-                let fj = self.slot_frame[usize::from(slot)];
-                if fj != u32::MAX {
-                    letter |= parts[k * n + fj as usize];
-                }
+                acc += monitor.step(q, letter);
             }
-            r[inst.element] += book.rules()[inst.rule].rule.monitor().step(q, letter);
+            r[run.element] = acc;
         }
     }
 
