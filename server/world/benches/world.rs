@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the world's hot paths: one world step on dense merges with 5, 20
-//! and 50 vehicles, an episode step (world step + evaluators + digest), Frenet projection and
-//! the parry2d collision check, and the labels plus all monitors of the bundled merge rules for
+//! and 50 vehicles, an episode step (world step + evaluators + digest), Frenet projection, the
+//! lane lookup of vehicle centres and the parry2d collision check, and the labels plus all monitors of the bundled merge rules for
 //! one step (goal: under 2 µs with 20 vehicles).
 
 use std::hint::black_box;
@@ -127,6 +127,32 @@ fn frenet(c: &mut Criterion) {
     });
 }
 
+/// The lane of every vehicle centre of a 20-vehicle dense merge: the plain lookup (every lane
+/// projected) and the world's, which reuses the corridor projections it has already.
+fn lane_lookup(c: &mut Criterion) {
+    let e = dense_merge(20, 7);
+    let road = e.world().road_arc().clone();
+    let pts: Vec<Vec2> = e.world().vehicles().iter().map(|v| v.state.pos()).collect();
+    let frames: Vec<Vec<_>> = pts
+        .iter()
+        .map(|&p| road.corridors.iter().map(|c| c.project(p)).collect())
+        .collect();
+    c.bench_function("nearest_lane/20_centres", |b| {
+        b.iter(|| {
+            for &p in &pts {
+                black_box(road.nearest_lane(black_box(p)));
+            }
+        })
+    });
+    c.bench_function("nearest_lane_with_corridor_frames/20_centres", |b| {
+        b.iter(|| {
+            for (&p, f) in pts.iter().zip(&frames) {
+                black_box(road.nearest_lane_with(black_box(p), f));
+            }
+        })
+    });
+}
+
 fn collision(c: &mut Criterion) {
     let e = dense_merge(2, 1);
     let vs = e.world().vehicles();
@@ -149,6 +175,7 @@ criterion_group!(
     world_step,
     episode_step,
     frenet,
+    lane_lookup,
     collision
 );
 criterion_main!(benches);
