@@ -30,7 +30,10 @@ use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{Planner, RuleBook, World};
 
 use crate::config::{Element, MctsConfig, Variant, elements};
-use crate::search::{MAX_ELEMENTS, Model, Rewards, Search, SearchCounts, SearchParams};
+use crate::search::{
+    MAX_ELEMENTS, Model, Rewards, RootTotals, Search, SearchCounts, SearchParams, merged_choice,
+    split_iterations, thread_seed,
+};
 
 /// A product state: predicted world and monitor states of every planner instance.
 #[derive(Debug, Clone)]
@@ -72,6 +75,7 @@ pub enum PlannerError {
 }
 
 /// The model: how edges are simulated and rewarded.
+#[derive(Clone)]
 pub struct DriveModel {
     cfg: MctsConfig,
     elements: Vec<Element>,
@@ -87,6 +91,9 @@ pub struct DriveModel {
     inst_slots: Vec<u16>,
     /// The book rules the instances use, ascending.
     rules_used: Vec<usize>,
+    /// Maximal runs of consecutive instances of one rule (and so one element), in instance
+    /// order: the monitor loop hoists what they share.
+    runs: Vec<InstanceRun>,
     /// Scratch: per used rule, its ego part and its per-agent parts on the current frame.
     ego_parts: Vec<u64>,
     parts: Vec<Vec<u64>>,
@@ -99,6 +106,17 @@ pub struct DriveModel {
     world_dt: f64,
     /// Time spent is not measured here (no clocks); these count the work.
     pub label_steps: u64,
+}
+
+/// Consecutive instances `start..end` of the book rule `rule` (position `used` in
+/// `rules_used`), paying into reward element `element`.
+#[derive(Debug, Clone, Copy)]
+struct InstanceRun {
+    start: usize,
+    end: usize,
+    rule: usize,
+    used: usize,
+    element: usize,
 }
 
 const ACTIONS: [MacroAction; 7] = MacroAction::ALL;
@@ -161,6 +179,7 @@ impl DriveModel {
             inst_rule: Vec::new(),
             inst_slots: Vec::new(),
             rules_used: Vec::new(),
+            runs: Vec::new(),
             ego_parts: Vec::new(),
             parts: Vec::new(),
             slot_frame: Vec::new(),
@@ -190,6 +209,15 @@ impl DriveModel {
     /// placeholders or the instances name more than `u16::MAX` agents.
     pub fn set_instances(&mut self, instances: Vec<PlannerInstance>) {
         self.instances = instances;
+        self.index_instances();
+    }
+
+    /// Makes this model plan what `other` plans (its instances and world step; a helper of a
+    /// root-parallel search built as a clone of it).
+    fn sync_from(&mut self, other: &DriveModel) {
+        self.cfg.clone_from(&other.cfg);
+        self.instances.clone_from(&other.instances);
+        self.world_dt = other.world_dt;
         self.index_instances();
     }
 
@@ -225,6 +253,21 @@ impl DriveModel {
                 self.inst_slots.push(slot);
             }
         }
+        self.runs.clear();
+        for (x, inst) in self.instances.iter().enumerate() {
+            match self.runs.last_mut() {
+                Some(r) if r.rule == inst.rule && r.element == inst.element && r.end == x => {
+                    r.end = x + 1;
+                }
+                _ => self.runs.push(InstanceRun {
+                    start: x,
+                    end: x + 1,
+                    rule: inst.rule,
+                    used: usize::from(self.inst_rule[x]),
+                    element: inst.element,
+                }),
+            }
+        }
         self.parts.resize_with(self.rules_used.len(), Vec::new);
         self.ego_parts.resize(self.rules_used.len(), 0);
     }
@@ -258,23 +301,31 @@ impl DriveModel {
                 u32::MAX
             });
         }
-        for (x, (inst, q)) in self.instances.iter().zip(monitors.iter_mut()).enumerate() {
-            let u = usize::from(self.inst_rule[x]);
-            let parts = &self.parts[u];
-            let mut letter = self.ego_parts[u];
-            for (k, &slot) in self.inst_slots[x * MAX_PLACEHOLDERS..(x + 1) * MAX_PLACEHOLDERS]
-                .iter()
-                .enumerate()
+        // per run of one rule: its monitor, parts and element once; the element's sum stays in
+        // a register (the same additions in the same order as one `r[e] +=` per instance)
+        for run in &self.runs {
+            let monitor = book.rules()[run.rule].rule.monitor();
+            let parts = &self.parts[run.used];
+            let ego = self.ego_parts[run.used];
+            let mut acc = r[run.element];
+            let slots = &self.inst_slots[run.start * MAX_PLACEHOLDERS..run.end * MAX_PLACEHOLDERS];
+            for (slots, q) in slots
+                .chunks_exact(MAX_PLACEHOLDERS)
+                .zip(&mut monitors[run.start..run.end])
             {
-                if slot == NO_SLOT {
-                    break;
+                let mut letter = ego;
+                for (k, &slot) in slots.iter().enumerate() {
+                    if slot == NO_SLOT {
+                        break;
+                    }
+                    let fj = self.slot_frame[usize::from(slot)];
+                    if fj != u32::MAX {
+                        letter |= parts[k * n + fj as usize];
+                    }
                 }
-                let fj = self.slot_frame[usize::from(slot)];
-                if fj != u32::MAX {
-                    letter |= parts[k * n + fj as usize];
-                }
+                acc += monitor.step(q, letter);
             }
-            r[inst.element] += book.rules()[inst.rule].rule.monitor().step(q, letter);
+            r[run.element] = acc;
         }
     }
 
@@ -435,6 +486,9 @@ pub struct MctsPlanner {
     root: Option<DriveState>,
     last: PlanStats,
     real_frame: LabelFrame,
+    /// The trees of threads 1.. of a root-parallel search (`threads > 1`), each with its own
+    /// model (scratch buffers) and arena, kept from one decision to the next.
+    helpers: Vec<(DriveModel, Search<DriveModel>)>,
 }
 
 impl MctsPlanner {
@@ -462,6 +516,7 @@ impl MctsPlanner {
             root: None,
             last: PlanStats::default(),
             real_frame: LabelFrame::new(),
+            helpers: Vec::new(),
         })
     }
 
@@ -547,10 +602,67 @@ impl Planner for MctsPlanner {
         };
         root.world.clear_noise();
         let params = self.model.search_params();
-        let a = self.search.run(&mut self.model, root, &params, seed);
+        let threads = self.model.cfg.threads.max(1);
+        if threads == 1 {
+            let a = self.search.run(&mut self.model, root, &params, seed);
+            self.last = PlanStats {
+                iterations: params.iterations,
+                counts: self.search.counts(),
+            };
+            return Ok(EgoAction::Macro(ACTIONS[a]));
+        }
+        // root parallelisation: `threads` independent trees on the split budget, each seeded
+        // from (seed, thread), merged in thread order: the same action whatever the scheduling
+        let extra = threads as usize - 1;
+        while self.helpers.len() < extra {
+            self.helpers.push((self.model.clone(), Search::new()));
+        }
+        for (m, _) in &mut self.helpers[..extra] {
+            m.sync_from(&self.model);
+        }
+        let root: &DriveState = root;
+        let share = |t: u32| SearchParams {
+            iterations: split_iterations(params.iterations, threads, t),
+            ..params.clone()
+        };
+        let (model, search, helpers) = (&mut self.model, &mut self.search, &mut self.helpers);
+        std::thread::scope(|sc| {
+            let running: Vec<_> = helpers[..extra]
+                .iter_mut()
+                .zip(1u32..)
+                .map(|((m, s), t)| {
+                    let p = share(t);
+                    sc.spawn(move || {
+                        s.run(m, root, &p, thread_seed(seed, t));
+                    })
+                })
+                .collect();
+            search.run(model, root, &share(0), thread_seed(seed, 0));
+            for h in running {
+                if let Err(panic) = h.join() {
+                    std::panic::resume_unwind(panic);
+                }
+            }
+        });
+        let mut totals: Vec<RootTotals> = Vec::with_capacity(threads as usize);
+        let mut counts = self.search.counts();
+        totals.push(self.search.root_totals());
+        for (_, s) in &self.helpers[..extra] {
+            totals.push(s.root_totals());
+            let c = s.counts();
+            counts.steps += c.steps;
+            counts.nodes += c.nodes;
+            counts.max_depth = counts.max_depth.max(c.max_depth);
+        }
+        let a = merged_choice(
+            &totals,
+            &params,
+            self.model.elements(),
+            self.model.num_actions(),
+        );
         self.last = PlanStats {
             iterations: params.iterations,
-            counts: self.search.counts(),
+            counts,
         };
         Ok(EgoAction::Macro(ACTIONS[a]))
     }

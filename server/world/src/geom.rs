@@ -28,6 +28,8 @@ pub struct Polyline {
     /// Bounding boxes of the inner segments `1..n-1` in groups of [`CHUNK`], for the
     /// projection's broad phase (empty for short polylines).
     boxes: Vec<(Vec2, Vec2)>,
+    /// Bounding box (min, max) of all points.
+    bbox: (Vec2, Vec2),
 }
 
 /// Inner segments per bounding box of [`Polyline::project`]'s broad phase; polylines with at
@@ -90,11 +92,18 @@ impl Polyline {
         } else {
             Vec::new()
         };
+        let mut lo = pts[0];
+        let mut hi = pts[0];
+        for q in &pts {
+            lo = lo.inf(q);
+            hi = hi.sup(q);
+        }
         Ok(Self {
             pts,
             cum,
             dirs,
             boxes,
+            bbox: (lo, hi),
         })
     }
 
@@ -139,27 +148,15 @@ impl Polyline {
         let nseg = self.dirs.len();
         let mut best = Frenet::default();
         let mut best_dist = f64::INFINITY;
-        // the nearest segment, ties to the lowest index, whatever order segments are tried in
-        let consider = |i: usize, best: &mut Frenet, best_dist: &mut f64| {
-            let (dist, t) = self.segment_dist2(i, p);
-            if dist < *best_dist || (dist == *best_dist && i < best.seg) {
-                *best_dist = dist;
-                *best = Frenet {
-                    s: self.cum[i] + t,
-                    d: 0.0,
-                    seg: i,
-                };
-            }
-        };
         if self.boxes.is_empty() {
             for i in 0..nseg {
-                consider(i, &mut best, &mut best_dist);
+                self.consider(i, p, &mut best, &mut best_dist);
             }
         } else {
             // the two extended end segments, then the box nearest to the point, then every box
             // that could hold a nearer segment: the same answer as the full scan
-            consider(0, &mut best, &mut best_dist);
-            consider(nseg - 1, &mut best, &mut best_dist);
+            self.consider(0, p, &mut best, &mut best_dist);
+            self.consider(nseg - 1, p, &mut best, &mut best_dist);
             let lower = |&(lo, hi): &(Vec2, Vec2)| {
                 let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
                 let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
@@ -169,7 +166,7 @@ impl Polyline {
                 let a = 1 + k * CHUNK;
                 let b = (a + CHUNK).min(nseg - 1);
                 for i in a..b {
-                    consider(i, best, best_dist);
+                    self.consider(i, p, best, best_dist);
                 }
             };
             let mut first = 0;
@@ -201,6 +198,21 @@ impl Polyline {
         best
     }
 
+    /// One segment of [`Polyline::project`]'s search: the nearest segment, ties to the lowest
+    /// index, whatever order segments are tried in.
+    #[inline(always)]
+    fn consider(&self, i: usize, p: Vec2, best: &mut Frenet, best_dist: &mut f64) {
+        let (dist, t) = self.segment_dist2(i, p);
+        if dist < *best_dist || (dist == *best_dist && i < best.seg) {
+            *best_dist = dist;
+            *best = Frenet {
+                s: self.cum[i] + t,
+                d: 0.0,
+                seg: i,
+            };
+        }
+    }
+
     fn point_dir_on_segment(&self, i: usize, s: f64) -> (Vec2, Vec2) {
         let dir = self.dirs[i];
         (self.pts[i] + dir * (s - self.cum[i]), dir)
@@ -214,9 +226,39 @@ impl Polyline {
         idx.saturating_sub(1).min(n - 1)
     }
 
+    /// [`Polyline::segment_at`] with a guess (e.g. the segment of a projection nearby): the
+    /// same index, found without the binary search when `s` lies on segment `hint`.
+    #[inline]
+    pub fn segment_at_hint(&self, s: f64, hint: usize) -> usize {
+        let n = self.dirs.len();
+        // cum is strictly increasing: cum[h] <= s < cum[h + 1] is exactly the binary search's
+        // answer h (the last segment also takes every s beyond the end)
+        if hint < n && self.cum[hint] <= s && (hint + 1 == n || s < self.cum[hint + 1]) {
+            return hint;
+        }
+        self.segment_at(s)
+    }
+
     /// The point at arc length `s` (extended beyond the ends) and the unit tangent there.
     pub fn point_at(&self, s: f64) -> (Vec2, Vec2) {
         self.point_dir_on_segment(self.segment_at(s), s)
+    }
+
+    /// [`Polyline::to_cartesian`] with a segment guess ([`Polyline::segment_at_hint`]): the
+    /// same point.
+    #[inline]
+    pub fn to_cartesian_hint(&self, s: f64, d: f64, hint: usize) -> Vec2 {
+        let (p, dir) = self.point_dir_on_segment(self.segment_at_hint(s, hint), s);
+        p + Vec2::new(-dir.y, dir.x) * d
+    }
+
+    /// The squared distance from `p` to the bounding box of the points (0 inside).
+    #[inline]
+    pub fn bbox_dist2(&self, p: Vec2) -> f64 {
+        let (lo, hi) = self.bbox;
+        let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
+        let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
+        dx * dx + dy * dy
     }
 
     /// Converts Frenet coordinates back to a point.
@@ -542,6 +584,23 @@ mod tests {
             let (seg, s) = project_by_scan(&l, p);
             prop_assert_eq!(f.seg, seg);
             prop_assert_eq!(f.s.to_bits(), s.to_bits());
+        }
+
+        /// A segment guess never changes the answer: any hint, any arc length (segment
+        /// boundaries, beyond the ends, NaN), the same segment and point as without it.
+        #[test]
+        fn segment_hints_change_nothing(
+            s in prop_oneof![-5.0f64..35.0, Just(0.0), Just(10.0), Just(f64::NAN), Just(1e9)],
+            hint in 0usize..6, boundary in 0usize..4, on_boundary in any::<bool>(),
+        ) {
+            let l = bent();
+            let s = if on_boundary { l.cumulative()[boundary] } else { s };
+            prop_assert_eq!(l.segment_at_hint(s, hint), l.segment_at(s));
+            let (a, b) = (l.to_cartesian_hint(s, 0.7, hint), l.to_cartesian(s, 0.7));
+            prop_assert_eq!((a.x.to_bits(), a.y.to_bits()), (b.x.to_bits(), b.y.to_bits()));
+            // and the projection's own segment as the guess
+            let f = l.project(Vec2::new(s.clamp(-1e3, 1e3), 1.3));
+            prop_assert_eq!(l.segment_at_hint(f.s, f.seg), l.segment_at(f.s));
         }
 
         #[test]
