@@ -29,13 +29,16 @@ ap.add_argument("--scenario", default=str(DEFAULT))
 ap.add_argument("--episodes", type=int, default=20)
 ap.add_argument("--vector", type=int, default=4)
 ap.add_argument("--wait", default="event", choices=["event", "spin"])
+ap.add_argument("--server-spin-us", type=int, default=None,
+                help="the servers' --event-spin-us (default: the environment's)")
 args = ap.parse_args()
 binary = find_binary()
+SPIN = {} if args.server_spin_us is None else {"server_spin_us": args.server_spin_us}
 ACTION = wire.GAP_KEEPING  # full-length episodes; the policy costs nothing
 
 
 def single():
-    env = RulesimEnv(args.scenario, wait=args.wait)
+    env = RulesimEnv(args.scenario, wait=args.wait, **SPIN)
     steps, lengths = 0, []
     t = time.perf_counter()
     for ep in range(args.episodes):
@@ -54,7 +57,7 @@ def single():
 
 def vector(total_steps):
     venv = gym.vector.AsyncVectorEnv(
-        [lambda: RulesimEnv(args.scenario, wait=args.wait) for _ in range(args.vector)]
+        [lambda: RulesimEnv(args.scenario, wait=args.wait, **SPIN) for _ in range(args.vector)]
     )
     venv.reset(seed=0)
     actions = np.full(args.vector, ACTION)

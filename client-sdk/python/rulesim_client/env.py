@@ -166,7 +166,17 @@ def observe(snap: wire.Snapshot, n_others: int) -> np.ndarray:
 
 
 class RulesimEnv(gym.Env):
-    """A rulesim episode as a Gymnasium environment (see the module docs)."""
+    """A rulesim episode as a Gymnasium environment (see the module docs).
+
+    Of the arguments not named in the module docs: `wait` is the own server's waiting
+    ("event", the default: no busy core while the policy thinks; "spin": lowest latency for one
+    environment with cores to spare), `server_spin_us` how long that server polls for an action
+    before it sleeps (0 by default: a policy rarely answers within microseconds, and polling
+    costs the other environments of a vector their CPU; `None` = the server's 200 µs), this
+    process itself polls 200 µs for the next snapshot before it sleeps. `step_timeout_ms`
+    bounds how long the server waits for an action (10 minutes by default: a slow policy is
+    not a fault), `timeout_s` how long a reply may take, `data_dir` where recordings go.
+    """
 
     metadata = {"render_modes": []}
 
@@ -190,6 +200,7 @@ class RulesimEnv(gym.Env):
         server_args: Sequence[str] = (),
         timeout_s: float = 30.0,
         data_dir: Optional[str] = None,
+        server_spin_us: Optional[int] = 0,
     ) -> None:
         super().__init__()
         if action_type not in ("discrete", "continuous"):
@@ -237,10 +248,11 @@ class RulesimEnv(gym.Env):
         self.control: Optional[ControlClient] = None
         self.attachment: Optional[Attachment] = None
         if instance is None:
+            spin = [] if server_spin_us is None else ["--event-spin-us", str(int(server_spin_us))]
             self.server = ServerProcess(
                 server_binary,
                 wait=wait,
-                extra_args=server_args,
+                extra_args=[*spin, *server_args],
                 data_dir=None if data_dir is None else os.path.abspath(data_dir),
             )
             instance, prefix = self.server.instance, self.server.prefix

@@ -48,6 +48,7 @@ use rulesim_schemas::wire::{
     WaitMode,
 };
 
+pub use rulesim_ipc::services::EVENT_SPIN;
 pub use rulesim_ipc::{PREFIX_ENV, private_prefix, remove_prefix_files};
 
 /// What can go wrong on the planner side.

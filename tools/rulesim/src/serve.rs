@@ -16,6 +16,10 @@ pub struct Args {
     /// How the lock-step loop waits for the planner.
     #[arg(long, value_enum, default_value_t = WaitArg::Spin)]
     wait: WaitArg,
+    /// With `--wait event`: how long to poll for an action before sleeping (µs; 0 sleeps at
+    /// once, the better choice when more processes than cores take turns).
+    #[arg(long, default_value_t = rulesim_client::EVENT_SPIN.as_micros() as u64)]
+    event_spin_us: u64,
     /// Default per-step planner timeout (ms).
     #[arg(long, default_value_t = 2000)]
     step_timeout_ms: u64,
@@ -50,6 +54,7 @@ pub fn command(a: Args) -> Result<()> {
         WaitArg::Spin => WaitMode::Spin,
         WaitArg::Event => WaitMode::Event,
     };
+    opts.event_spin = Duration::from_micros(a.event_spin_us);
     opts.step_timeout = Duration::from_millis(a.step_timeout_ms);
     opts.attach_timeout = Duration::from_millis(a.attach_timeout_ms);
     if !(a.max_time_limit_s.is_finite() && a.max_time_limit_s > 0.0) {

@@ -46,6 +46,10 @@ pub struct ServeOptions {
     pub prefix: Option<String>,
     /// How the lock-step loop waits.
     pub wait_mode: WaitMode,
+    /// With event waiting, how long the server polls for an action after sending a snapshot
+    /// before it sleeps (default `rulesim_ipc::services::EVENT_SPIN`; zero when planners
+    /// share the cores with many processes, as a vector of Python environments).
+    pub event_spin: Duration,
     /// Default per-step planner timeout.
     pub step_timeout: Duration,
     /// Default time to wait for a planner to attach when an episode is requested.
@@ -75,6 +79,7 @@ impl ServeOptions {
             instance: instance.into(),
             prefix: None,
             wait_mode: WaitMode::Spin,
+            event_spin: rulesim_ipc::services::EVENT_SPIN,
             step_timeout: Duration::from_millis(2000),
             attach_timeout: Duration::from_secs(10),
             session_timeout: Duration::from_secs(5),

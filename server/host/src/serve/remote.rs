@@ -199,7 +199,7 @@ impl<'a> RemotePlanner<'a> {
                     Busy::Cancel => return Err(PlanError(CANCELLED.into())),
                 }
             }
-            if event && waited >= rulesim_ipc::services::EVENT_SPIN {
+            if event && waited >= srv.opts.event_spin {
                 let _ = srv
                     .ports
                     .action_listener
