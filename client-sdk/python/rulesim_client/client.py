@@ -3,7 +3,7 @@
 import ctypes
 import os
 import time
-from typing import Any, Optional
+from typing import Any, Callable, Optional, Tuple
 
 import iceoryx2 as _iceoryx2
 
@@ -161,39 +161,56 @@ class Attachment:
         ctypes.memmove(resp.payload().as_ptr(), data, len(data))
         resp.assume_init().send()
 
+    def take_session(
+        self,
+        name: str,
+        begin: Optional[Callable[[bytes], Optional[str]]] = None,
+        end: Optional[Callable[[bytes], Any]] = None,
+    ) -> Optional[Tuple[int, bytes]]:
+        """Receives one session message if one is there and acknowledges it as planner
+        `name`: a header of another wire version is refused, else its wait mode is taken and
+        `begin(bytes)` may refuse it by returning an error text; `end(bytes)` sees an end.
+        Returns (kind, bytes), None when nothing came."""
+        req = self.session.receive()
+        if req is None:
+            return None
+        buf = bytes(req.payload().as_memory_view())
+        kind = wire.session_kind(buf)
+        error = ""
+        if kind == wire.SESSION_HEADER:
+            version = wire.read_varint(buf, wire.read_varint(buf)[1])[0]
+            if version != wire.WIRE_SCHEMA_VERSION:
+                error = (
+                    f"wire schema version {version} but this planner speaks "
+                    f"{wire.WIRE_SCHEMA_VERSION}"
+                )
+            else:
+                self.wait_mode = wire.parse_header(buf)["wait_mode"]
+                if begin is not None:
+                    error = begin(buf) or ""
+        elif kind == wire.SESSION_END and end is not None:
+            end(buf)
+        self._ack(req, name, error)
+        req.delete()
+        return kind, buf
+
     def run(self, planner: Any, max_episodes: Optional[int] = None) -> int:
         """Answers snapshots until the server shuts down (returns) or vanishes (raises)."""
         episodes = 0
         last_check = time.monotonic()
         gone_since = None
         while True:
-            req = self.session.receive()
-            if req is not None:
-                buf = bytes(req.payload().as_memory_view())
-                kind = wire.session_kind(buf)
-                error = ""
-                if kind == wire.SESSION_HEADER:
-                    _, pos = wire.read_varint(buf)
-                    version, _ = wire.read_varint(buf, pos)
-                    if version == wire.WIRE_SCHEMA_VERSION:
-                        self.wait_mode = wire.parse_header(buf)["wait_mode"]
-                    if version != wire.WIRE_SCHEMA_VERSION:
-                        error = (
-                            f"wire schema version {version} but this planner speaks "
-                            f"{wire.WIRE_SCHEMA_VERSION}"
-                        )
-                    elif hasattr(planner, "begin"):
-                        error = planner.begin(buf) or ""
-                if kind == wire.SESSION_END:
-                    episodes += 1
-                    if hasattr(planner, "end"):
-                        planner.end(buf)
-                self._ack(req, planner.name, error)
-                req.delete()
+            got = self.take_session(
+                planner.name, getattr(planner, "begin", None), getattr(planner, "end", None)
+            )
+            if got is not None:
+                kind = got[0]
                 if kind == wire.SESSION_SHUTDOWN:
                     return episodes
-                if kind == wire.SESSION_END and max_episodes and episodes >= max_episodes:
-                    return episodes
+                if kind == wire.SESSION_END:
+                    episodes += 1
+                    if max_episodes and episodes >= max_episodes:
+                        return episodes
                 continue
             req = self.step.receive()
             if req is not None:

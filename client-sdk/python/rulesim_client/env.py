@@ -307,6 +307,12 @@ class RulesimEnv(gym.Env):
                 f"{self.server.output()}"
             )
 
+    def _begin(self, header: bytes) -> str:
+        """Takes an episode's header (the Attachment checked its version)."""
+        self._header = wire.parse_header(header)
+        self._rules = rule_names(self._header["rules_text"])
+        return ""
+
     def _wait(self) -> Tuple[str, Any]:
         """Serves session messages until the next snapshot ("snapshot", Snapshot) or the
         episode's end ("end", (end dict, result dict))."""
@@ -315,27 +321,12 @@ class RulesimEnv(gym.Env):
         end = None
         last_alive = time.monotonic()
         while True:
-            req = att.session.receive()
-            if req is not None:
-                buf = bytes(req.payload().as_memory_view())
-                kind = wire.session_kind(buf)
-                error = ""
-                if kind == wire.SESSION_HEADER:
-                    version = wire.read_varint(buf, wire.read_varint(buf)[1])[0]
-                    if version != wire.WIRE_SCHEMA_VERSION:
-                        error = (
-                            f"wire schema version {version} but this client speaks "
-                            f"{wire.WIRE_SCHEMA_VERSION}"
-                        )
-                    else:
-                        self._header = wire.parse_header(buf)
-                        att.wait_mode = self._header["wait_mode"]
-                        self._rules = rule_names(self._header["rules_text"])
-                elif kind == wire.SESSION_END:
+            msg = att.take_session(PLANNER_NAME, self._begin)
+            if msg is not None:
+                kind, buf = msg
+                if kind == wire.SESSION_END:
                     end = wire.parse_end(buf)
-                att._ack(req, PLANNER_NAME, error)
-                req.delete()
-                if kind == wire.SESSION_SHUTDOWN:
+                elif kind == wire.SESSION_SHUTDOWN:
                     raise ServerVanished(f"the rulesim server of '{self.instance}' shut down")
                 continue
             req = att.step.receive()

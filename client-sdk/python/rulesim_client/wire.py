@@ -185,13 +185,6 @@ def session_kind(buf: bytes) -> int:
     return read_varint(buf)[0]
 
 
-def header_episode_id(buf: bytes) -> int:
-    """The episode id of a SessionMsg::Header (variant, schema_version, episode_id, ...)."""
-    _, pos = read_varint(buf)  # variant
-    _, pos = read_varint(buf, pos)  # schema_version
-    return read_varint(buf, pos)[0]
-
-
 def parse_header(buf: bytes) -> "dict[str, Any]":
     """The fields of a SessionMsg::Header a client needs (WIRE.md, `EpisodeHeader`)."""
     r = Reader(buf)
