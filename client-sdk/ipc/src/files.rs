@@ -32,6 +32,36 @@ pub fn remove_prefix_files(prefix: &str) -> usize {
     remove_prefixed(Path::new(SHM_DIR), prefix) + remove_prefixed(Path::new(IOX_DIR), prefix)
 }
 
+/// Removes the files of private prefixes `rs<tag><pid hex>x<n>_` (see [`private_prefix`])
+/// whose process is gone: a process that was killed could not remove its own. A prefix whose
+/// pid is alive (this process's, or a reused one) is left alone. Returns how many entries went.
+pub fn remove_stale_private_prefixes(tag: &str) -> usize {
+    let head = format!("rs{tag}");
+    let mut stale = std::collections::BTreeSet::new();
+    for e in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = name.strip_prefix(&head) else {
+            continue;
+        };
+        let Some((pid, tail)) = rest.split_once('x') else {
+            continue;
+        };
+        let Some((n, _)) = tail.split_once('_') else {
+            continue;
+        };
+        let (Ok(pid), true) = (
+            u32::from_str_radix(pid, 16),
+            !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()),
+        ) else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            stale.insert(format!("{head}{pid:x}x{n}_"));
+        }
+    }
+    stale.iter().map(|p| remove_prefix_files(p)).sum()
+}
+
 fn remove_prefixed(dir: &Path, prefix: &str) -> usize {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return 0;
@@ -86,5 +116,19 @@ mod tests {
             0,
             "an empty prefix removes nothing"
         );
+    }
+
+    /// Files of a prefix whose process is gone go; this process's stay.
+    #[test]
+    fn stale_private_prefixes_are_removed_live_ones_kept() {
+        // no pid is this large (pid_max is at most 2^22): a process that is gone
+        let dead = format!("{SHM_DIR}/rsz7ffffffex3_unit-test.data");
+        let live = format!("{SHM_DIR}/{}unit-test.data", private_prefix("z"));
+        std::fs::write(&dead, b"1").unwrap();
+        std::fs::write(&live, b"1").unwrap();
+        assert_eq!(remove_stale_private_prefixes("z"), 1);
+        assert!(!Path::new(&dead).exists());
+        assert!(Path::new(&live).exists(), "this process's prefix stays");
+        std::fs::remove_file(&live).unwrap();
     }
 }

@@ -20,7 +20,7 @@ pub mod node;
 pub mod services;
 
 pub use error::IpcError;
-pub use files::{private_prefix, remove_prefix_files};
+pub use files::{private_prefix, remove_prefix_files, remove_stale_private_prefixes};
 pub use node::{
     Role, cleanup_dead_nodes, cleanup_instance, cleanup_role, config, create_node, node_alive,
     node_state, other_live_node,

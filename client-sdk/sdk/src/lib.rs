@@ -49,7 +49,9 @@ use rulesim_schemas::wire::{
 };
 
 pub use rulesim_ipc::services::EVENT_SPIN;
-pub use rulesim_ipc::{PREFIX_ENV, private_prefix, remove_prefix_files};
+pub use rulesim_ipc::{
+    PREFIX_ENV, private_prefix, remove_prefix_files, remove_stale_private_prefixes,
+};
 
 /// What can go wrong on the planner side.
 #[derive(Debug, thiserror::Error)]

@@ -199,11 +199,11 @@ impl Pair {
     pub fn spawn(exe: &Path, server_args: &[&str], planner: &[String]) -> Result<Self, PairError> {
         let instance = fresh_instance("run");
         let inherited = std::env::var(PREFIX_ENV).ok().filter(|p| !p.is_empty());
-        let files = PrivateFiles(
-            inherited
-                .is_none()
-                .then(|| rulesim_client::private_prefix("p")),
-        );
+        let files = PrivateFiles(inherited.is_none().then(|| {
+            // what a killed run left behind goes first
+            rulesim_client::remove_stale_private_prefixes("p");
+            rulesim_client::private_prefix("p")
+        }));
         let prefix = inherited.as_deref().or(files.0.as_deref());
         let me = std::process::id().to_string();
         let mut sargs = vec!["serve", "--instance", &instance, "--parent-pid", &me];
