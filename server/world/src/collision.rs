@@ -28,8 +28,15 @@ fn radius(v: &Vehicle) -> f64 {
 pub fn collide(a: &Vehicle, b: &Vehicle) -> bool {
     let dx = a.state.x - b.state.x;
     let dy = a.state.y - b.state.y;
+    let d2 = dx * dx + dy * dy;
+    // a looser bound without square roots first: half of length + width is at least the half
+    // diagonal (the margin covers rounding), so past it the test below says false as well
+    let loose = 0.5 * (a.length + a.width + b.length + b.width) * (1.0 + 1e-9);
+    if d2 > loose * loose {
+        return false;
+    }
     let r = radius(a) + radius(b);
-    if dx * dx + dy * dy > r * r {
+    if d2 > r * r {
         return false;
     }
     let pos12 = pose(a).inv_mul(&pose(b));
@@ -115,6 +122,22 @@ mod tests {
             if exact < limit {
                 prop_assert_eq!(bounded, exact);
             }
+        }
+
+        #[test]
+        fn the_square_root_free_first_test_changes_no_verdict(x in -12.0f64..12.0, y in -6.0f64..6.0,
+            t1 in -3.2f64..3.2, t2 in -3.2f64..3.2, l in 0.5f64..8.0, w in 0.0f64..3.0) {
+            let a = veh(1, 0.0, 0.0, t1);
+            let mut b = veh(2, x, y, t2);
+            b.length = l;
+            b.width = w;
+            // the test as it was before the looser bound went first
+            let r = radius(&a) + radius(&b);
+            let plain = x * x + y * y <= r * r && {
+                let pos12 = pose(&a).inv_mul(&pose(&b));
+                query::details::intersection_test_cuboid_cuboid(&pos12, &cuboid(&a), &cuboid(&b))
+            };
+            prop_assert_eq!(collide(&a, &b), plain);
         }
 
         #[test]

@@ -280,6 +280,9 @@ pub struct Polygon {
     pts: Vec<Vec2>,
     min: Vec2,
     max: Vec2,
+    /// Per edge `i` (from point `i` to the next), the tolerance of [`point_on_segment`] for it,
+    /// computed once (the same value the test computes: no square root per point test).
+    tol: Vec<f64>,
 }
 
 /// Why a polygon could not be built.
@@ -339,7 +342,11 @@ impl Polygon {
             min = min.inf(p);
             max = max.sup(p);
         }
-        Self { pts, min, max }
+        let n = pts.len();
+        let tol = (0..n)
+            .map(|i| segment_tolerance(pts[i], pts[(i + 1) % n]))
+            .collect();
+        Self { pts, min, max, tol }
     }
 
     /// The vertices.
@@ -387,7 +394,7 @@ impl Polygon {
         let mut inside = false;
         for i in 0..n {
             let (a, b) = self.edge(i);
-            if point_on_segment(p, a, b) {
+            if point_on_segment_tol(p, a, b, self.tol[i]) {
                 return true;
             }
             if (a.y > p.y) != (b.y > p.y) {
@@ -431,10 +438,20 @@ fn orient(a: Vec2, b: Vec2, c: Vec2) -> f64 {
     (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
 }
 
+/// The collinearity tolerance of [`point_on_segment`] for the segment `a`-`b`.
+fn segment_tolerance(a: Vec2, b: Vec2) -> f64 {
+    1e-12 * (b - a).norm().max(1.0)
+}
+
 fn point_on_segment(p: Vec2, a: Vec2, b: Vec2) -> bool {
+    point_on_segment_tol(p, a, b, segment_tolerance(a, b))
+}
+
+/// [`point_on_segment`] with the segment's tolerance ([`segment_tolerance`]) given.
+#[inline]
+fn point_on_segment_tol(p: Vec2, a: Vec2, b: Vec2, tol: f64) -> bool {
     let o = orient(a, b, p);
-    let scale = (b - a).norm().max(1.0);
-    o.abs() <= 1e-12 * scale
+    o.abs() <= tol
         && p.x >= a.x.min(b.x) - 1e-12
         && p.x <= a.x.max(b.x) + 1e-12
         && p.y >= a.y.min(b.y) - 1e-12

@@ -462,14 +462,12 @@ impl World {
             let sj = self.frame(j.index(), c).s;
             sj < si || (sj == si && j.index() <= i)
         });
-        let cor = &self.road.corridors[usize::from(c)];
+        let nc = self.road.corridors.len();
+        // `centre_in` is cached with the frames: the same `|d| <= width / 2` test
         list[above..]
             .iter()
             .map(|&j| j.index())
-            .find(|&j| {
-                let f = self.frame(j, c);
-                j != i && f.d.abs() <= cor.width_at_frame(f) / 2.0
-            })
+            .find(|&j| j != i && self.centre_in[j * nc + usize::from(c)])
             .map(|j| {
                 let gap = self.frame(j, c).s
                     - si
