@@ -87,6 +87,30 @@ fn a_killed_batch_resumes_without_losing_or_repeating_rows() {
         (s["ran"].as_u64(), s["skipped"].as_u64()),
         (Some(0), Some(jobs as u64))
     );
+    // the rows were made with one search thread: resuming them with two is refused, nothing
+    // appended, the settings kept
+    let settings = out.join("results.settings.json");
+    assert_eq!(
+        std::fs::read_to_string(&settings).unwrap().trim(),
+        r#"{"planner_threads":1}"#
+    );
+    let o = ipc.run(
+        "batch4",
+        &["batch", "--grid", &g, "--out", &out_s, "--threads", "2"],
+        T,
+    );
+    assert!(!o.status.success());
+    assert!(
+        o.stderr
+            .contains("results made with 1 search thread(s) per planner, this run asks for 2: rerun with --threads 1"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(keys(&csv).len(), jobs);
+    assert_eq!(
+        std::fs::read_to_string(&settings).unwrap().trim(),
+        r#"{"planner_threads":1}"#
+    );
 }
 
 fn keys_or_none(csv: &Path) -> usize {

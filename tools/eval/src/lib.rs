@@ -15,6 +15,8 @@ pub mod report;
 pub mod rows;
 
 pub use batch::pair::{ChildGuard, Pair, PairError, RequestError, request_episode};
-pub use batch::{BatchError, BatchOptions, BatchSummary, Progress, Quiet, run_grid, run_grid_file};
+pub use batch::{
+    BatchError, BatchOptions, BatchSummary, Progress, Quiet, job_work, run_grid, run_grid_file,
+};
 pub use grid::{GridError, Job, Shard, jobs, shard_jobs};
 pub use rows::{CsvAppender, RowsError, read_csv, read_parquet, read_rows, write_parquet};

@@ -10,6 +10,10 @@
 //!   and the reason; the worker starts a fresh server/planner pair and goes on.
 //! - Servers wait for actions with events, not spinning: a search takes milliseconds, and a
 //!   spinning server would take a core from the planners.
+//! - Jobs run dearest first ([`job_work`]: an MCTS episode costs about its search budget), in
+//!   a fixed mixed order among jobs of equal work (a hash of the key): the rate measured early
+//!   covers every scenario and variant, so the ETA from it holds, and the cheap jobs fill the
+//!   end while the other workers finish. What a row holds does not depend on the order.
 // process management and request timeouts need the clock
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 
@@ -49,7 +53,9 @@ pub struct BatchOptions {
     /// Testing aid: `--fault` for the planner process of the first pair.
     pub fault_first: Option<String>,
     /// Search threads of every MCTS planner process (`--set threads=N`; 1: the single tree,
-    /// nothing added). A job's key does not include it: a resumed batch keeps the rows it has.
+    /// nothing added). The results depend on it, and a job's key does not include it: the
+    /// number is kept beside the results (`results*.settings.json`) and a batch resumed with
+    /// another number is refused ([`BatchError::ThreadsDiffer`]).
     pub planner_threads: u32,
 }
 
@@ -72,10 +78,10 @@ pub struct BatchSummary {
 
 /// Told about the rows of a batch as they are written (a progress bar, say).
 pub trait Progress {
-    /// The run starts with this many jobs to do.
-    fn start(&self, todo: u64);
-    /// A row was written.
-    fn row(&self, row: &BatchRow);
+    /// The run starts with this many jobs to do, of this much work in all ([`job_work`]).
+    fn start(&self, todo: u64, work: f64);
+    /// A row was written; its job had this much work.
+    fn row(&self, row: &BatchRow, work: f64);
     /// The run is over.
     fn finish(&self);
 }
@@ -84,8 +90,8 @@ pub trait Progress {
 pub struct Quiet;
 
 impl Progress for Quiet {
-    fn start(&self, _: u64) {}
-    fn row(&self, _: &BatchRow) {}
+    fn start(&self, _: u64, _: f64) {}
+    fn row(&self, _: &BatchRow, _: f64) {}
     fn finish(&self) {}
 }
 
@@ -129,6 +135,100 @@ pub enum BatchError {
     /// A worker thread panicked.
     #[error("a batch worker panicked")]
     Panicked,
+    /// The results to resume were made with another number of search threads (the actions,
+    /// and so the rows, depend on it).
+    #[error(
+        "{csv} holds results made with {recorded} search thread(s) per planner, this run asks for {requested}: rerun with --threads {recorded} to resume them, or choose another --out"
+    )]
+    ThreadsDiffer {
+        /// The results file.
+        csv: String,
+        /// The threads its rows were made with (1 when no settings file is there: results
+        /// from before the option).
+        recorded: u32,
+        /// The threads of this run.
+        requested: u32,
+    },
+    /// The settings file beside the results does not parse.
+    #[error("{path}: {message}: delete it only together with the results it describes")]
+    Settings {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// What the rows of a results file depend on besides their keys, kept beside it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchSettings {
+    /// Search threads per MCTS planner process.
+    planner_threads: u32,
+}
+
+/// Checks the settings of the results to resume against this run's (a results file without a
+/// settings file has 1 thread: it predates the option), then writes this run's.
+fn check_settings(csv: &Path, resuming: bool, threads: u32) -> Result<(), BatchError> {
+    let path = csv.with_extension("settings.json");
+    let shown = path.display().to_string();
+    let recorded = if path.exists() {
+        let text = rulesim_schemas::input::read_text(&path, 64 * 1024)
+            .map_err(io(format!("cannot read {shown}")))?;
+        let s: BatchSettings = serde_json::from_str(&text).map_err(|e| BatchError::Settings {
+            path: shown.clone(),
+            message: format!("line {} column {}: {e}", e.line(), e.column()),
+        })?;
+        Some(s.planner_threads)
+    } else {
+        None
+    };
+    if resuming {
+        let recorded = recorded.unwrap_or(1);
+        if recorded != threads.max(1) {
+            return Err(BatchError::ThreadsDiffer {
+                csv: csv.display().to_string(),
+                recorded,
+                requested: threads.max(1),
+            });
+        }
+    }
+    let text = serde_json::to_string(&BatchSettings {
+        planner_threads: threads.max(1),
+    })
+    .map_err(|e| BatchError::Settings {
+        path: shown.clone(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(&path, text + "\n").map_err(io(format!("cannot write {shown}")))
+}
+
+/// The work of a job, for the order and the ETA of a batch, in search iterations per planning
+/// step: an MCTS episode costs about its budget (planning is nearly all of its time) plus a
+/// fixed part (the processes, the episode itself) that is all an IDM or scripted episode costs.
+pub fn job_work(job: &Job) -> f64 {
+    const FIXED: f64 = 20.0;
+    match job.planner {
+        rulesim_schemas::PlannerSpec::Mcts(_) => f64::from(job.iterations) + FIXED,
+        _ => FIXED,
+    }
+}
+
+/// FNV-1a of a job key: the fixed mixed order among jobs of equal work.
+fn key_hash(key: &str) -> u64 {
+    key.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// The order a batch runs its jobs in: dearest first, mixed among equals (see the module).
+fn run_order(jobs: &mut [Job]) {
+    jobs.sort_by(|a, b| {
+        job_work(b)
+            .total_cmp(&job_work(a))
+            .then(key_hash(&a.key).cmp(&key_hash(&b.key)))
+            .then(a.key.cmp(&b.key))
+    });
 }
 
 fn io(what: String) -> impl FnOnce(std::io::Error) -> BatchError {
@@ -179,15 +279,17 @@ pub fn run_grid(
     } else {
         BTreeSet::new()
     };
-    let todo: Vec<Job> = all
+    check_settings(&csv, !done.is_empty(), opts.planner_threads)?;
+    let mut todo: Vec<Job> = all
         .iter()
         .filter(|j| !done.contains(&j.key))
         .cloned()
         .collect();
+    run_order(&mut todo);
     let skipped = all.len() - todo.len();
     tracing::info!(jobs = all.len(), skipped, "batch starts");
     let mut appender = CsvAppender::open(&csv)?;
-    progress.start(todo.len() as u64);
+    progress.start(todo.len() as u64, todo.iter().map(job_work).sum());
     let pool = Pool {
         jobs: &todo,
         next: AtomicUsize::new(0),
@@ -241,7 +343,7 @@ impl Pool<'_> {
         let workers = self.opts.workers.max(1);
         let (mut ran, mut failed) = (0, 0);
         std::thread::scope(|scope| {
-            let (tx, rx) = mpsc::channel::<BatchRow>();
+            let (tx, rx) = mpsc::channel::<(BatchRow, f64)>();
             let handles: Vec<_> = (0..workers)
                 .map(|w| {
                     let tx = tx.clone();
@@ -255,7 +357,7 @@ impl Pool<'_> {
                 .collect();
             drop(tx);
             let mut written = Ok(());
-            for row in rx {
+            for (row, work) in rx {
                 if let Err(e) = appender.append(&row) {
                     // stop handing out jobs; the workers finish their current episode
                     self.stop.store(true, Ordering::Relaxed);
@@ -266,7 +368,7 @@ impl Pool<'_> {
                 if row.status == "failed" {
                     failed += 1;
                 }
-                progress.row(&row);
+                progress.row(&row, work);
             }
             let mut result = written;
             for h in handles {
@@ -300,11 +402,11 @@ impl<'a> Worker<'a> {
     }
 
     /// Runs jobs until none is left, sending each row; then closes the pair.
-    fn run(mut self, w: usize, rows: &mpsc::Sender<BatchRow>) -> Result<(), BatchError> {
+    fn run(mut self, w: usize, rows: &mpsc::Sender<(BatchRow, f64)>) -> Result<(), BatchError> {
         let _span = tracing::info_span!("worker", w).entered();
         while let Some(job) = self.pool.take() {
             let row = self.episode(job)?;
-            if rows.send(row).is_err() {
+            if rows.send((row, job_work(job))).is_err() {
                 break; // the writer stopped
             }
         }
@@ -446,5 +548,93 @@ pub fn row_of(job: &Job, r: Result<EpisodeResult, RequestError>, rule_set: &str)
             }
             row
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rulesim_schemas::PlannerSpec;
+
+    fn job(scenario: &str, variant: &str, it: u32) -> Job {
+        Job {
+            key: format!("set/{scenario}/{variant}/{it}/0"),
+            set: "set".into(),
+            file: format!("{scenario}.toml").into(),
+            variant: variant.into(),
+            planner: PlannerSpec::from_grid(variant, it).unwrap(),
+            iterations: it,
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn jobs_run_dearest_first_mixed_among_equals_and_always_in_one_order() {
+        let mut grid = Vec::new();
+        for s in ["s1", "s2", "s3", "s4"] {
+            for v in ["sa", "sa-lex", "idm"] {
+                for it in [200, 500, 1000] {
+                    grid.push(job(s, v, it));
+                }
+            }
+        }
+        let mut a = grid.clone();
+        run_order(&mut a);
+        let works: Vec<f64> = a.iter().map(job_work).collect();
+        assert!(works.windows(2).all(|w| w[0] >= w[1]), "{works:?}");
+        assert_eq!(works[0], 1020.0);
+        assert_eq!(*works.last().unwrap(), 20.0, "IDM costs no search");
+        // the eight 1000-iteration searches come first, not in grid order (scenario by
+        // scenario) but mixed over the scenarios
+        let first: Vec<&str> = a[..8].iter().map(|j| j.key.as_str()).collect();
+        let in_grid_order: Vec<&str> = grid
+            .iter()
+            .filter(|j| j.iterations == 1000 && j.variant != "idm")
+            .map(|j| j.key.as_str())
+            .collect();
+        assert_ne!(first, in_grid_order);
+        let mut sorted = first.clone();
+        sorted.sort();
+        let mut expected = in_grid_order.clone();
+        expected.sort();
+        assert_eq!(sorted, expected);
+        // the order depends on the jobs only, not on the order they came in
+        let mut b = grid.clone();
+        b.reverse();
+        run_order(&mut b);
+        let keys = |v: &[Job]| v.iter().map(|j| j.key.clone()).collect::<Vec<_>>();
+        assert_eq!(keys(&a), keys(&b));
+    }
+
+    #[test]
+    fn resuming_with_another_thread_count_is_refused() {
+        let dir = std::env::temp_dir().join(format!("rulesim-settings-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("results.csv");
+        let settings = dir.join("results.settings.json");
+        let _ = std::fs::remove_file(&settings);
+        // results from before the settings file count as one thread
+        assert!(check_settings(&csv, true, 1).is_ok());
+        assert!(matches!(
+            check_settings(&csv, true, 2),
+            Err(BatchError::ThreadsDiffer {
+                recorded: 1,
+                requested: 2,
+                ..
+            })
+        ));
+        // a fresh batch writes its number, a resumed one must match it
+        check_settings(&csv, false, 2).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&settings).unwrap(),
+            "{\"planner_threads\":2}\n"
+        );
+        assert!(check_settings(&csv, true, 2).is_ok());
+        let e = check_settings(&csv, true, 1).unwrap_err().to_string();
+        assert!(e.contains("made with 2 search thread(s) per planner, this run asks for 1: rerun with --threads 2"), "{e}");
+        std::fs::write(&settings, "{\"planner_threads\": \"x\"}").unwrap();
+        let e = check_settings(&csv, true, 2).unwrap_err().to_string();
+        assert!(e.contains("results.settings.json: line 1 column"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
