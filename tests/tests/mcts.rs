@@ -134,6 +134,22 @@ fn bench_mcts_prints_its_figures() {
     assert_eq!(per[0]["speedup"], 1.0);
     assert!(per[1]["speedup"].as_f64().unwrap() > 0.0);
     assert!(per[1]["model_steps_per_decision"].as_f64().unwrap() > 0.0);
+    // and the curve on paper: one tree of ceil(30 / N) iterations per thread count
+    let paper = j["projected_speedup_by_threads"].as_array().unwrap();
+    let counts: Vec<(u64, u64)> = paper
+        .iter()
+        .map(|v| {
+            (
+                v["threads"].as_u64().unwrap(),
+                v["tree_iterations"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(counts, [(2, 15), (4, 8), (8, 4), (16, 2)]);
+    assert!(
+        paper.iter().all(|v| v["speedup"].as_f64().unwrap() > 0.0
+            && v["tree_model_steps"].as_f64().unwrap() > 0.0)
+    );
 }
 
 /// One in-process MCTS episode of a scenario, as JSON.

@@ -41,7 +41,9 @@ enum BenchCommand {
         #[arg(long, default_value_t = 10)]
         decisions: u32,
         /// Search threads (root parallelisation). With N > 1 the planner is also timed at
-        /// 1..N threads in the same run, interleaved, for the speed-up per thread count.
+        /// 1..N threads in the same run, interleaved, for the speed-up per thread count, and
+        /// the speed-up at 2, 4, 8 and 16 threads is projected from one tree of I/N iterations
+        /// timed alone (what N trees take with a core each).
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
         threads: u32,
         /// Print JSON.
@@ -237,6 +239,49 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
             acc.2 += p.last_stats().counts.steps;
         }
     }
+    // the scaling curve on paper for more threads than this machine has cores: N trees of
+    // ceil(I / N) iterations run side by side, so with a core per tree a search takes as long
+    // as one such tree alone (the merge of the root statistics is negligible); each is timed
+    // here on one core, in rounds interleaved with the one-tree search of I iterations
+    let projected: Vec<serde_json::Value> = if threads > 1 {
+        let mut trees = Vec::new();
+        for n in PROJECTED_THREADS {
+            let c = MctsConfig {
+                iterations: iterations.div_ceil(n),
+                threads: 1,
+                ..cfg.clone()
+            };
+            let mut p = MctsPlanner::new(c, variant, Some(book.clone()), e.goal().clone())?;
+            p.decide(e.world(), 0)?;
+            trees.push((n, p, 0.0f64, 0u64));
+        }
+        let mut whole = 0.0f64;
+        for seed in 1..=u64::from(decisions) {
+            let t0 = Instant::now();
+            planners[0].decide(e.world(), seed)?;
+            whole += t0.elapsed().as_secs_f64();
+            for (_, p, spent, steps) in &mut trees {
+                let t0 = Instant::now();
+                p.decide(e.world(), seed)?;
+                *spent += t0.elapsed().as_secs_f64();
+                *steps += p.last_stats().counts.steps;
+            }
+        }
+        trees
+            .iter()
+            .map(|(n, _, spent, steps)| {
+                serde_json::json!({
+                    "threads": n,
+                    "tree_iterations": iterations.div_ceil(*n),
+                    "tree_ms_mean": spent / f64::from(decisions) * 1e3,
+                    "tree_model_steps": *steps as f64 / f64::from(decisions),
+                    "speedup": whole / spent,
+                })
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let (total, max_ms, steps) = per_count[per_count.len() - 1];
     let p = &planners[0];
     let one_ms = per_count[0].0 / f64::from(decisions) * 1e3;
@@ -324,6 +369,7 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
             "share_outside_prediction_labels_monitors": outside,
             "threads": threads,
             "speedup_by_threads": speedup,
+            "projected_speedup_by_threads": projected,
         })
         .to_string())?;
     } else {
@@ -342,10 +388,22 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
                     v["speedup"].as_f64().unwrap_or(0.0)
                 ))?;
             }
+            for v in &projected {
+                out(&format!(
+                    "  {} threads on paper (a core per tree; one tree of {} iterations: {:.1} ms): speed-up {:.2}x",
+                    v["threads"],
+                    v["tree_iterations"],
+                    v["tree_ms_mean"].as_f64().unwrap_or(0.0),
+                    v["speedup"].as_f64().unwrap_or(0.0)
+                ))?;
+            }
         }
     }
     Ok(())
 }
+
+/// The thread counts of `bench mcts`'s scaling curve on paper.
+const PROJECTED_THREADS: [u32; 4] = [2, 4, 8, 16];
 
 /// Median, p99 (µs) and steps/s of a set of round trips.
 fn stats(rtts: &mut [u64], wall: std::time::Duration) -> serde_json::Value {
