@@ -117,6 +117,8 @@ struct InstanceRun {
     rule: usize,
     used: usize,
     element: usize,
+    /// The placeholders of each of its instances (the same for all: one rule).
+    width: usize,
 }
 
 const ACTIONS: [MacroAction; 7] = MacroAction::ALL;
@@ -168,7 +170,12 @@ impl DriveModel {
             };
             element_rule.push(idx);
         }
-        let needs = book.as_ref().map(|b| b.needs()).unwrap_or_default();
+        // only what the monitored rules read: e.g. the box intersections of the collision
+        // rule's `collide` are not computed for a planner with its own collision element
+        let needs = book
+            .as_ref()
+            .map(|b| b.needs_of(element_rule.iter().flatten().copied()))
+            .unwrap_or_default();
         Ok(DriveModel {
             cfg,
             elements,
@@ -256,7 +263,12 @@ impl DriveModel {
         self.runs.clear();
         for (x, inst) in self.instances.iter().enumerate() {
             match self.runs.last_mut() {
-                Some(r) if r.rule == inst.rule && r.element == inst.element && r.end == x => {
+                Some(r)
+                    if r.rule == inst.rule
+                        && r.element == inst.element
+                        && r.end == x
+                        && r.width == inst.tuple.len() =>
+                {
                     r.end = x + 1;
                 }
                 _ => self.runs.push(InstanceRun {
@@ -265,6 +277,7 @@ impl DriveModel {
                     rule: inst.rule,
                     used: usize::from(self.inst_rule[x]),
                     element: inst.element,
+                    width: inst.tuple.len(),
                 }),
             }
         }
@@ -307,23 +320,51 @@ impl DriveModel {
             let monitor = book.rules()[run.rule].rule.monitor();
             let parts = &self.parts[run.used];
             let ego = self.ego_parts[run.used];
-            let mut acc = r[run.element];
             let slots = &self.inst_slots[run.start * MAX_PLACEHOLDERS..run.end * MAX_PLACEHOLDERS];
-            for (slots, q) in slots
+            let instances = slots
                 .chunks_exact(MAX_PLACEHOLDERS)
-                .zip(&mut monitors[run.start..run.end])
-            {
-                let mut letter = ego;
-                for (k, &slot) in slots.iter().enumerate() {
-                    if slot == NO_SLOT {
-                        break;
-                    }
-                    let fj = self.slot_frame[usize::from(slot)];
-                    if fj != u32::MAX {
-                        letter |= parts[k * n + fj as usize];
+                .zip(&mut monitors[run.start..run.end]);
+            let sf = &self.slot_frame;
+            // the part of placeholder k for the agent of `slot` (none when it is absent)
+            let part = |k: usize, slot: u16| {
+                let fj = sf[usize::from(slot)];
+                if fj == u32::MAX {
+                    0
+                } else {
+                    parts[k * n + fj as usize]
+                }
+            };
+            // violations counted as integers, one loop per placeholder count (the rules have
+            // one or two): no dependency from one instance to the next
+            let mut hits = 0u32;
+            match run.width {
+                1 => {
+                    for (sl, q) in instances {
+                        hits += monitor.step_violation(q, ego | part(0, sl[0]));
                     }
                 }
-                acc += monitor.step(q, letter);
+                2 => {
+                    for (sl, q) in instances {
+                        hits += monitor.step_violation(q, ego | part(0, sl[0]) | part(1, sl[1]));
+                    }
+                }
+                width => {
+                    for (sl, q) in instances {
+                        let mut letter = ego;
+                        for (k, &slot) in sl[..width].iter().enumerate() {
+                            letter |= part(k, slot);
+                        }
+                        hits += monitor.step_violation(q, letter);
+                    }
+                }
+            }
+            // the weight once per violation, in instance order: the same additions as one
+            // `r[e] += monitor.step(..)` per instance less the `+0.0`s, which never change
+            // the sum (`Monitor::step_violation`)
+            let w = monitor.weight();
+            let mut acc = r[run.element];
+            for _ in 0..hits {
+                acc += w;
             }
             r[run.element] = acc;
         }
@@ -551,7 +592,7 @@ impl MctsPlanner {
             .book
             .as_ref()
             .expect("monitored rules have a book");
-        self.real_frame.compute(w, book.needs());
+        self.real_frame.compute(w, self.model.needs);
         let mut others = Vec::new();
         for (r, _, inst) in &mut self.real {
             book.rules()[*r].agents_of(&self.real_frame, &mut others);

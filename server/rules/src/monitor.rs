@@ -193,6 +193,20 @@ impl Monitor {
         self.penalty[v as usize]
     }
 
+    /// [`Monitor::step`] returning 1 when the letter completes a violation, 0 otherwise,
+    /// instead of the penalty: for loops that sum many instances' penalties, which add the
+    /// weight once per 1 afterwards. The same sum bit for bit: the penalties left out are
+    /// `+0.0`, and a sum of non-positive weights started at `+0.0` is never `-0.0`, so adding
+    /// `+0.0` never changed it.
+    #[inline]
+    pub fn step_violation(&self, state: &mut MonitorState, letter: u64) -> u32 {
+        let e = self.table[((state.q as usize) << self.shift) | (letter & self.mask) as usize];
+        let v = e >> 31;
+        state.q = e & TARGET;
+        state.violations += v;
+        v
+    }
+
     /// The final transit: the weight when the steps read since the start or the last reset do
     /// not satisfy the rule, 0 otherwise.
     #[inline]

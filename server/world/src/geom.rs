@@ -416,17 +416,32 @@ impl Polygon {
         }
         let m = inner.len();
         let n = self.pts.len();
+        // `inner`'s bounding box: an edge of this polygon clear of it crosses no edge of
+        // `inner`, and a vertex outside it is not inside `inner` (the tests skipped would say
+        // false)
+        let (mut lo, mut hi) = (inner[0], inner[0]);
+        for q in inner {
+            lo = lo.inf(q);
+            hi = hi.sup(q);
+        }
         for i in 0..n {
             let (a, b) = self.edge(i);
-            for j in 0..m {
-                let c = inner[j];
-                let d = inner[(j + 1) % m];
-                if segments_cross_properly(a, b, c, d) {
-                    return false;
+            let clear = a.x.max(b.x) < lo.x
+                || a.x.min(b.x) > hi.x
+                || a.y.max(b.y) < lo.y
+                || a.y.min(b.y) > hi.y;
+            if !clear {
+                for j in 0..m {
+                    let c = inner[j];
+                    let d = inner[(j + 1) % m];
+                    if segments_cross_properly(a, b, c, d) {
+                        return false;
+                    }
                 }
             }
             // a vertex of this polygon strictly inside `inner`
-            if strictly_inside_convex(a, inner) {
+            let in_box = a.x >= lo.x && a.x <= hi.x && a.y >= lo.y && a.y <= hi.y;
+            if in_box && strictly_inside_convex(a, inner) {
                 return false;
             }
         }
@@ -450,12 +465,13 @@ fn point_on_segment(p: Vec2, a: Vec2, b: Vec2) -> bool {
 /// [`point_on_segment`] with the segment's tolerance ([`segment_tolerance`]) given.
 #[inline]
 fn point_on_segment_tol(p: Vec2, a: Vec2, b: Vec2, tol: f64) -> bool {
-    let o = orient(a, b, p);
-    o.abs() <= tol
-        && p.x >= a.x.min(b.x) - 1e-12
+    // the bounds first (most points of a containment test are far from most edges), then the
+    // collinearity: the same conjunction
+    p.x >= a.x.min(b.x) - 1e-12
         && p.x <= a.x.max(b.x) + 1e-12
         && p.y >= a.y.min(b.y) - 1e-12
         && p.y <= a.y.max(b.y) + 1e-12
+        && orient(a, b, p).abs() <= tol
 }
 
 /// The distance from `p` to the segment `a`-`b` and the foot's parameter `u` in `[0, 1]`
@@ -578,7 +594,78 @@ mod tests {
         (best.0, best.2)
     }
 
+    /// [`Polygon::contains_convex`] and its point test as they were before the bounding-box
+    /// shortcuts.
+    fn contains_point_plain(poly: &Polygon, p: Vec2) -> bool {
+        if p.x < poly.min.x || p.x > poly.max.x || p.y < poly.min.y || p.y > poly.max.y {
+            return false;
+        }
+        let mut inside = false;
+        for i in 0..poly.pts.len() {
+            let (a, b) = poly.edge(i);
+            let o = orient(a, b, p);
+            let scale = (b - a).norm().max(1.0);
+            if o.abs() <= 1e-12 * scale
+                && p.x >= a.x.min(b.x) - 1e-12
+                && p.x <= a.x.max(b.x) + 1e-12
+                && p.y >= a.y.min(b.y) - 1e-12
+                && p.y <= a.y.max(b.y) + 1e-12
+            {
+                return true;
+            }
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+
+    fn contains_convex_plain(poly: &Polygon, inner: &[Vec2]) -> bool {
+        if !inner.iter().all(|&p| contains_point_plain(poly, p)) {
+            return false;
+        }
+        let m = inner.len();
+        for i in 0..poly.pts.len() {
+            let (a, b) = poly.edge(i);
+            for j in 0..m {
+                if segments_cross_properly(a, b, inner[j], inner[(j + 1) % m]) {
+                    return false;
+                }
+            }
+            if strictly_inside_convex(a, inner) {
+                return false;
+            }
+        }
+        true
+    }
+
     proptest! {
+        /// The shortcuts change no verdict: boxes of any heading near the merge's drivable
+        /// area (concave, with a reflex vertex), on its edges and corners, with poses snapped
+        /// to the edges' lines and to round headings half of the time.
+        #[test]
+        fn containment_equals_the_plain_test(
+            x in proptest::prop_oneof![-3.0f64..128.0, proptest::sample::select(vec![0.0, 35.0, 70.0, 125.0])],
+            y in -6.0f64..3.0, theta in -3.2f64..3.2,
+            snap_y in proptest::sample::select(vec![None, Some(1.4 - 0.9), Some(-1.4 + 0.9), Some(-4.55 + 0.9), Some(0.0)]),
+            round in proptest::bool::ANY, len in 0.5f64..6.0,
+        ) {
+            let area = Polygon::new(vec![
+                Vec2::new(0.0, 1.4), Vec2::new(125.0, 1.4), Vec2::new(125.0, -1.4), Vec2::new(70.0, -1.4),
+                Vec2::new(35.0, -4.55), Vec2::new(0.0, -4.55),
+            ]).unwrap();
+            let y = snap_y.unwrap_or(y);
+            let theta = if round { (theta / std::f64::consts::FRAC_PI_2).round() * std::f64::consts::FRAC_PI_2 } else { theta };
+            let corners = box_corners(Vec2::new(x, y), theta, len, 1.8);
+            proptest::prop_assert_eq!(area.contains_convex(&corners), contains_convex_plain(&area, &corners));
+            for c in corners {
+                proptest::prop_assert_eq!(area.contains_point(c), contains_point_plain(&area, c));
+            }
+        }
+
         /// The broad phase of long polylines answers exactly what the full scan answers
         /// (segment, arc length and offset), also for points far off and beyond the ends.
         #[test]

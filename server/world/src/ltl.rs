@@ -147,7 +147,6 @@ impl RuleBook {
     pub fn from_file(file: &RuleSetFile, src: &SourceText) -> Result<RuleBook, RuleSetError> {
         let options = CompileOptions::default();
         let mut rules = Vec::with_capacity(file.rules.len());
-        let mut needs = LabelNeeds::default();
         for spec in &file.rules {
             let rule_err = |col0: usize, message: String| RuleSetError::Rule {
                 at: formula_at(src, spec, col0),
@@ -193,16 +192,6 @@ impl RuleBook {
                     }
                     _ => {}
                 }
-                needs.distance |= label == Label::Near;
-                needs.collide |= label == Label::Collide;
-                if label == Label::Near {
-                    let limit = spec.labels.near_distance_m;
-                    needs.near_limit = if needs.near_limit.is_finite() {
-                        needs.near_limit.max(limit)
-                    } else {
-                        limit
-                    };
-                }
             }
             let rule = Rule::new(&spec.name, formula, spec.weight, &options)
                 .map_err(|e| rule_err(0, e.to_string()))?;
@@ -222,12 +211,37 @@ impl RuleBook {
                 atoms,
             });
         }
-        Ok(RuleBook {
+        let mut book = RuleBook {
             name: file.name.clone(),
             source: src.clone(),
             rules,
-            needs,
-        })
+            needs: LabelNeeds::default(),
+        };
+        book.needs = book.needs_of(0..book.rules.len());
+        Ok(book)
+    }
+
+    /// Which expensive label quantities some of the rules (book indices) need: for a planner
+    /// that monitors only some of them, whose label frames need not compute what the others
+    /// read ([`RuleBook::needs`] is that of all).
+    pub fn needs_of(&self, rules: impl IntoIterator<Item = usize>) -> LabelNeeds {
+        let mut needs = LabelNeeds::default();
+        for r in rules {
+            let rule = &self.rules[r];
+            for &(label, _) in &rule.atoms {
+                needs.distance |= label == Label::Near;
+                needs.collide |= label == Label::Collide;
+                if label == Label::Near {
+                    let limit = rule.params.near_distance_m;
+                    needs.near_limit = if needs.near_limit.is_finite() {
+                        needs.near_limit.max(limit)
+                    } else {
+                        limit
+                    };
+                }
+            }
+        }
+        needs
     }
 
     /// The rule set's name.
@@ -516,6 +530,17 @@ mod tests {
         let t = set("[[rules]]\nname = \"a\"\nformula = \"G !collide\"\n");
         let b = RuleBook::load(&src(&t)).unwrap();
         assert!(!b.needs().distance && b.needs().collide);
+        // a subset needs only what its rules read; the largest `near` threshold among them
+        let t = set("[[rules]]\nname = \"a\"\nformula = \"G !collide\"\n\
+             [[rules]]\nname = \"b\"\nformula = \"G !near#0\"\nlabels = { near_distance_m = 4.0 }\n\
+             [[rules]]\nname = \"c\"\nformula = \"G !near#0\"\nlabels = { near_distance_m = 9.0 }\n");
+        let b = RuleBook::load(&src(&t)).unwrap();
+        let all = b.needs();
+        assert!(all.distance && all.collide && all.near_limit == 9.0);
+        let some = b.needs_of([1]);
+        assert!(some.distance && !some.collide && some.near_limit == 4.0);
+        let none = b.needs_of([]);
+        assert!(!none.distance && !none.collide && none.near_limit.is_infinite());
     }
 
     #[test]

@@ -151,6 +151,11 @@ fn interp_width(line: &Polyline, widths: &[f64], s: f64, hint: usize) -> f64 {
         return widths[widths.len() - 1];
     }
     let i = line.segment_at_hint(s, hint);
+    if widths[i] == widths[i + 1] {
+        // a segment of constant width: `w + 0 * t` with `t` in [0, 1] is `w + 0.0` (which
+        // only turns a -0.0 into 0.0), without the division
+        return widths[i] + 0.0;
+    }
     let t = (s - cum[i]) / (cum[i + 1] - cum[i]);
     widths[i] + (widths[i + 1] - widths[i]) * t
 }
@@ -629,6 +634,34 @@ pub(crate) mod tests {
     }
 
     proptest::proptest! {
+        /// The width lookup equals the plain interpolation bit for bit, segments of constant
+        /// width (zero and `-0.0` among them) included.
+        #[test]
+        fn widths_equal_the_plain_interpolation(
+            ws in proptest::collection::vec(proptest::prop_oneof![
+                proptest::strategy::Just(0.0f64), proptest::strategy::Just(-0.0f64),
+                proptest::strategy::Just(2.8f64), 0.0f64..5.0
+            ], 4),
+            s in -5.0f64..40.0, hint in 0usize..4,
+        ) {
+            let line = Polyline::new(vec![
+                Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0), Vec2::new(20.0, 1.0), Vec2::new(35.0, 1.0),
+            ]).unwrap();
+            let plain = |s: f64| {
+                let cum = line.cumulative();
+                if s <= 0.0 {
+                    return ws[0];
+                }
+                if s >= line.length() {
+                    return ws[3];
+                }
+                let i = line.segment_at(s);
+                let t = (s - cum[i]) / (cum[i + 1] - cum[i]);
+                ws[i] + (ws[i + 1] - ws[i]) * t
+            };
+            proptest::prop_assert_eq!(interp_width(&line, &ws, s, hint).to_bits(), plain(s).to_bits());
+        }
+
         /// The lane of a point is the plain scan's, with and without the corridor projections,
         /// on the bundled map and on a bent many-point one, near and far from the lanes.
         #[test]
