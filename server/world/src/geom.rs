@@ -19,6 +19,13 @@ pub struct Frenet {
     pub seg: usize,
 }
 
+/// The best foot point so far of [`Polyline::project`]'s search.
+#[derive(Debug, Clone, Copy, Default)]
+struct Best {
+    s: f64,
+    seg: usize,
+}
+
 /// A polyline with precomputed cumulative arc length and unit segment directions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Polyline {
@@ -144,47 +151,22 @@ impl Polyline {
 
     /// Projects a point: the nearest point of the polyline (end segments extended beyond the
     /// ends), ties broken towards the lower segment index.
+    #[inline]
     pub fn project(&self, p: Vec2) -> Frenet {
-        let nseg = self.dirs.len();
-        let mut best = Frenet::default();
-        let mut best_dist = f64::INFINITY;
-        if self.boxes.is_empty() {
-            for i in 0..nseg {
+        // the search keeps (s, segment) in a small struct of its own and the result is built
+        // once at the end; the short polylines' scan is inlined into the callers, so the
+        // result stays in registers (writing `d` into a half-built `Frenet`, then copying it
+        // out through memory, stalled on store forwarding: a third of the projection's time)
+        let best = if self.boxes.is_empty() {
+            let mut best = Best::default();
+            let mut best_dist = f64::INFINITY;
+            for i in 0..self.dirs.len() {
                 self.consider(i, p, &mut best, &mut best_dist);
             }
+            best
         } else {
-            // the two extended end segments, then the box nearest to the point, then every box
-            // that could hold a nearer segment: the same answer as the full scan
-            self.consider(0, p, &mut best, &mut best_dist);
-            self.consider(nseg - 1, p, &mut best, &mut best_dist);
-            let lower = |&(lo, hi): &(Vec2, Vec2)| {
-                let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
-                let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
-                dx * dx + dy * dy
-            };
-            let scan = |k: usize, best: &mut Frenet, best_dist: &mut f64| {
-                let a = 1 + k * CHUNK;
-                let b = (a + CHUNK).min(nseg - 1);
-                for i in a..b {
-                    self.consider(i, p, best, best_dist);
-                }
-            };
-            let mut first = 0;
-            let mut first_lb = f64::INFINITY;
-            for (k, bx) in self.boxes.iter().enumerate() {
-                let lb = lower(bx);
-                if lb < first_lb {
-                    first_lb = lb;
-                    first = k;
-                }
-            }
-            scan(first, &mut best, &mut best_dist);
-            for (k, bx) in self.boxes.iter().enumerate() {
-                if k != first && lower(bx) <= best_dist {
-                    scan(k, &mut best, &mut best_dist);
-                }
-            }
-        }
+            self.search_boxes(p)
+        };
         // `d` is the signed distance to the foot point (left of the tangent positive).
         let i = best.seg;
         let (pt, dir) = self.point_dir_on_segment(i, best.s);
@@ -194,20 +176,62 @@ impl Polyline {
         } else {
             -1.0
         };
-        best.d = sign * off.norm();
+        Frenet {
+            s: best.s,
+            d: sign * off.norm(),
+            seg: i,
+        }
+    }
+
+    /// [`Polyline::project`]'s search on a long polyline: the two extended end segments, then
+    /// the box nearest to the point, then every box that could hold a nearer segment: the same
+    /// answer as the full scan.
+    #[inline(never)]
+    fn search_boxes(&self, p: Vec2) -> Best {
+        let nseg = self.dirs.len();
+        let mut best = Best::default();
+        let mut best_dist = f64::INFINITY;
+        self.consider(0, p, &mut best, &mut best_dist);
+        self.consider(nseg - 1, p, &mut best, &mut best_dist);
+        let lower = |&(lo, hi): &(Vec2, Vec2)| {
+            let dx = (lo.x - p.x).max(0.0).max(p.x - hi.x);
+            let dy = (lo.y - p.y).max(0.0).max(p.y - hi.y);
+            dx * dx + dy * dy
+        };
+        let scan = |k: usize, best: &mut Best, best_dist: &mut f64| {
+            let a = 1 + k * CHUNK;
+            let b = (a + CHUNK).min(nseg - 1);
+            for i in a..b {
+                self.consider(i, p, best, best_dist);
+            }
+        };
+        let mut first = 0;
+        let mut first_lb = f64::INFINITY;
+        for (k, bx) in self.boxes.iter().enumerate() {
+            let lb = lower(bx);
+            if lb < first_lb {
+                first_lb = lb;
+                first = k;
+            }
+        }
+        scan(first, &mut best, &mut best_dist);
+        for (k, bx) in self.boxes.iter().enumerate() {
+            if k != first && lower(bx) <= best_dist {
+                scan(k, &mut best, &mut best_dist);
+            }
+        }
         best
     }
 
     /// One segment of [`Polyline::project`]'s search: the nearest segment, ties to the lowest
     /// index, whatever order segments are tried in.
     #[inline(always)]
-    fn consider(&self, i: usize, p: Vec2, best: &mut Frenet, best_dist: &mut f64) {
+    fn consider(&self, i: usize, p: Vec2, best: &mut Best, best_dist: &mut f64) {
         let (dist, t) = self.segment_dist2(i, p);
         if dist < *best_dist || (dist == *best_dist && i < best.seg) {
             *best_dist = dist;
-            *best = Frenet {
+            *best = Best {
                 s: self.cum[i] + t,
-                d: 0.0,
                 seg: i,
             };
         }

@@ -122,6 +122,7 @@ impl Corridor {
     }
 
     /// Projects a point onto the reference line.
+    #[inline]
     pub fn project(&self, p: Vec2) -> Frenet {
         self.line.project(p)
     }
@@ -482,7 +483,10 @@ impl Road {
     }
 
     fn lane_at_framed(&self, p: Vec2, frames: Option<&[Frenet]>) -> Option<(LaneIdx, Frenet)> {
-        let mut best: Option<(LaneIdx, Frenet, f64)> = None;
+        // the best so far as plain scalars (an `Option` of a tuple with a `u16` in it was
+        // copied through misaligned stack slots: store-forwarding stalls)
+        let mut found = false;
+        let (mut best_i, mut best_f, mut best_margin) = (0usize, Frenet::default(), 0.0f64);
         for (i, l) in self.lanes.iter().enumerate() {
             // broad phase: a point that projects between the lane's ends has its foot on the
             // centerline, inside the points' bounding box (to rounding); farther from that box
@@ -497,11 +501,12 @@ impl Road {
             }
             let half = interp_width(&l.centerline, &l.widths, f.s, f.seg) / 2.0;
             let margin = f.d.abs() - half;
-            if margin <= 0.0 && best.is_none_or(|b| margin < b.2) {
-                best = Some((lane_idx(i), f, margin));
+            if margin <= 0.0 && (!found || margin < best_margin) {
+                found = true;
+                (best_i, best_f, best_margin) = (i, f, margin);
             }
         }
-        best.map(|(i, f, _)| (i, f))
+        found.then(|| (lane_idx(best_i), best_f))
     }
 
     /// The lane nearest to a point (the one it lies in, else the one whose edge is nearest,
