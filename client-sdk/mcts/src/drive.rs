@@ -97,6 +97,9 @@ pub struct DriveModel {
     /// Scratch: per used rule, its ego part and its per-agent parts on the current frame.
     ego_parts: Vec<u64>,
     parts: Vec<Vec<u64>>,
+    /// Scratch: per used rule, its per-agent parts by slot (`[k * slots + slot]`, 0 for an
+    /// agent not in the frame).
+    slot_parts: Vec<Vec<u64>>,
     /// Scratch: per slot, its index in the current frame's agents (`u32::MAX` if absent).
     slot_frame: Vec<u32>,
     goal: Polygon,
@@ -190,6 +193,7 @@ impl DriveModel {
             ego_parts: Vec::new(),
             parts: Vec::new(),
             slot_frame: Vec::new(),
+            slot_parts: Vec::new(),
             goal,
             frame: LabelFrame::new(),
             needs,
@@ -314,26 +318,35 @@ impl DriveModel {
                 u32::MAX
             });
         }
-        // per run of one rule: its monitor, parts and element once; the element's sum stays in
-        // a register (the same additions in the same order as one `r[e] +=` per instance)
+        // the parts by slot instead of by frame index (0 for an agent not in the frame): one
+        // load per placeholder in the instance loop instead of two and a test
+        let ns = self.slot_ids.len();
+        self.slot_parts.resize_with(self.parts.len(), Vec::new);
+        for (sp, parts) in self.slot_parts.iter_mut().zip(&self.parts) {
+            let width = parts.len().checked_div(n).unwrap_or(0);
+            sp.clear();
+            for k in 0..width {
+                let row = &parts[k * n..(k + 1) * n];
+                sp.extend(self.slot_frame.iter().map(|&fj| {
+                    if fj == u32::MAX {
+                        0
+                    } else {
+                        row[fj as usize]
+                    }
+                }));
+            }
+        }
+        // per run of one rule: its monitor, parts and element once
         for run in &self.runs {
             let monitor = book.rules()[run.rule].rule.monitor();
-            let parts = &self.parts[run.used];
+            let sp = &self.slot_parts[run.used];
             let ego = self.ego_parts[run.used];
             let slots = &self.inst_slots[run.start * MAX_PLACEHOLDERS..run.end * MAX_PLACEHOLDERS];
             let instances = slots
                 .chunks_exact(MAX_PLACEHOLDERS)
                 .zip(&mut monitors[run.start..run.end]);
-            let sf = &self.slot_frame;
-            // the part of placeholder k for the agent of `slot` (none when it is absent)
-            let part = |k: usize, slot: u16| {
-                let fj = sf[usize::from(slot)];
-                if fj == u32::MAX {
-                    0
-                } else {
-                    parts[k * n + fj as usize]
-                }
-            };
+            // the part of placeholder k for the agent of `slot`
+            let part = |k: usize, slot: u16| sp[k * ns + usize::from(slot)];
             // violations counted as integers, one loop per placeholder count (the rules have
             // one or two): no dependency from one instance to the next
             let mut hits = 0u32;
