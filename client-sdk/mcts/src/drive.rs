@@ -327,13 +327,13 @@ impl DriveModel {
             sp.clear();
             for k in 0..width {
                 let row = &parts[k * n..(k + 1) * n];
-                sp.extend(self.slot_frame.iter().map(|&fj| {
-                    if fj == u32::MAX {
-                        0
-                    } else {
-                        row[fj as usize]
-                    }
-                }));
+                sp.extend(
+                    self.slot_frame.iter().map(
+                        |&fj| {
+                            if fj == u32::MAX { 0 } else { row[fj as usize] }
+                        },
+                    ),
+                );
             }
         }
         // per run of one rule: its monitor, parts and element once

@@ -16,7 +16,7 @@ pub fn cores() -> usize {
 /// (work as [`rulesim_eval::job_work`] counts it: a 1000-iteration episode about five
 /// 200-iteration ones), not the episodes left over the episode rate, which the batch's
 /// dearest-first order would make far too long at the start. Without a terminal (a log) the
-/// same figures go to the log every tenth episode and at the end.
+/// same figures go to stderr as plain lines every tenth episode, and a last line at the end.
 pub struct BatchBar {
     bar: ProgressBar,
     start: Instant,
@@ -85,6 +85,12 @@ fn eta(left: f64, done: f64, seconds: f64) -> f64 {
     }
 }
 
+/// One progress line on stderr (a log that cannot take it loses it: progress is no result).
+fn log_line(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+}
+
 /// A duration in seconds as `1h02m03s` / `2m03s` / `3s` (`?` when unknown).
 fn hms(s: f64) -> String {
     if !s.is_finite() {
@@ -116,13 +122,14 @@ impl rulesim_eval::Progress for BatchBar {
         ));
         self.bar.inc(1);
         if self.bar.is_hidden() && done.is_multiple_of(10) {
-            tracing::info!(
-                done,
-                todo = self.todo.load(Ordering::Relaxed),
-                episodes_per_min = format!("{per_min:.1}"),
-                eta = hms(eta),
-                "batch progress"
-            );
+            // a log, not a terminal: a plain line (the default log level would drop an info
+            // event, and a long batch would say nothing for an hour)
+            log_line(&format!(
+                "{done}/{} episodes, {per_min:.1} episodes/min, ETA {}, elapsed {}",
+                self.todo.load(Ordering::Relaxed),
+                hms(eta),
+                hms(self.start.elapsed().as_secs_f64())
+            ));
         }
     }
     fn finish(&self) {
@@ -130,12 +137,10 @@ impl rulesim_eval::Progress for BatchBar {
         let done = self.done.load(Ordering::Relaxed);
         self.bar.finish_and_clear();
         if done > 0 {
-            tracing::info!(
-                done,
-                elapsed = hms(self.start.elapsed().as_secs_f64()),
-                episodes_per_min = format!("{per_min:.1}"),
-                "batch finished"
-            );
+            log_line(&format!(
+                "{done} episodes in {}, {per_min:.1} episodes/min",
+                hms(self.start.elapsed().as_secs_f64())
+            ));
         }
     }
 }
