@@ -322,8 +322,14 @@ impl DriveModel {
         // load per placeholder in the instance loop instead of two and a test
         let ns = self.slot_ids.len();
         self.slot_parts.resize_with(self.parts.len(), Vec::new);
-        for (sp, parts) in self.slot_parts.iter_mut().zip(&self.parts) {
-            let width = parts.len().checked_div(n).unwrap_or(0);
+        for ((sp, parts), &rule) in self
+            .slot_parts
+            .iter_mut()
+            .zip(&self.parts)
+            .zip(&self.rules_used)
+        {
+            // the rule's placeholders (not `parts.len() / n`: an empty frame has no parts)
+            let width = book.rules()[rule].rule.placeholders() as usize;
             sp.clear();
             for k in 0..width {
                 let row = &parts[k * n..(k + 1) * n];

@@ -240,3 +240,77 @@ fn two_threads_decide_reproducibly_and_one_thread_is_the_single_tree() {
     }
     assert_eq!(e.world().digest(), one_digest);
 }
+
+/// Instances whose agents are all absent from the label frame (none in the world, none gone
+/// through an exit) read their parts as false, and the model steps without fault: the monitor
+/// loop's width comes from the rule, not from the frame's (empty) parts.
+#[test]
+fn instances_of_absent_agents_read_false() {
+    use rulesim_mcts::drive::PlannerInstance;
+    use rulesim_mcts::{DriveModel, DriveState, Model};
+    let e = world_of(&[(1, 10.0, 0.0, 8.0)]);
+    let b = book();
+    let sd = b
+        .rules()
+        .iter()
+        .position(|r| r.name() == "safe_distance")
+        .unwrap();
+    let zip = b.rules().iter().position(|r| r.name() == "zipper").unwrap();
+    let mut m = DriveModel::new(
+        MctsConfig::default(),
+        Variant::SaLexZipSd,
+        Some(b.clone()),
+        e.goal().clone(),
+    )
+    .unwrap();
+    let elem =
+        |k: rulesim_mcts::config::Element| m.element_kinds().iter().position(|&x| x == k).unwrap();
+    let (e_sd, e_zip) = (
+        elem(rulesim_mcts::config::Element::SafeDistance),
+        elem(rulesim_mcts::config::Element::Zipper),
+    );
+    m.set_instances(vec![
+        PlannerInstance {
+            rule: sd,
+            element: e_sd,
+            tuple: vec![],
+        },
+        PlannerInstance {
+            rule: zip,
+            element: e_zip,
+            tuple: vec![98, 99],
+        },
+    ]);
+    let sd_rule = &b.rules()[sd].rule;
+    let zip_rule = &b.rules()[zip].rule;
+    let mut s = DriveState {
+        world: e.world().clone(),
+        monitors: vec![
+            sd_rule.monitor().initial_state(),
+            zip_rule.monitor().initial_state(),
+        ],
+    };
+    let mut r = [0.0; rulesim_mcts::search::MAX_ELEMENTS];
+    m.step(&mut s, 0, &mut r);
+    // the same states as the monitors stepped on the ego's letters with the agents' parts 0
+    let frame = {
+        let mut f = LabelFrame::new();
+        let mut w = e.world().clone();
+        let mut q = [
+            sd_rule.monitor().initial_state(),
+            zip_rule.monitor().initial_state(),
+        ];
+        let mut pen = [0.0, 0.0];
+        for _ in 0..MctsConfig::default().edge_steps {
+            w.step(&EgoAction::Macro(MacroAction::ALL[0])).unwrap();
+            f.compute(&w, b.needs());
+            pen[0] += sd_rule.monitor().step(&mut q[0], b.letter(sd, &f, &[]));
+            pen[1] += zip_rule
+                .monitor()
+                .step(&mut q[1], b.letter(zip, &f, &[98, 99]));
+        }
+        (q, pen)
+    };
+    assert_eq!(s.monitors, frame.0.to_vec());
+    assert_eq!((r[e_sd], r[e_zip]), (frame.1[0], frame.1[1]));
+}
