@@ -186,11 +186,7 @@ impl Monitor {
     /// If `state` does not belong to this monitor's automaton.
     #[inline]
     pub fn step(&self, state: &mut MonitorState, letter: u64) -> f64 {
-        let e = self.table[((state.q as usize) << self.shift) | (letter & self.mask) as usize];
-        let v = e >> 31;
-        state.q = e & TARGET;
-        state.violations += v;
-        self.penalty[v as usize]
+        self.penalty[self.step_violation(state, letter) as usize]
     }
 
     /// [`Monitor::step`] returning 1 when the letter completes a violation, 0 otherwise,

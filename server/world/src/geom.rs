@@ -627,14 +627,8 @@ mod tests {
         let mut inside = false;
         for i in 0..poly.pts.len() {
             let (a, b) = poly.edge(i);
-            let o = orient(a, b, p);
-            let scale = (b - a).norm().max(1.0);
-            if o.abs() <= 1e-12 * scale
-                && p.x >= a.x.min(b.x) - 1e-12
-                && p.x <= a.x.max(b.x) + 1e-12
-                && p.y >= a.y.min(b.y) - 1e-12
-                && p.y <= a.y.max(b.y) + 1e-12
-            {
+            // the tolerance computed per test, as before it was kept per edge
+            if point_on_segment(p, a, b) {
                 return true;
             }
             if (a.y > p.y) != (b.y > p.y) {
