@@ -232,3 +232,73 @@ fn bad_grids_are_reported_with_positions() {
         o.stderr
     );
 }
+
+/// `batch --set` reaches every MCTS planner process (an override naming a rule the rule set
+/// lacks fails in the planner process, not before), is kept beside the results, and a resume
+/// without it is refused; overrides the batch decides itself are refused up front.
+#[test]
+fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
+    let ipc = Ipc::new("batch_sets");
+    let g = ipc.dir.join("grid.toml");
+    std::fs::write(
+        &g,
+        format!(
+            "format = \"rulesim-grid\"\nversion = 1\nname = \"t\"\nscenario_sets = [\"{}\"]\n\
+             variants = [\"sa-lex-zip\"]\niterations = [5]\nlimit = 1\n",
+            root().join("scenarios/hand").display()
+        ),
+    )
+    .unwrap();
+    let g = g.display().to_string();
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    let run = |name: &str, extra: &[&str]| {
+        let mut args = vec!["batch", "--grid", &g, "--out", &out_s, "--json"];
+        args.extend_from_slice(extra);
+        ipc.run(name, &args, T)
+    };
+    let o = run("missing_rule", &["--set", "zipper_rule=nope"]);
+    assert!(o.status.success(), "{}", o.stderr);
+    assert_eq!(o.json()["failed"], 1);
+    let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(text.contains("needs the rule 'nope'"), "{text}");
+    std::fs::remove_dir_all(&out).unwrap();
+    // the planners' monitors once per edge: the episode runs, the setting is recorded
+    let o = run("edge", &["--set", "monitor=edge"]);
+    assert!(o.status.success(), "{}", o.stderr);
+    assert_eq!(
+        (o.json()["ran"].as_u64(), o.json()["failed"].as_u64()),
+        (Some(1), Some(0))
+    );
+    let settings = out.join("results.settings.json");
+    assert_eq!(
+        std::fs::read_to_string(&settings).unwrap().trim(),
+        r#"{"planner_threads":1,"planner_sets":["monitor=edge"]}"#
+    );
+    let o = run("resume_without", &[]);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr.contains(
+            "made with the MCTS settings [monitor=edge], this run asks for []: rerun with the same --set options"
+        ),
+        "{}",
+        o.stderr
+    );
+    let o = run("resume_with", &["--set", "monitor=edge"]);
+    assert_eq!(
+        (o.json()["ran"].as_u64(), o.json()["skipped"].as_u64()),
+        (Some(0), Some(1))
+    );
+    for (bad, says) in [
+        ("iterations=9", "the grid gives the iteration budgets"),
+        ("threads=2", "use --threads"),
+        (
+            "monitor=often",
+            "unknown variant `often`, expected `tick` or `edge`",
+        ),
+    ] {
+        let o = run("bad", &["--set", bad]);
+        assert!(!o.status.success());
+        assert!(o.stderr.contains(says), "{bad}: {}", o.stderr);
+    }
+}

@@ -30,6 +30,8 @@
 //! zipper_rule = "zipper"    # which rules of the rule set are r_zip and r_sd
 //! safe_distance_rule = "safe_distance"
 //! threads = 1               # root-parallel search: N trees, iterations split between them
+//! monitor = "tick"          # the rule monitors inside an edge: at every world step ("tick",
+//!                           # as the evaluators) or once at its end ("edge", as the reference)
 //! ```
 //!
 //! `threads` is part of what a decision depends on: with `threads = 1` the search is the one
@@ -121,6 +123,23 @@ pub struct MctsConfig {
     pub safe_distance_rule: String,
     /// Search threads (root parallelisation; 1: the single tree).
     pub threads: u32,
+    /// When the rule monitors of a tree edge step.
+    pub monitor: MonitorSteps,
+}
+
+/// When the planner's rule monitors step inside a tree edge of `edge_steps` world steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MonitorSteps {
+    /// After every world step, on the labels of each new state, as the episode's evaluators
+    /// read the trace: a violation inside an edge is seen.
+    #[default]
+    Tick,
+    /// Once per edge, on the labels of the edge's last state (the state where the edge ends:
+    /// its last world step, or the step of a collision or of the goal), as the reference
+    /// (`MvmctsState::Execute`) and DESIGN.md §5 step them: about a third of the label and
+    /// monitor work, blind to what happens between the ends of edges.
+    Edge,
 }
 
 impl Default for MctsConfig {
@@ -148,6 +167,7 @@ impl Default for MctsConfig {
             zipper_rule: "zipper".into(),
             safe_distance_rule: "safe_distance".into(),
             threads: 1,
+            monitor: MonitorSteps::Tick,
         }
     }
 }
@@ -331,6 +351,18 @@ mod tests {
         assert!(e.to_string().starts_with("c.toml: 1:"), "{e}");
         let e = MctsConfig::load(None, &["threads=0".into()]).unwrap_err();
         assert!(e.to_string().contains("threads must be in 1..=256"), "{e}");
+        assert_eq!(
+            MctsConfig::load(None, &["monitor=edge".into()])
+                .unwrap()
+                .monitor,
+            MonitorSteps::Edge
+        );
+        let e = MctsConfig::load(None, &["monitor=edges".into()]).unwrap_err();
+        assert!(
+            e.to_string().contains("--set monitor=edges")
+                && e.to_string().contains("unknown variant `edges`"),
+            "{e}"
+        );
         assert_eq!(
             MctsConfig::load(None, &["threads=2".into()])
                 .unwrap()

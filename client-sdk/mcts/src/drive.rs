@@ -5,7 +5,8 @@
 //! the automaton states of the planner's rule instances. An edge applies one macro action for
 //! `edge_steps` world steps (the world's own step, read from the world: 0.2 s by default); after
 //! every world step every monitor advances by one DFA step on the labels of the new state, as
-//! the episode's evaluators do, and the edge returns its reward vector. Terminal: collision,
+//! the episode's evaluators do (`monitor = "edge"`: once, on the state where the edge ends, as
+//! the reference), and the edge returns its reward vector. Terminal: collision,
 //! leaving the road, goal; a terminal edge also pays the rules' final transits (the reference's
 //! terminal reward). At the horizon the reward is the final transits of all instances.
 //!
@@ -29,7 +30,7 @@ use rulesim_world::mechanics::collide;
 use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{Planner, RuleBook, World};
 
-use crate::config::{Element, MctsConfig, Variant, elements};
+use crate::config::{Element, MctsConfig, MonitorSteps, Variant, elements};
 use crate::search::{
     MAX_ELEMENTS, Model, Rewards, RootTotals, Search, SearchCounts, SearchParams, merged_choice,
     split_iterations, thread_seed,
@@ -470,7 +471,8 @@ impl Model for DriveModel {
         let (mut accel_sq, mut lat) = (0.0, 0.0);
         let mut crashed = false;
         let mut goal = false;
-        for _ in 0..edge_steps {
+        let every_tick = self.cfg.monitor == MonitorSteps::Tick;
+        for tick in 1..=edge_steps {
             // macro actions never fail
             if s.world.step(&action).is_err() {
                 return true;
@@ -488,8 +490,10 @@ impl Model for DriveModel {
             let v = ego.state.v;
             accel_sq += ego.last_accel * ego.last_accel;
             lat += (v * ego.last_steer.tan() / WHEELBASE).abs() * v * v;
-            let (world, monitors) = (&s.world, &mut s.monitors);
-            self.step_monitors(world, monitors, r);
+            if every_tick || tick == edge_steps || crashed || goal {
+                let (world, monitors) = (&s.world, &mut s.monitors);
+                self.step_monitors(world, monitors, r);
+            }
             if crashed || goal {
                 break;
             }

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use rulesim_mcts::{MctsConfig, MctsPlanner, Variant};
+use rulesim_mcts::{MctsConfig, MctsPlanner, MonitorSteps, Variant};
 use rulesim_rules::MonitorState;
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
@@ -105,11 +105,27 @@ fn leaving_the_road_is_penalised_like_a_collision() {
 
 #[test]
 fn node_monitor_states_equal_a_replay_of_the_path() {
+    node_states_replay(MonitorSteps::Tick);
+}
+
+#[test]
+fn node_monitor_states_with_monitors_once_per_edge_equal_a_replay() {
+    node_states_replay(MonitorSteps::Edge);
+}
+
+/// The world and monitor states stored in tree nodes equal a replay of the node's path from
+/// the root, the monitors stepped as `monitor` says; returns nothing, panics on a difference.
+fn node_states_replay(monitor: MonitorSteps) {
     // a state with history: 12 steps into the zipper scenario with gap keeping
     let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
     let sc = ScenarioFile::parse(&read("scenarios/hand/hand_03_zipper.toml")).unwrap();
     let mut e = build_episode(&map, &sc, 0, SimParams::default()).unwrap();
-    let mut p = planner(Variant::SaLexZipSd, 300, &e);
+    let cfg = MctsConfig {
+        iterations: 300,
+        monitor,
+        ..MctsConfig::default()
+    };
+    let mut p = MctsPlanner::new(cfg, Variant::SaLexZipSd, Some(book()), e.goal().clone()).unwrap();
     for _ in 0..12 {
         let a = p.decide(e.world(), e.world().tick()).unwrap();
         e.step(&a).unwrap();
@@ -127,10 +143,14 @@ fn node_monitor_states_equal_a_replay_of_the_path() {
         let mut w = root.world.clone();
         let mut q: Vec<MonitorState> = root.monitors.clone();
         let mut f = LabelFrame::new();
-        // an edge is `edge_steps` world steps; the monitors read every one
+        // an edge is `edge_steps` world steps; the monitors read every one, or the last
+        let steps = MctsConfig::default().edge_steps;
         for &a in &path {
-            for _ in 0..MctsConfig::default().edge_steps {
+            for tick in 1..=steps {
                 w.step(&EgoAction::Macro(MacroAction::ALL[a])).unwrap();
+                if monitor == MonitorSteps::Edge && tick < steps {
+                    continue;
+                }
                 f.compute(&w, b.needs());
                 for (inst, q) in insts.iter().zip(q.iter_mut()) {
                     let m = b.rules()[inst.rule].rule.monitor();
@@ -313,4 +333,55 @@ fn instances_of_absent_agents_read_false() {
     };
     assert_eq!(s.monitors, frame.0.to_vec());
     assert_eq!((r[e_sd], r[e_zip]), (frame.1[0], frame.1[1]));
+}
+
+/// `monitor = "edge"` steps the monitors once per edge, on the state where the edge ends;
+/// `"tick"` after each of its world steps. Here the ego follows a leader too closely (unsafe
+/// at every step): tick mode pays one safe-distance violation per world step, edge mode one.
+#[test]
+fn monitors_step_per_tick_or_once_per_edge() {
+    use rulesim_mcts::drive::PlannerInstance;
+    use rulesim_mcts::{DriveModel, DriveState, Model};
+    // bumper gap 1.8 m at 10 m/s behind a leader at 10 m/s: unsafe
+    let e = world_of(&[(1, 20.0, 0.0, 10.0), (2, 26.0, 0.0, 10.0)]);
+    let b = book();
+    let sd = b
+        .rules()
+        .iter()
+        .position(|r| r.name() == "safe_distance")
+        .unwrap();
+    let steps = MctsConfig::default().edge_steps;
+    let mut seen = Vec::new();
+    for monitor in [MonitorSteps::Tick, MonitorSteps::Edge] {
+        let cfg = MctsConfig {
+            monitor,
+            ..MctsConfig::default()
+        };
+        let mut m =
+            DriveModel::new(cfg, Variant::SaLexSd, Some(b.clone()), e.goal().clone()).unwrap();
+        let e_sd = m
+            .element_kinds()
+            .iter()
+            .position(|&x| x == rulesim_mcts::config::Element::SafeDistance)
+            .unwrap();
+        m.set_instances(vec![PlannerInstance {
+            rule: sd,
+            element: e_sd,
+            tuple: vec![],
+        }]);
+        let mut s = DriveState {
+            world: e.world().clone(),
+            monitors: vec![b.rules()[sd].rule.monitor().initial_state()],
+        };
+        let mut r = [0.0; rulesim_mcts::search::MAX_ELEMENTS];
+        // keep lane at constant speed: still unsafe at the edge's end
+        let keep = MacroAction::ALL
+            .iter()
+            .position(|&a| a == MacroAction::KeepAccel0)
+            .unwrap();
+        assert!(!m.step(&mut s, keep, &mut r));
+        seen.push((m.label_steps, r[e_sd]));
+    }
+    assert_eq!(seen[0], (u64::from(steps), -f64::from(steps)), "tick");
+    assert_eq!(seen[1], (1, -1.0), "edge");
 }

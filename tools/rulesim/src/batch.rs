@@ -26,6 +26,10 @@ pub struct Args {
     /// number; see `rulesim run --threads`).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
     threads: u32,
+    /// Override one MCTS parameter of every MCTS planner (as `rulesim run --set`): e.g.
+    /// --set monitor=edge (repeatable; kept beside the results, a resume must repeat them).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
     /// Run the slice INDEX/COUNT of the grid.
     #[arg(long, conflicts_with = "shards")]
     shard: Option<String>,
@@ -49,6 +53,7 @@ pub fn command(a: Args) -> Result<()> {
         (None, Some(n)) => Shard::from_env(Some(n))?,
         (None, None) => Shard::ALL,
     };
+    crate::planner::check_batch_sets(&a.sets)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,
@@ -57,6 +62,7 @@ pub fn command(a: Args) -> Result<()> {
         record: a.record,
         fault_first: a.fault_first,
         planner_threads: a.threads,
+        planner_sets: a.sets.clone(),
     };
     let bar = BatchBar::new(!a.json);
     let summary = run_grid_file(&a.grid, &opts, &bar)?;

@@ -29,6 +29,10 @@ pub struct Args {
     /// number; see `rulesim run --threads`).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
     threads: u32,
+    /// Override one MCTS parameter of every MCTS planner (as `rulesim run --set`): e.g.
+    /// --set monitor=edge (repeatable; kept beside the results, a resume must repeat them).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
 }
 
 /// The default subset: this many scenarios spread evenly over the bundled set (18 episodes
@@ -53,6 +57,7 @@ pub fn command(a: Args) -> Result<()> {
         spread: true,
         rules: None,
     };
+    crate::planner::check_batch_sets(&a.sets)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out.clone(),
@@ -61,6 +66,7 @@ pub fn command(a: Args) -> Result<()> {
         record: true,
         fault_first: None,
         planner_threads: a.threads,
+        planner_sets: a.sets.clone(),
     };
     let bar = BatchBar::new(true);
     let summary = run_grid(&grid, Path::new("."), &opts, &bar)?;

@@ -51,6 +51,22 @@ impl PlannerArgs {
 }
 
 /// The MCTS configuration of the options (config file, overrides, budget).
+/// Checks the `--set` overrides of `batch` / `experiment` for their MCTS planner processes:
+/// valid MCTS parameters, and none of those the batch itself decides (`iterations`: the grid;
+/// `threads`: `--threads`).
+pub fn check_batch_sets(sets: &[String]) -> Result<()> {
+    for s in sets {
+        let key = s.split_once('=').map_or(s.as_str(), |(k, _)| k).trim();
+        match key {
+            "iterations" => anyhow::bail!("--set {s}: the grid gives the iteration budgets"),
+            "threads" => anyhow::bail!("--set {s}: use --threads"),
+            _ => {}
+        }
+    }
+    rulesim_mcts::MctsConfig::load(None, sets).context("the MCTS settings of --set")?;
+    Ok(())
+}
+
 pub fn mcts_config(m: &MctsSpec) -> Result<rulesim_mcts::MctsConfig> {
     let text = match &m.config {
         Some(p) => Some((

@@ -57,6 +57,11 @@ pub struct BatchOptions {
     /// number is kept beside the results (`results*.settings.json`) and a batch resumed with
     /// another number is refused ([`BatchError::ThreadsDiffer`]).
     pub planner_threads: u32,
+    /// MCTS parameter overrides (`key=value`, as `rulesim run --set`) for every MCTS planner
+    /// process, in order; checked by the caller (this crate does not read MCTS configs). Kept
+    /// in the settings file like the thread count: a resume with others is refused
+    /// ([`BatchError::SetsDiffer`]).
+    pub planner_sets: Vec<String>,
 }
 
 /// What a batch run did.
@@ -149,6 +154,18 @@ pub enum BatchError {
         /// The threads of this run.
         requested: u32,
     },
+    /// The results to resume were made with other MCTS parameter overrides.
+    #[error(
+        "{csv} holds results made with the MCTS settings [{recorded}], this run asks for [{requested}]: rerun with the same --set options to resume them, or choose another --out"
+    )]
+    SetsDiffer {
+        /// The results file.
+        csv: String,
+        /// Its rows' overrides, comma-separated (empty: the defaults).
+        recorded: String,
+        /// This run's.
+        requested: String,
+    },
     /// The settings file beside the results does not parse.
     #[error("{path}: {message}: delete it only together with the results it describes")]
     Settings {
@@ -160,16 +177,25 @@ pub enum BatchError {
 }
 
 /// What the rows of a results file depend on besides their keys, kept beside it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct BatchSettings {
     /// Search threads per MCTS planner process.
     planner_threads: u32,
+    /// MCTS parameter overrides (absent in files from before the option: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    planner_sets: Vec<String>,
 }
 
 /// Checks the settings of the results to resume against this run's (a results file without a
-/// settings file has 1 thread: it predates the option), then writes this run's.
-fn check_settings(csv: &Path, resuming: bool, threads: u32) -> Result<(), BatchError> {
+/// settings file has 1 thread and no overrides: it predates the options), then writes this
+/// run's.
+fn check_settings(
+    csv: &Path,
+    resuming: bool,
+    threads: u32,
+    sets: &[String],
+) -> Result<(), BatchError> {
     let path = csv.with_extension("settings.json");
     let shown = path.display().to_string();
     let recorded = if path.exists() {
@@ -179,22 +205,33 @@ fn check_settings(csv: &Path, resuming: bool, threads: u32) -> Result<(), BatchE
             path: shown.clone(),
             message: format!("line {} column {}: {e}", e.line(), e.column()),
         })?;
-        Some(s.planner_threads)
+        Some(s)
     } else {
         None
     };
     if resuming {
-        let recorded = recorded.unwrap_or(1);
-        if recorded != threads.max(1) {
+        let recorded = recorded.unwrap_or(BatchSettings {
+            planner_threads: 1,
+            planner_sets: Vec::new(),
+        });
+        if recorded.planner_threads != threads.max(1) {
             return Err(BatchError::ThreadsDiffer {
                 csv: csv.display().to_string(),
-                recorded,
+                recorded: recorded.planner_threads,
                 requested: threads.max(1),
+            });
+        }
+        if recorded.planner_sets != sets {
+            return Err(BatchError::SetsDiffer {
+                csv: csv.display().to_string(),
+                recorded: recorded.planner_sets.join(", "),
+                requested: sets.join(", "),
             });
         }
     }
     let text = serde_json::to_string(&BatchSettings {
         planner_threads: threads.max(1),
+        planner_sets: sets.to_vec(),
     })
     .map_err(|e| BatchError::Settings {
         path: shown.clone(),
@@ -279,7 +316,12 @@ pub fn run_grid(
     } else {
         BTreeSet::new()
     };
-    check_settings(&csv, !done.is_empty(), opts.planner_threads)?;
+    check_settings(
+        &csv,
+        !done.is_empty(),
+        opts.planner_threads,
+        &opts.planner_sets,
+    )?;
     let mut todo: Vec<Job> = all
         .iter()
         .filter(|j| !done.contains(&j.key))
@@ -420,8 +462,13 @@ impl<'a> Worker<'a> {
     fn pair_for(&mut self, job: &Job) -> Result<&Pair, BatchError> {
         let mut args = job.planner.plan_args()?;
         let threads = self.pool.opts.planner_threads;
-        if threads > 1 && matches!(job.planner, rulesim_schemas::PlannerSpec::Mcts(_)) {
-            args.extend(["--set".into(), format!("threads={threads}")]);
+        if matches!(job.planner, rulesim_schemas::PlannerSpec::Mcts(_)) {
+            if threads > 1 {
+                args.extend(["--set".into(), format!("threads={threads}")]);
+            }
+            for set in &self.pool.opts.planner_sets {
+                args.extend(["--set".into(), set.clone()]);
+            }
         }
         if let Some(f) = self.fault.take() {
             args.extend(["--fault".into(), f]);
@@ -614,9 +661,9 @@ mod tests {
         let settings = dir.join("results.settings.json");
         let _ = std::fs::remove_file(&settings);
         // results from before the settings file count as one thread
-        assert!(check_settings(&csv, true, 1).is_ok());
+        assert!(check_settings(&csv, true, 1, &[]).is_ok());
         assert!(matches!(
-            check_settings(&csv, true, 2),
+            check_settings(&csv, true, 2, &[]),
             Err(BatchError::ThreadsDiffer {
                 recorded: 1,
                 requested: 2,
@@ -624,16 +671,29 @@ mod tests {
             })
         ));
         // a fresh batch writes its number, a resumed one must match it
-        check_settings(&csv, false, 2).unwrap();
+        check_settings(&csv, false, 2, &[]).unwrap();
         assert_eq!(
             std::fs::read_to_string(&settings).unwrap(),
             "{\"planner_threads\":2}\n"
         );
-        assert!(check_settings(&csv, true, 2).is_ok());
-        let e = check_settings(&csv, true, 1).unwrap_err().to_string();
+        assert!(check_settings(&csv, true, 2, &[]).is_ok());
+        let e = check_settings(&csv, true, 1, &[]).unwrap_err().to_string();
         assert!(e.contains("made with 2 search thread(s) per planner, this run asks for 1: rerun with --threads 2"), "{e}");
+        // the MCTS overrides are recorded and must match as well
+        let edge = ["monitor=\"edge\"".to_string()];
+        check_settings(&csv, false, 2, &edge).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&settings).unwrap(),
+            "{\"planner_threads\":2,\"planner_sets\":[\"monitor=\\\"edge\\\"\"]}\n"
+        );
+        assert!(check_settings(&csv, true, 2, &edge).is_ok());
+        let e = check_settings(&csv, true, 2, &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("made with the MCTS settings [monitor=\"edge\"], this run asks for []"),
+            "{e}"
+        );
         std::fs::write(&settings, "{\"planner_threads\": \"x\"}").unwrap();
-        let e = check_settings(&csv, true, 2).unwrap_err().to_string();
+        let e = check_settings(&csv, true, 2, &[]).unwrap_err().to_string();
         assert!(e.contains("results.settings.json: line 1 column"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
