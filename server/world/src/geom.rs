@@ -183,6 +183,47 @@ impl Polyline {
         }
     }
 
+    /// True if `self` is `longer` cut after its first `n` points (`n` < its count), bit for
+    /// bit: the same points, directions and arc lengths. Then [`Polyline::project_via_prefix`]
+    /// may reuse `longer`'s projections.
+    pub fn is_prefix_of(&self, longer: &Polyline) -> bool {
+        let n = self.pts.len();
+        let bits = |v: &Vec2| (v.x.to_bits(), v.y.to_bits());
+        longer.pts.len() > n
+            && self
+                .pts
+                .iter()
+                .map(bits)
+                .eq(longer.pts[..n].iter().map(bits))
+            && self
+                .dirs
+                .iter()
+                .map(bits)
+                .eq(longer.dirs[..n - 1].iter().map(bits))
+            && self
+                .cum
+                .iter()
+                .map(|c| c.to_bits())
+                .eq(longer.cum[..n].iter().map(|c| c.to_bits()))
+    }
+
+    /// [`Polyline::project`] of `p` from `f`, its projection onto a polyline of which `self` is
+    /// a prefix ([`Polyline::is_prefix_of`]), bit for bit, when that follows from `f`: `f` lies
+    /// on one of `self`'s segments and `p` does not project beyond the end of `self`'s last
+    /// one. Then every segment of `self` gives the same distance as the same segment of the
+    /// longer line (only the last one differs, extended here and clamped there, and it does not
+    /// reach beyond its end), so the nearest, ties to the lowest index, is the same. `None`
+    /// otherwise: project then.
+    #[inline]
+    pub fn project_via_prefix(&self, p: Vec2, f: Frenet) -> Option<Frenet> {
+        let last = self.dirs.len() - 1;
+        if f.seg > last {
+            return None;
+        }
+        let t = (p - self.pts[last]).dot(&self.dirs[last]);
+        (t <= self.cum[last + 1] - self.cum[last]).then_some(f)
+    }
+
     /// [`Polyline::project`]'s search on a long polyline: the two extended end segments, then
     /// the box nearest to the point, then every box that could hold a nearer segment: the same
     /// answer as the full scan.
@@ -579,6 +620,26 @@ mod tests {
         .unwrap()
     }
 
+    /// On a grid of points around a bent line's three-point prefix, the prefix's projection
+    /// is mostly taken from the line's (and then equal to its own: the proptest above).
+    #[test]
+    fn prefix_projections_are_mostly_reused() {
+        let long = bent();
+        let short = Polyline::new(long.points()[..3].to_vec()).unwrap();
+        let (mut reused, mut all) = (0, 0);
+        for i in 0..60 {
+            for j in 0..20 {
+                let p = Vec2::new(-5.0 + 0.5 * f64::from(i), -5.0 + 0.75 * f64::from(j));
+                all += 1;
+                if let Some(g) = short.project_via_prefix(p, long.project(p)) {
+                    assert_eq!(g, short.project(p));
+                    reused += 1;
+                }
+            }
+        }
+        assert!(reused * 3 > all * 2, "{reused} of {all} reused");
+    }
+
     #[test]
     fn rejects_bad_polylines() {
         assert_eq!(
@@ -661,6 +722,39 @@ mod tests {
     }
 
     proptest! {
+        /// A prefix's projection taken from the longer line's is its own bit for bit, and it
+        /// is taken whenever the longer line's foot is on the prefix's inner segments
+        /// (long lines with the box search among them).
+        #[test]
+        fn prefix_projections_are_the_prefix_own(
+            turns in proptest::collection::vec(-0.6f64..0.6, 2..40), cut in 0.0f64..1.0,
+            px in -20.0f64..80.0, py in -30.0f64..30.0,
+        ) {
+            let mut pts = vec![Vec2::new(0.0, 0.0)];
+            let mut h = 0.0f64;
+            for t in &turns {
+                h += t;
+                let q = pts[pts.len() - 1] + Vec2::new(h.cos(), h.sin()) * 2.5;
+                pts.push(q);
+            }
+            let n = 2 + ((pts.len() - 2) as f64 * cut) as usize;
+            let n = n.min(pts.len() - 1);
+            let long = Polyline::new(pts.clone()).unwrap();
+            let short = Polyline::new(pts[..n].to_vec()).unwrap();
+            prop_assert!(short.is_prefix_of(&long));
+            prop_assert!(!long.is_prefix_of(&short));
+            let p = Vec2::new(px, py);
+            let f = long.project(p);
+            let own = short.project(p);
+            // `None`: the caller projects, nothing to compare
+            if let Some(g) = short.project_via_prefix(p, f) {
+                prop_assert_eq!(
+                    (g.s.to_bits(), g.d.to_bits(), g.seg),
+                    (own.s.to_bits(), own.d.to_bits(), own.seg)
+                );
+            }
+        }
+
         /// The shortcuts change no verdict: boxes of any heading near the merge's drivable
         /// area (concave, with a reflex vertex), on its edges and corners, with poses snapped
         /// to the edges' lines and to round headings half of the time.

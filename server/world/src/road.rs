@@ -50,6 +50,10 @@ pub struct Lane {
     /// The corridor made of this lane alone, if any: its reference line is this centerline
     /// (same points, so the same projection to the bit) and its widths are this lane's.
     solo: Option<CorridorIdx>,
+    /// Otherwise, a corridor whose reference line starts with this centerline, bit for bit
+    /// (the first lane of a longer corridor): its projections give this lane's where
+    /// [`Polyline::project_via_prefix`] says so.
+    prefix: Option<CorridorIdx>,
 }
 
 impl Lane {
@@ -312,6 +316,7 @@ impl Road {
                 centerline: line,
                 max_half_width: l.widths.iter().fold(0.0f64, |m, &w| m.max(w)) / 2.0,
                 solo: None,
+                prefix: None,
                 widths: l.widths.clone(),
                 left,
                 right,
@@ -428,6 +433,12 @@ impl Road {
                 ),
             ));
         }
+        for l in lanes.iter_mut().filter(|l| l.solo.is_none()) {
+            l.prefix = corridors
+                .iter()
+                .position(|c| l.centerline.is_prefix_of(&c.line))
+                .map(corridor_idx);
+        }
         for (i, l) in lanes.iter().enumerate() {
             for p in l.centerline.points() {
                 // a centerline may end on the area's edge (an exit's cap, written to 0.1 mm)
@@ -476,8 +487,12 @@ impl Road {
     /// The projection of `p` onto lane `l`: read from `frames` (the projections of `p` onto
     /// every corridor) when the lane is a corridor of its own, else computed; the same bits.
     fn lane_frame(&self, l: &Lane, p: Vec2, frames: Option<&[Frenet]>) -> Frenet {
-        match (l.solo, frames) {
-            (Some(c), Some(f)) => f[usize::from(c)],
+        match (l.solo, l.prefix, frames) {
+            (Some(c), _, Some(f)) => f[usize::from(c)],
+            (None, Some(c), Some(f)) => l
+                .centerline
+                .project_via_prefix(p, f[usize::from(c)])
+                .unwrap_or_else(|| l.centerline.project(p)),
             _ => l.centerline.project(p),
         }
     }
@@ -600,6 +615,20 @@ pub(crate) mod tests {
         assert_eq!(main.lane_end(), None);
         assert!((main.merge_s.unwrap() - 70.0).abs() < 1e-9);
         assert_eq!(main.lane_at_s(80.0), down);
+        // the first lane of the main corridor reuses its projections, the second cannot
+        let lane = |l: LaneIdx| &r.lanes[usize::from(l)];
+        assert_eq!(
+            (lane(left).prefix, lane(down).prefix, lane(right).prefix),
+            (Some(r.corridor_of(left)), None, None)
+        );
+        assert_eq!(lane(right).solo, Some(r.corridor_of(right)));
+        let p = Vec2::new(30.0, 0.4);
+        assert!(
+            lane(left)
+                .centerline
+                .project_via_prefix(p, main.project(p))
+                .is_some()
+        );
         assert_eq!(main.lane_at_s(10.0), left);
         // taper: full width, then zero at the end
         assert!((ramp.width_at(10.0) - 3.15).abs() < 1e-9);
