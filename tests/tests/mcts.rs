@@ -111,6 +111,33 @@ fn bench_mcts_prints_its_figures() {
         .as_f64()
         .unwrap();
     assert!((0.0..1.0).contains(&share), "{share}");
+    assert_eq!(j["sets"], serde_json::json!([]));
+    // --set overrides the planner's parameters (the JSON names them), and a bad value is
+    // refused with the parameter's own message
+    let edge = ok_json(&rulesim(&[
+        "bench",
+        "mcts",
+        "--variant",
+        "sa-lex-sd-zip",
+        "--iterations",
+        "30",
+        "--vehicles",
+        "6",
+        "--decisions",
+        "2",
+        "--set",
+        "monitor=edge",
+        "--json",
+    ]));
+    assert_eq!(edge["sets"], serde_json::json!(["monitor=edge"]));
+    assert!(edge["model_steps_per_decision"].as_f64().unwrap() > 0.0);
+    let o = rulesim(&["bench", "mcts", "--set", "monitor=sometimes"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("unknown variant `sometimes`"),
+        "{}",
+        stderr(&o)
+    );
     // with --threads 2 the same run also times 1 and 2 threads, with the speed-up of each
     let j = ok_json(&rulesim(&[
         "bench",

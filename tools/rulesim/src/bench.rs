@@ -46,6 +46,10 @@ enum BenchCommand {
         /// timed alone (what N trees take with a core each).
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
         threads: u32,
+        /// Override one MCTS parameter (as `rulesim run --set`; iterations and threads come
+        /// from their own options), e.g. --set monitor=edge (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -92,6 +96,7 @@ pub fn command(a: Args) -> Result<()> {
             vehicles,
             decisions,
             threads,
+            sets,
             json,
         } => mcts(
             &MctsBench {
@@ -101,6 +106,7 @@ pub fn command(a: Args) -> Result<()> {
                 decisions,
                 threads,
             },
+            &sets,
             json,
         ),
         BenchCommand::Ipc { steps, json } => ipc(steps, json),
@@ -185,7 +191,7 @@ fn world(vehicles: usize, steps: u64, bend_radius: Option<f64>, json: bool) -> R
 /// `rulesim bench mcts`: time per planning step and iterations per second of a variant on a
 /// dense merge, and the share of the time spent outside world prediction, labels and monitors
 /// (the search's own overhead: selection, statistics, copying states).
-fn mcts(b: &MctsBench, json: bool) -> Result<()> {
+fn mcts(b: &MctsBench, sets: &[String], json: bool) -> Result<()> {
     use rulesim_mcts::search::Model;
     use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner};
     use rulesim_world::Planner;
@@ -204,7 +210,7 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
     let cfg = MctsConfig {
         iterations,
         threads,
-        ..MctsConfig::default()
+        ..MctsConfig::load(None, sets).context("bench mcts --set")?
     };
     // a state 2 s into the merge, with rule history
     let mut e = dense_merge(vehicles, 3).with_rules(book.clone())?;
@@ -368,6 +374,7 @@ fn mcts(b: &MctsBench, json: bool) -> Result<()> {
             "model_step_us": per_step * 1e6,
             "share_outside_prediction_labels_monitors": outside,
             "threads": threads,
+            "sets": sets,
             "speedup_by_threads": speedup,
             "projected_speedup_by_threads": projected,
         })

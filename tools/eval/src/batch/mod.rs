@@ -187,6 +187,37 @@ struct BatchSettings {
     planner_sets: Vec<String>,
 }
 
+/// The planner settings recorded beside a results file (`results*.csv` or `.parquet`), as a
+/// sentence for the report; `None` without a settings file (results from before it, or not
+/// from a batch), a note saying so when it does not parse.
+pub(crate) fn settings_sentence(results: &Path) -> Option<String> {
+    let path = results.with_extension("settings.json");
+    let text = std::fs::read_to_string(&path).ok()?;
+    let name = results.display();
+    Some(match serde_json::from_str::<BatchSettings>(&text) {
+        Ok(s) => format!(
+            "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}.",
+            s.planner_threads,
+            if s.planner_sets.is_empty() {
+                "the MCTS defaults".to_string()
+            } else {
+                format!(
+                    "MCTS overrides {}",
+                    s.planner_sets
+                        .iter()
+                        .map(|x| format!("`{x}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            }
+        ),
+        Err(e) => format!(
+            "Planner settings of `{name}`: unreadable ({}: {e}).",
+            path.display()
+        ),
+    })
+}
+
 /// Checks the settings of the results to resume against this run's (a results file without a
 /// settings file has 1 thread and no overrides: it predates the options), then writes this
 /// run's.
@@ -687,6 +718,15 @@ mod tests {
             "{\"planner_threads\":2,\"planner_sets\":[\"monitor=\\\"edge\\\"\"]}\n"
         );
         assert!(check_settings(&csv, true, 2, &edge).is_ok());
+        // the report names them
+        assert_eq!(
+            settings_sentence(&csv.with_extension("parquet")).unwrap(),
+            format!(
+                "Planner settings of `{}`: 2 search thread(s) per MCTS planner; MCTS overrides `monitor=\"edge\"`.",
+                csv.with_extension("parquet").display()
+            )
+        );
+        assert_eq!(settings_sentence(&dir.join("other.csv")), None);
         let e = check_settings(&csv, true, 2, &[]).unwrap_err().to_string();
         assert!(
             e.contains("made with the MCTS settings [monitor=\"edge\"], this run asks for []"),
@@ -695,6 +735,11 @@ mod tests {
         std::fs::write(&settings, "{\"planner_threads\": \"x\"}").unwrap();
         let e = check_settings(&csv, true, 2, &[]).unwrap_err().to_string();
         assert!(e.contains("results.settings.json: line 1 column"), "{e}");
+        assert!(
+            settings_sentence(&csv).unwrap().contains(": unreadable ("),
+            "{:?}",
+            settings_sentence(&csv)
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

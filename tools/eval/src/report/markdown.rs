@@ -13,6 +13,17 @@ fn cell(s: &str) -> String {
 
 /// The Markdown report.
 pub fn markdown(stats: &[GroupStats], files: &[PathBuf], links: &[Link]) -> String {
+    markdown_with(stats, files, &[], links)
+}
+
+/// The Markdown report with sentences on the settings the results were made with (one per
+/// results file that has them) after the sources.
+pub fn markdown_with(
+    stats: &[GroupStats],
+    files: &[PathBuf],
+    settings: &[String],
+    links: &[Link],
+) -> String {
     let mut s = String::from("# rulesim batch report\n\n");
     let _ = writeln!(
         s,
@@ -23,6 +34,9 @@ pub fn markdown(stats: &[GroupStats], files: &[PathBuf], links: &[Link]) -> Stri
             .collect::<Vec<_>>()
             .join(", ")
     );
+    if !settings.is_empty() {
+        let _ = writeln!(s, "{}\n", settings.join(" "));
+    }
     let total: usize = stats.iter().map(|g| g.n).sum();
     let failed: usize = stats.iter().map(|g| g.failed).sum();
     let _ = writeln!(

@@ -17,7 +17,7 @@ use rulesim_schemas::batch::BatchRow;
 
 use crate::rows::{RowsError, read_rows};
 
-pub use markdown::markdown;
+pub use markdown::{markdown, markdown_with};
 pub use svg::svg;
 
 /// The label of a result row's variant: the paper's label, else the name itself.
@@ -331,7 +331,11 @@ pub fn write(files: &[PathBuf], out: Option<&Path>) -> Result<Written, ReportErr
     let starts = read_starts(&merged);
     let stats = summarize_with(&rows, &starts);
     let links = violation_links(&merged, &out_dir);
-    let md = markdown(&stats, files, &links);
+    let settings: Vec<String> = files
+        .iter()
+        .filter_map(|f| crate::batch::settings_sentence(f))
+        .collect();
+    let md = markdown_with(&stats, files, &settings, &links);
     let svg = svg(&stats);
     let md_path = out_dir.join("report.md");
     let svg_path = out_dir.join("report.svg");
