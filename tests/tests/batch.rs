@@ -275,6 +275,15 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
         std::fs::read_to_string(&settings).unwrap().trim(),
         r#"{"planner_threads":1,"planner_sets":["monitor=edge"]}"#
     );
+    // the report says what the rows were made with
+    let csv = out.join("results.csv").display().to_string();
+    let o = ipc.run("report", &["report", &csv], T);
+    assert!(o.status.success(), "{}", o.stderr);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("1 search thread(s) per MCTS planner; MCTS overrides `monitor=edge`."),
+        "{md}"
+    );
     let o = run("resume_without", &[]);
     assert!(!o.status.success());
     assert!(
