@@ -8,7 +8,6 @@ use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::query;
 use parry2d_f64::shape::Cuboid;
 
-use crate::geom::box_corners;
 use crate::world::Vehicle;
 
 fn pose(v: &Vehicle) -> Pose {
@@ -57,19 +56,12 @@ pub fn distance_within(a: &Vehicle, b: &Vehicle, limit: f64) -> f64 {
     }
 }
 
-/// Distance between the two vehicles' boxes (0 when touching or overlapping).
+/// Distance between the two vehicles' boxes (0 when touching or overlapping): parry's
+/// cuboid-cuboid distance, called directly (what `query::distance` dispatches two cuboids to,
+/// without the dispatcher's shape queries).
 pub fn distance(a: &Vehicle, b: &Vehicle) -> f64 {
-    match query::distance(&pose(a), &cuboid(a), &pose(b), &cuboid(b)) {
-        Ok(d) => d.distance,
-        // cuboid-cuboid is always supported; fall back to a corner bound rather than panic
-        Err(_) => {
-            let ca = box_corners(a.state.pos(), a.state.theta, a.length, a.width);
-            let cb = box_corners(b.state.pos(), b.state.theta, b.length, b.width);
-            ca.iter()
-                .flat_map(|p| cb.iter().map(move |q| (p - q).norm()))
-                .fold(f64::INFINITY, f64::min)
-        }
-    }
+    let pos12 = pose(a).inv_mul(&pose(b));
+    query::details::distance_cuboid_cuboid(&pos12, &cuboid(a), &cuboid(b))
 }
 
 #[cfg(test)]
@@ -138,6 +130,19 @@ mod tests {
                 query::details::intersection_test_cuboid_cuboid(&pos12, &cuboid(&a), &cuboid(&b))
             };
             prop_assert_eq!(collide(&a, &b), plain);
+        }
+
+        #[test]
+        fn the_direct_distance_is_the_dispatched_query(x in -20.0f64..20.0, y in -10.0f64..10.0,
+            t1 in -3.2f64..3.2, t2 in -3.2f64..3.2, l in 0.5f64..8.0, w in 0.1f64..3.0) {
+            let a = veh(1, 0.0, 0.0, t1);
+            let mut b = veh(2, x, y, t2);
+            b.length = l;
+            b.width = w;
+            let dispatched = query::distance(&pose(&a), &cuboid(&a), &pose(&b), &cuboid(&b))
+                .unwrap()
+                .distance;
+            prop_assert_eq!(distance(&a, &b).to_bits(), dispatched.to_bits());
         }
 
         #[test]
