@@ -233,9 +233,9 @@ fn bad_grids_are_reported_with_positions() {
     );
 }
 
-/// `batch --set` reaches every MCTS planner process (an override naming a rule the rule set
-/// lacks fails in the planner process, not before), is kept beside the results, and a resume
-/// without it is refused; overrides the batch decides itself are refused up front.
+/// `batch --set` reaches every MCTS planner process, is kept beside the results and named by
+/// the report, and a resume without it is refused; overrides the batch decides itself, bad
+/// values and rules the rule set lacks are refused before anything starts.
 #[test]
 fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
     let ipc = Ipc::new("batch_sets");
@@ -257,11 +257,36 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
         args.extend_from_slice(extra);
         ipc.run(name, &args, T)
     };
+    // an override the rule set cannot serve is refused before any planner starts
     let o = run("missing_rule", &["--set", "zipper_rule=nope"]);
-    assert!(o.status.success(), "{}", o.stderr);
-    assert_eq!(o.json()["failed"], 1);
-    let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
-    assert!(text.contains("needs the rule 'nope'"), "{text}");
+    assert!(!o.status.success());
+    assert!(
+        o.stderr.contains("the grid's variant sa-lex-zip")
+            && o.stderr
+                .contains("needs the rule 'nope', which rule set 'merge' does not define"),
+        "{}",
+        o.stderr
+    );
+    assert!(!out.join("results.csv").exists());
+    // an override the planner processes apply: a one-edge horizon plans another episode
+    let default = run("default", &[]);
+    assert!(default.status.success(), "{}", default.stderr);
+    // the one row's final digest, counted from the row's end (the quoted violations column
+    // before it holds commas)
+    let digest = |csv: &std::path::Path| {
+        let text = std::fs::read_to_string(csv).unwrap();
+        let mut lines = text.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let from_end = head.len() - head.iter().position(|c| *c == "final_digest").unwrap();
+        let cells: Vec<&str> = lines.next().unwrap().split(',').collect();
+        cells[cells.len() - from_end].to_string()
+    };
+    let digest_default = digest(&out.join("results.csv"));
+    assert_eq!(digest_default.len(), 16, "{digest_default}");
+    std::fs::remove_dir_all(&out).unwrap();
+    let short = run("short", &["--set", "horizon=1"]);
+    assert!(short.status.success(), "{}", short.stderr);
+    assert_ne!(digest(&out.join("results.csv")), digest_default);
     std::fs::remove_dir_all(&out).unwrap();
     // the planners' monitors once per edge: the episode runs, the setting is recorded
     let o = run("edge", &["--set", "monitor=edge"]);

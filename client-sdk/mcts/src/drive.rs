@@ -75,6 +75,50 @@ pub enum PlannerError {
     },
 }
 
+/// Per reward element of `variant`, the index in `book` of the rule it pays for (`None` for
+/// the collision and base elements): what [`DriveModel::new`] looks up, for checking a
+/// variant's rules before planners start (e.g. a batch's `--set zipper_rule=...`).
+pub fn element_rules(
+    cfg: &MctsConfig,
+    variant: Variant,
+    book: Option<&RuleBook>,
+) -> Result<Vec<Option<usize>>, PlannerError> {
+    let elements = elements(variant);
+    let mut element_rule = Vec::with_capacity(elements.len());
+    for e in elements {
+        let name = match e {
+            Element::Zipper => Some(&cfg.zipper_rule),
+            Element::SafeDistance => Some(&cfg.safe_distance_rule),
+            _ => None,
+        };
+        let idx = match name {
+            None => None,
+            Some(n) => {
+                let found = book.and_then(|b| b.rules().iter().position(|r| r.name() == n));
+                match found {
+                    Some(i) => Some(i),
+                    None => {
+                        return Err(PlannerError::MissingRule {
+                            variant: variant.name().into(),
+                            rule: n.clone(),
+                            set: book.map_or("(none)".into(), |b| b.name().into()),
+                            known: book.map_or(String::new(), |b| {
+                                b.rules()
+                                    .iter()
+                                    .map(|r| r.name().to_string())
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            }),
+                        });
+                    }
+                }
+            }
+        };
+        element_rule.push(idx);
+    }
+    Ok(element_rule)
+}
+
 /// The model: how edges are simulated and rewarded.
 #[derive(Clone)]
 pub struct DriveModel {
@@ -140,40 +184,7 @@ impl DriveModel {
         goal: Polygon,
     ) -> Result<DriveModel, PlannerError> {
         let elements = elements(variant).to_vec();
-        let mut element_rule = Vec::with_capacity(elements.len());
-        for e in &elements {
-            let name = match e {
-                Element::Zipper => Some(&cfg.zipper_rule),
-                Element::SafeDistance => Some(&cfg.safe_distance_rule),
-                _ => None,
-            };
-            let idx = match name {
-                None => None,
-                Some(n) => {
-                    let found = book
-                        .as_ref()
-                        .and_then(|b| b.rules().iter().position(|r| r.name() == n));
-                    match found {
-                        Some(i) => Some(i),
-                        None => {
-                            return Err(PlannerError::MissingRule {
-                                variant: variant.name().into(),
-                                rule: n.clone(),
-                                set: book.as_ref().map_or("(none)".into(), |b| b.name().into()),
-                                known: book.as_ref().map_or(String::new(), |b| {
-                                    b.rules()
-                                        .iter()
-                                        .map(|r| r.name().to_string())
-                                        .collect::<Vec<_>>()
-                                        .join(", ")
-                                }),
-                            });
-                        }
-                    }
-                }
-            };
-            element_rule.push(idx);
-        }
+        let element_rule = element_rules(&cfg, variant, book.as_deref())?;
         // only what the monitored rules read: e.g. the box intersections of the collision
         // rule's `collide` are not computed for a planner with its own collision element
         let needs = book

@@ -53,7 +53,14 @@ pub fn command(a: Args) -> Result<()> {
         (None, Some(n)) => Shard::from_env(Some(n))?,
         (None, None) => Shard::ALL,
     };
-    crate::planner::check_batch_sets(&a.sets)?;
+    // the planners against the grid's rule set first; a grid or rule file that does not load
+    // is reported by the batch itself, with its file, line and column
+    let (variants, book) = grid_planners(&a.grid).unwrap_or_default();
+    let book = match book {
+        Some(b) => b,
+        None => crate::rules::bundled()?,
+    };
+    crate::planner::check_batch_planners(&variants, &book, &a.sets)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,
@@ -80,4 +87,26 @@ pub fn command(a: Args) -> Result<()> {
         summary.csv,
         summary.parquet
     ))
+}
+
+/// The planner names of a grid file and its rule set (`None`: the bundled one); `None` when
+/// the grid or its rule file does not load.
+fn grid_planners(
+    grid: &std::path::Path,
+) -> Option<(Vec<String>, Option<std::sync::Arc<rulesim_world::RuleBook>>)> {
+    let text =
+        rulesim_schemas::input::read_text(grid, rulesim_schemas::input::MAX_TEXT_BYTES).ok()?;
+    let g = rulesim_schemas::batch::GridFile::parse(&rulesim_schemas::SourceText::new(
+        grid.display().to_string(),
+        text,
+    ))
+    .ok()?;
+    let book = match &g.rules {
+        Some(r) => {
+            let base = grid.parent().unwrap_or(std::path::Path::new("."));
+            Some(rulesim_server::load_rules(&base.join(r)).ok()?)
+        }
+        None => None,
+    };
+    Some((g.variants, book))
 }

@@ -57,7 +57,7 @@ pub fn command(a: Args) -> Result<()> {
         spread: true,
         rules: None,
     };
-    crate::planner::check_batch_sets(&a.sets)?;
+    crate::planner::check_batch_planners(&grid.variants, &*crate::rules::bundled()?, &a.sets)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out.clone(),

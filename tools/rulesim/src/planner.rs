@@ -50,11 +50,15 @@ impl PlannerArgs {
     }
 }
 
-/// The MCTS configuration of the options (config file, overrides, budget).
-/// Checks the `--set` overrides of `batch` / `experiment` for their MCTS planner processes:
-/// valid MCTS parameters, and none of those the batch itself decides (`iterations`: the grid;
-/// `threads`: `--threads`).
-pub fn check_batch_sets(sets: &[String]) -> Result<()> {
+/// Checks the MCTS planners of a batch before any starts: the `--set` overrides are valid
+/// MCTS parameters and none of those the batch decides itself (`iterations`: the grid;
+/// `threads`: `--threads`), and the rule set has the rules each MCTS variant of the grid needs
+/// with them (e.g. `--set zipper_rule=...`). Otherwise every episode would fail alike.
+pub fn check_batch_planners(
+    variants: &[String],
+    book: &rulesim_world::RuleBook,
+    sets: &[String],
+) -> Result<()> {
     for s in sets {
         let key = s.split_once('=').map_or(s.as_str(), |(k, _)| k).trim();
         match key {
@@ -63,10 +67,17 @@ pub fn check_batch_sets(sets: &[String]) -> Result<()> {
             _ => {}
         }
     }
-    rulesim_mcts::MctsConfig::load(None, sets).context("the MCTS settings of --set")?;
+    let cfg = rulesim_mcts::MctsConfig::load(None, sets).context("the MCTS settings of --set")?;
+    for v in variants {
+        if let Ok(PlannerSpec::Mcts(m)) = PlannerSpec::from_grid(v, 1) {
+            rulesim_mcts::drive::element_rules(&cfg, m.variant(), Some(book))
+                .with_context(|| format!("the grid's variant {v}"))?;
+        }
+    }
     Ok(())
 }
 
+/// The MCTS configuration of the options (config file, overrides, budget).
 pub fn mcts_config(m: &MctsSpec) -> Result<rulesim_mcts::MctsConfig> {
     let text = match &m.config {
         Some(p) => Some((
