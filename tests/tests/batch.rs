@@ -13,12 +13,19 @@ use rulesim_e2e::{Ipc, hand_scenario_count, root};
 const T: Duration = Duration::from_secs(300);
 
 fn grid(dir: &Path, seeds: &str) -> String {
+    grid_of(
+        dir,
+        &format!("variants = [\"idm\"]\niterations = [1]\nseeds = {seeds}\n"),
+    )
+}
+
+/// A grid file over the hand scenarios with the given variants, budgets and options.
+fn grid_of(dir: &Path, rest: &str) -> String {
     let g = dir.join("grid.toml");
     std::fs::write(
         &g,
         format!(
-            "format = \"rulesim-grid\"\nversion = 1\nname = \"t\"\nscenario_sets = [\"{}\"]\n\
-             variants = [\"idm\"]\niterations = [1]\nseeds = {seeds}\n",
+            "format = \"rulesim-grid\"\nversion = 1\nname = \"t\"\nscenario_sets = [\"{}\"]\n{rest}",
             root().join("scenarios/hand").display()
         ),
     )
@@ -239,17 +246,10 @@ fn bad_grids_are_reported_with_positions() {
 #[test]
 fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
     let ipc = Ipc::new("batch_sets");
-    let g = ipc.dir.join("grid.toml");
-    std::fs::write(
-        &g,
-        format!(
-            "format = \"rulesim-grid\"\nversion = 1\nname = \"t\"\nscenario_sets = [\"{}\"]\n\
-             variants = [\"sa-lex-zip\"]\niterations = [5]\nlimit = 1\n",
-            root().join("scenarios/hand").display()
-        ),
-    )
-    .unwrap();
-    let g = g.display().to_string();
+    let g = grid_of(
+        &ipc.dir,
+        "variants = [\"sa-lex-zip\"]\niterations = [5]\nlimit = 1\n",
+    );
     let out = ipc.dir.join("out");
     let out_s = out.display().to_string();
     let run = |name: &str, extra: &[&str]| {

@@ -89,21 +89,23 @@ fn run_with_mcts_reports_planning_statistics_and_is_reproducible() {
     assert_eq!(r["violations"], serde_json::json!({}));
 }
 
+/// A small `bench mcts` workload.
+const BENCH_SMALL: &[&str] = &[
+    "bench",
+    "mcts",
+    "--variant",
+    "sa-lex-sd-zip",
+    "--iterations",
+    "30",
+    "--vehicles",
+    "6",
+    "--decisions",
+    "2",
+];
+
 #[test]
 fn bench_mcts_prints_its_figures() {
-    let j = ok_json(&rulesim(&[
-        "bench",
-        "mcts",
-        "--variant",
-        "sa-lex-sd-zip",
-        "--iterations",
-        "30",
-        "--vehicles",
-        "6",
-        "--decisions",
-        "2",
-        "--json",
-    ]));
+    let j = ok_json(&rulesim(&[BENCH_SMALL, &["--json"]].concat()));
     assert_eq!(j["variant"], "sa-lex-sd-zip");
     assert!(j["planning_ms_mean"].as_f64().unwrap() > 0.0);
     assert!(j["iterations_per_s"].as_f64().unwrap() > 0.0);
@@ -114,21 +116,9 @@ fn bench_mcts_prints_its_figures() {
     assert_eq!(j["sets"], serde_json::json!([]));
     // --set overrides the planner's parameters (the JSON names them), and a bad value is
     // refused with the parameter's own message
-    let edge = ok_json(&rulesim(&[
-        "bench",
-        "mcts",
-        "--variant",
-        "sa-lex-sd-zip",
-        "--iterations",
-        "30",
-        "--vehicles",
-        "6",
-        "--decisions",
-        "2",
-        "--set",
-        "monitor=edge",
-        "--json",
-    ]));
+    let edge = ok_json(&rulesim(
+        &[BENCH_SMALL, &["--set", "monitor=edge", "--json"]].concat(),
+    ));
     assert_eq!(edge["sets"], serde_json::json!(["monitor=edge"]));
     assert!(edge["model_steps_per_decision"].as_f64().unwrap() > 0.0);
     let o = rulesim(&["bench", "mcts", "--set", "monitor=sometimes"]);

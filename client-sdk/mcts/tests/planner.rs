@@ -40,6 +40,11 @@ fn world_of(agents: &[(u32, f64, f64, f64)]) -> Episode {
     build_episode(&map, &sc, 0, SimParams::default()).unwrap()
 }
 
+/// The index of a rule of `b` by name.
+fn rule_index(b: &RuleBook, name: &str) -> usize {
+    b.rules().iter().position(|r| r.name() == name).unwrap()
+}
+
 fn planner(variant: Variant, iterations: u32, e: &Episode) -> MctsPlanner {
     let cfg = MctsConfig {
         iterations,
@@ -270,12 +275,8 @@ fn instances_of_absent_agents_read_false() {
     use rulesim_mcts::{DriveModel, DriveState, Model};
     let e = world_of(&[(1, 10.0, 0.0, 8.0)]);
     let b = book();
-    let sd = b
-        .rules()
-        .iter()
-        .position(|r| r.name() == "safe_distance")
-        .unwrap();
-    let zip = b.rules().iter().position(|r| r.name() == "zipper").unwrap();
+    let sd = rule_index(&b, "safe_distance");
+    let zip = rule_index(&b, "zipper");
     let mut m = DriveModel::new(
         MctsConfig::default(),
         Variant::SaLexZipSd,
@@ -345,11 +346,7 @@ fn monitors_step_per_tick_or_once_per_edge() {
     // bumper gap 1.8 m at 10 m/s behind a leader at 10 m/s: unsafe
     let e = world_of(&[(1, 20.0, 0.0, 10.0), (2, 26.0, 0.0, 10.0)]);
     let b = book();
-    let sd = b
-        .rules()
-        .iter()
-        .position(|r| r.name() == "safe_distance")
-        .unwrap();
+    let sd = rule_index(&b, "safe_distance");
     let steps = MctsConfig::default().edge_steps;
     let mut seen = Vec::new();
     for monitor in [MonitorSteps::Tick, MonitorSteps::Edge] {

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use rulesim_eval::{BatchOptions, Shard, run_grid_file};
+use rulesim_eval::{BatchOptions, Shard, read_grid, run_grid};
 
 use crate::out;
 use crate::progress::BatchBar;
@@ -53,14 +53,14 @@ pub fn command(a: Args) -> Result<()> {
         (None, Some(n)) => Shard::from_env(Some(n))?,
         (None, None) => Shard::ALL,
     };
-    // the planners against the grid's rule set first; a grid or rule file that does not load
-    // is reported by the batch itself, with its file, line and column
-    let (variants, book) = grid_planners(&a.grid).unwrap_or_default();
-    let book = match book {
-        Some(b) => b,
+    // the grid's MCTS variants against its rule set with the overrides, before anything runs
+    let _span = tracing::info_span!("batch", grid = %a.grid.display()).entered();
+    let (grid, base) = read_grid(&a.grid)?;
+    let book = match &grid.rules {
+        Some(r) => rulesim_server::load_rules(&base.join(r))?,
         None => crate::rules::bundled()?,
     };
-    crate::planner::check_batch_planners(&variants, &book, &a.sets)?;
+    crate::planner::check_batch_planners(&grid.variants, &book, &a.sets)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,
@@ -72,7 +72,7 @@ pub fn command(a: Args) -> Result<()> {
         planner_sets: a.sets.clone(),
     };
     let bar = BatchBar::new(!a.json);
-    let summary = run_grid_file(&a.grid, &opts, &bar)?;
+    let summary = run_grid(&grid, &base, &opts, &bar)?;
     if a.json {
         return out(&serde_json::to_string(&summary)?);
     }
@@ -87,26 +87,4 @@ pub fn command(a: Args) -> Result<()> {
         summary.csv,
         summary.parquet
     ))
-}
-
-/// The planner names of a grid file and its rule set (`None`: the bundled one); `None` when
-/// the grid or its rule file does not load.
-fn grid_planners(
-    grid: &std::path::Path,
-) -> Option<(Vec<String>, Option<std::sync::Arc<rulesim_world::RuleBook>>)> {
-    let text =
-        rulesim_schemas::input::read_text(grid, rulesim_schemas::input::MAX_TEXT_BYTES).ok()?;
-    let g = rulesim_schemas::batch::GridFile::parse(&rulesim_schemas::SourceText::new(
-        grid.display().to_string(),
-        text,
-    ))
-    .ok()?;
-    let book = match &g.rules {
-        Some(r) => {
-            let base = grid.parent().unwrap_or(std::path::Path::new("."));
-            Some(rulesim_server::load_rules(&base.join(r)).ok()?)
-        }
-        None => None,
-    };
-    Some((g.variants, book))
 }

@@ -191,31 +191,45 @@ struct BatchSettings {
 /// sentence for the report; `None` without a settings file (results from before it, or not
 /// from a batch), a note saying so when it does not parse.
 pub(crate) fn settings_sentence(results: &Path) -> Option<String> {
-    let path = results.with_extension("settings.json");
-    let text = std::fs::read_to_string(&path).ok()?;
     let name = results.display();
-    Some(match serde_json::from_str::<BatchSettings>(&text) {
-        Ok(s) => format!(
-            "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}.",
-            s.planner_threads,
-            if s.planner_sets.is_empty() {
-                "the MCTS defaults".to_string()
-            } else {
-                format!(
-                    "MCTS overrides {}",
-                    s.planner_sets
-                        .iter()
-                        .map(|x| format!("`{x}`"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )
-            }
-        ),
-        Err(e) => format!(
-            "Planner settings of `{name}`: unreadable ({}: {e}).",
-            path.display()
-        ),
-    })
+    Some(
+        match read_settings(&results.with_extension("settings.json")) {
+            Ok(None) => return None,
+            Ok(Some(s)) => format!(
+                "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}.",
+                s.planner_threads,
+                if s.planner_sets.is_empty() {
+                    "the MCTS defaults".to_string()
+                } else {
+                    format!(
+                        "MCTS overrides {}",
+                        s.planner_sets
+                            .iter()
+                            .map(|x| format!("`{x}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                }
+            ),
+            Err(e) => format!("Planner settings of `{name}`: unreadable ({e})."),
+        },
+    )
+}
+
+/// The settings file at `path`, if there is one.
+fn read_settings(path: &Path) -> Result<Option<BatchSettings>, BatchError> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let shown = path.display().to_string();
+    let text = rulesim_schemas::input::read_text(path, 64 * 1024)
+        .map_err(io(format!("cannot read {shown}")))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| BatchError::Settings {
+            path: shown,
+            message: format!("line {} column {}: {e}", e.line(), e.column()),
+        })
 }
 
 /// Checks the settings of the results to resume against this run's (a results file without a
@@ -229,17 +243,7 @@ fn check_settings(
 ) -> Result<(), BatchError> {
     let path = csv.with_extension("settings.json");
     let shown = path.display().to_string();
-    let recorded = if path.exists() {
-        let text = rulesim_schemas::input::read_text(&path, 64 * 1024)
-            .map_err(io(format!("cannot read {shown}")))?;
-        let s: BatchSettings = serde_json::from_str(&text).map_err(|e| BatchError::Settings {
-            path: shown.clone(),
-            message: format!("line {} column {}: {e}", e.line(), e.column()),
-        })?;
-        Some(s)
-    } else {
-        None
-    };
+    let recorded = read_settings(&path)?;
     if resuming {
         let recorded = recorded.unwrap_or(BatchSettings {
             planner_threads: 1,
@@ -310,6 +314,12 @@ pub fn run_grid_file(
     progress: &dyn Progress,
 ) -> Result<BatchSummary, BatchError> {
     let _span = tracing::info_span!("batch", grid = %grid.display()).entered();
+    let (parsed, base) = read_grid(grid)?;
+    run_grid(&parsed, &base, opts, progress)
+}
+
+/// Reads and parses a grid file; returns it with the folder its paths are relative to.
+pub fn read_grid(grid: &Path) -> Result<(GridFile, PathBuf), BatchError> {
     let text = rulesim_schemas::input::read_text(grid, rulesim_schemas::input::MAX_TEXT_BYTES)
         .map_err(|cause| BatchError::ReadGrid {
             path: grid.display().to_string(),
@@ -317,7 +327,7 @@ pub fn run_grid_file(
         })?;
     let parsed = GridFile::parse(&SourceText::new(grid.display().to_string(), text))?;
     let base = grid.parent().unwrap_or(Path::new(".")).to_path_buf();
-    run_grid(&parsed, &base, opts, progress)
+    Ok((parsed, base))
 }
 
 /// Runs (or resumes) a batch of a parsed grid whose paths are relative to `base`.
