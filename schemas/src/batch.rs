@@ -12,6 +12,8 @@
 //! limit = 20          # optional: only N scenarios of each set (sorted by file name): the first N,
 //! spread = true       # or, with spread, N spread evenly over the set (file i * len / N)
 //! rules = "scenarios/rules/merge.toml"   # optional; default the bundled merge rules
+//! planner_set = ["monitor=edge"]         # optional: MCTS overrides for every MCTS planner, as
+//!                                        # `--set` (applied first; the command line's after)
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -41,6 +43,8 @@ struct RawGrid {
     spread: bool,
     #[serde(default)]
     rules: Option<String>,
+    #[serde(default)]
+    planner_set: Vec<Spanned<String>>,
 }
 
 /// A parsed grid file (paths as written: relative to the grid file's folder).
@@ -64,6 +68,11 @@ pub struct GridFile {
     pub spread: bool,
     /// A rule set file; `None` = the bundled merge rules.
     pub rules: Option<String>,
+    /// MCTS parameter overrides (`key=value`, as `rulesim run --set`) for every MCTS planner
+    /// of the grid, in order, before those of the command line. Their form is checked here
+    /// (`iterations` and `threads` are the batch's own); their values by the planner crate
+    /// when the batch starts.
+    pub planner_set: Vec<String>,
 }
 
 impl GridFile {
@@ -121,6 +130,27 @@ impl GridFile {
                 "limit must be at least 1",
             ));
         }
+        for entry in &raw.planner_set {
+            let text = entry.get_ref();
+            let at = |what: String| {
+                FormatError::at_span(
+                    src,
+                    Some(entry.span()),
+                    format!("planner_set '{text}': {what}"),
+                )
+            };
+            let Some((key, _)) = text.split_once('=') else {
+                return Err(at("expected KEY=VALUE, e.g. \"monitor=edge\"".into()));
+            };
+            match key.trim() {
+                "" => return Err(at("the key before '=' is empty".into())),
+                "iterations" => {
+                    return Err(at("the budgets are the grid's `iterations`".into()));
+                }
+                "threads" => return Err(at("the thread count is `--threads`".into())),
+                _ => {}
+            }
+        }
         Ok(GridFile {
             name: raw.name,
             scenario_sets: raw.scenario_sets.into_inner(),
@@ -130,6 +160,11 @@ impl GridFile {
             limit: raw.limit.map(Spanned::into_inner),
             spread: raw.spread,
             rules: raw.rules,
+            planner_set: raw
+                .planner_set
+                .into_iter()
+                .map(Spanned::into_inner)
+                .collect(),
         })
     }
 }
@@ -213,5 +248,41 @@ mod tests {
         );
         let bad = t.replace("name", "nme");
         assert!(GridFile::parse(&SourceText::new("g.toml", bad)).is_err());
+    }
+
+    #[test]
+    fn planner_overrides_are_checked_for_form_with_positions() {
+        let t = "format = \"rulesim-grid\"\nversion = 1\nname = \"g\"\nscenario_sets = [\"s\"]\nvariants = [\"sa\"]\niterations = [5]\n";
+        assert!(
+            GridFile::parse(&SourceText::new("g.toml", t))
+                .unwrap()
+                .planner_set
+                .is_empty()
+        );
+        let ok = format!("{t}planner_set = [\"monitor=edge\", \"horizon = 3\"]\n");
+        let g = GridFile::parse(&SourceText::new("g.toml", ok)).unwrap();
+        assert_eq!(g.planner_set, ["monitor=edge", "horizon = 3"]);
+        for (entry, says) in [
+            (
+                "monitor",
+                "g.toml:7:29: planner_set 'monitor': expected KEY=VALUE",
+            ),
+            (
+                "=edge",
+                "g.toml:7:29: planner_set '=edge': the key before '=' is empty",
+            ),
+            (
+                "iterations=9",
+                "g.toml:7:29: planner_set 'iterations=9': the budgets are the grid's",
+            ),
+            (
+                "threads=2",
+                "g.toml:7:29: planner_set 'threads=2': the thread count is `--threads`",
+            ),
+        ] {
+            let bad = format!("{t}planner_set = [\"horizon=2\", \"{entry}\"]\n");
+            let e = GridFile::parse(&SourceText::new("g.toml", bad)).unwrap_err();
+            assert!(e.to_string().starts_with(says), "{entry}: {e}");
+        }
     }
 }

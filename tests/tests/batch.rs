@@ -33,6 +33,17 @@ fn grid_of(dir: &Path, rest: &str) -> String {
     g.display().to_string()
 }
 
+/// The first row's final digest of a results CSV, counted from the row's end (the quoted
+/// violations column before it holds commas).
+fn first_digest(csv: &Path) -> String {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let from_end = head.len() - head.iter().position(|c| *c == "final_digest").unwrap();
+    let cells: Vec<&str> = lines.next().unwrap().split(',').collect();
+    cells[cells.len() - from_end].to_string()
+}
+
 /// The data rows' keys (first column) of a results CSV.
 fn keys(csv: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(csv).unwrap_or_default();
@@ -271,22 +282,12 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
     // an override the planner processes apply: a one-edge horizon plans another episode
     let default = run("default", &[]);
     assert!(default.status.success(), "{}", default.stderr);
-    // the one row's final digest, counted from the row's end (the quoted violations column
-    // before it holds commas)
-    let digest = |csv: &std::path::Path| {
-        let text = std::fs::read_to_string(csv).unwrap();
-        let mut lines = text.lines();
-        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let from_end = head.len() - head.iter().position(|c| *c == "final_digest").unwrap();
-        let cells: Vec<&str> = lines.next().unwrap().split(',').collect();
-        cells[cells.len() - from_end].to_string()
-    };
-    let digest_default = digest(&out.join("results.csv"));
+    let digest_default = first_digest(&out.join("results.csv"));
     assert_eq!(digest_default.len(), 16, "{digest_default}");
     std::fs::remove_dir_all(&out).unwrap();
     let short = run("short", &["--set", "horizon=1"]);
     assert!(short.status.success(), "{}", short.stderr);
-    assert_ne!(digest(&out.join("results.csv")), digest_default);
+    assert_ne!(first_digest(&out.join("results.csv")), digest_default);
     std::fs::remove_dir_all(&out).unwrap();
     // the planners' monitors once per edge: the episode runs, the setting is recorded
     let o = run("edge", &["--set", "monitor=edge"]);
@@ -335,4 +336,70 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
         assert!(!o.status.success());
         assert!(o.stderr.contains(says), "{bad}: {}", o.stderr);
     }
+}
+
+/// A grid's own `planner_set` reaches the planners as `--set` does, before the command line's
+/// (a later override of a key wins), and is recorded with them; a bad value names the grid.
+#[test]
+fn grid_overrides_apply_before_the_command_lines() {
+    let ipc = Ipc::new("batch_grid_sets");
+    let base = "variants = [\"sa-lex-zip\"]\niterations = [5]\nlimit = 1\n";
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    // one episode per configuration, in a fresh results folder: (digest, recorded settings)
+    let run = |name: &str, grid_sets: &str, extra: &[&str]| {
+        let g = grid_of(&ipc.dir, &format!("{base}{grid_sets}"));
+        let _ = std::fs::remove_dir_all(&out);
+        let mut args = vec!["batch", "--grid", &g, "--out", &out_s, "--json"];
+        args.extend_from_slice(extra);
+        let o = ipc.run(name, &args, T);
+        assert!(o.status.success(), "{name}: {}", o.stderr);
+        let settings = std::fs::read_to_string(out.join("results.settings.json")).unwrap();
+        (
+            first_digest(&out.join("results.csv")),
+            settings.trim().to_string(),
+        )
+    };
+    let (default, _) = run("default", "", &[]);
+    let (cli, _) = run("cli", "", &["--set", "horizon=1"]);
+    assert_ne!(cli, default);
+    let (grid, settings) = run("grid", "planner_set = [\"horizon=1\"]\n", &[]);
+    assert_eq!(grid, cli, "the grid's override plans as the command line's");
+    assert_eq!(
+        settings,
+        r#"{"planner_threads":1,"planner_sets":["horizon=1"]}"#
+    );
+    // the command line's comes after the grid's: the default horizon again
+    let (both, settings) = run(
+        "both",
+        "planner_set = [\"horizon=1\"]\n",
+        &["--set", "horizon=17"],
+    );
+    assert_eq!(both, default);
+    assert_eq!(
+        settings,
+        r#"{"planner_threads":1,"planner_sets":["horizon=1","horizon=17"]}"#
+    );
+    let g = grid_of(
+        &ipc.dir,
+        &format!("{base}planner_set = [\"monitor=often\"]\n"),
+    );
+    let o = ipc.run("bad_value", &["batch", "--grid", &g, "--out", &out_s], T);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr.contains("grid.toml: planner_set")
+            && o.stderr
+                .contains("unknown variant `often`, expected `tick` or `edge`"),
+        "{}",
+        o.stderr
+    );
+    let g = grid_of(&ipc.dir, &format!("{base}planner_set = [\"threads=2\"]\n"));
+    let o = ipc.run("bad_key", &["batch", "--grid", &g, "--out", &out_s], T);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr
+            .contains("grid.toml:8:16: planner_set 'threads=2': the thread count is `--threads`"),
+        "{}",
+        o.stderr
+    );
 }

@@ -222,6 +222,7 @@ mod tests {
             limit,
             spread: false,
             rules: None,
+            planner_set: Vec::new(),
         }
     }
 

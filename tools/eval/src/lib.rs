@@ -16,8 +16,8 @@ pub mod rows;
 
 pub use batch::pair::{ChildGuard, Pair, PairError, RequestError, request_episode};
 pub use batch::{
-    BatchError, BatchOptions, BatchSummary, Progress, Quiet, job_work, read_grid, run_grid,
-    run_grid_file,
+    BatchError, BatchOptions, BatchSummary, Progress, Quiet, job_work, planner_sets, read_grid,
+    run_grid, run_grid_file,
 };
 pub use grid::{GridError, Job, Shard, jobs, shard_jobs};
 pub use rows::{CsvAppender, RowsError, read_csv, read_parquet, read_rows, write_parquet};

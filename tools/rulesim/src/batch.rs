@@ -60,7 +60,15 @@ pub fn command(a: Args) -> Result<()> {
         Some(r) => rulesim_server::load_rules(&base.join(r))?,
         None => crate::rules::bundled()?,
     };
-    crate::planner::check_batch_planners(&grid.variants, &book, &a.sets)?;
+    // the grid's own override values first, so that a bad one names the grid file (the rules
+    // they need are checked with the command line's, which may override them)
+    rulesim_mcts::MctsConfig::load(None, &grid.planner_set)
+        .with_context(|| format!("{}: planner_set", a.grid.display()))?;
+    crate::planner::check_batch_planners(
+        &grid.variants,
+        &book,
+        &rulesim_eval::planner_sets(&grid, &a.sets),
+    )?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,

@@ -56,6 +56,7 @@ pub fn command(a: Args) -> Result<()> {
         // the recording's vehicles become egos in time order: spread the subset over it
         spread: true,
         rules: None,
+        planner_set: Vec::new(),
     };
     crate::planner::check_batch_planners(&grid.variants, &*crate::rules::bundled()?, &a.sets)?;
     let opts = BatchOptions {

@@ -58,9 +58,10 @@ pub struct BatchOptions {
     /// another number is refused ([`BatchError::ThreadsDiffer`]).
     pub planner_threads: u32,
     /// MCTS parameter overrides (`key=value`, as `rulesim run --set`) for every MCTS planner
-    /// process, in order; checked by the caller (this crate does not read MCTS configs). Kept
-    /// in the settings file like the thread count: a resume with others is refused
-    /// ([`BatchError::SetsDiffer`]).
+    /// process, in order, after the grid's own (`planner_set` in the grid file,
+    /// [`planner_sets`]); checked by the caller (this crate does not read MCTS configs). The
+    /// whole list is kept in the settings file like the thread count: a resume with others is
+    /// refused ([`BatchError::SetsDiffer`]).
     pub planner_sets: Vec<String>,
 }
 
@@ -156,7 +157,7 @@ pub enum BatchError {
     },
     /// The results to resume were made with other MCTS parameter overrides.
     #[error(
-        "{csv} holds results made with the MCTS settings [{recorded}], this run asks for [{requested}]: rerun with the same --set options to resume them, or choose another --out"
+        "{csv} holds results made with the MCTS settings [{recorded}], this run asks for [{requested}]: rerun with the same --set options and grid planner_set to resume them, or choose another --out"
     )]
     SetsDiffer {
         /// The results file.
@@ -330,6 +331,12 @@ pub fn read_grid(grid: &Path) -> Result<(GridFile, PathBuf), BatchError> {
     Ok((parsed, base))
 }
 
+/// The MCTS overrides every MCTS planner of a batch runs with: the grid's `planner_set`, then
+/// the command line's `extra` (a later one wins over an earlier one of the same key).
+pub fn planner_sets(grid: &GridFile, extra: &[String]) -> Vec<String> {
+    grid.planner_set.iter().chain(extra).cloned().collect()
+}
+
 /// Runs (or resumes) a batch of a parsed grid whose paths are relative to `base`.
 pub fn run_grid(
     grid: &GridFile,
@@ -337,6 +344,10 @@ pub fn run_grid(
     opts: &BatchOptions,
     progress: &dyn Progress,
 ) -> Result<BatchSummary, BatchError> {
+    let opts = &BatchOptions {
+        planner_sets: planner_sets(grid, &opts.planner_sets),
+        ..opts.clone()
+    };
     let (rules, rule_set) = match &grid.rules {
         Some(r) => {
             let p = base.join(r);
