@@ -32,6 +32,8 @@
 //! threads = 1               # root-parallel search: N trees, iterations split between them
 //! monitor = "tick"          # the rule monitors inside an edge: at every world step ("tick",
 //!                           # as the evaluators) or once at its end ("edge", as the reference)
+//! predict_entries = false   # the prediction knows no vehicle that has not entered yet (the
+//!                           # reference: BehaviorNotStarted); true lets them enter on time
 //! ```
 //!
 //! `threads` is part of what a decision depends on: with `threads = 1` the search is the one
@@ -125,6 +127,12 @@ pub struct MctsConfig {
     pub threads: u32,
     /// When the rule monitors of a tree edge step.
     pub monitor: MonitorSteps,
+    /// Whether the search's prediction lets the vehicles that have not entered yet enter at
+    /// their entry ticks. `false` (the default, as the reference: BARK's `PredictionSettings`
+    /// gives every agent not valid yet `BehaviorNotStarted`, so that it does not "suddenly
+    /// show up" in the search) predicts only the vehicles on the map; `true` knows the
+    /// scenario's future entries.
+    pub predict_entries: bool,
 }
 
 /// When the planner's rule monitors step inside a tree edge of `edge_steps` world steps.
@@ -168,6 +176,7 @@ impl Default for MctsConfig {
             safe_distance_rule: "safe_distance".into(),
             threads: 1,
             monitor: MonitorSteps::Tick,
+            predict_entries: false,
         }
     }
 }

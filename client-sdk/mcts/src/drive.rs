@@ -676,6 +676,9 @@ impl Planner for MctsPlanner {
             }),
         };
         root.world.clear_noise();
+        if !self.model.cfg.predict_entries {
+            root.world.forget_pending();
+        }
         let params = self.model.search_params();
         let threads = self.model.cfg.threads.max(1);
         if threads == 1 {

@@ -382,3 +382,44 @@ fn monitors_step_per_tick_or_once_per_edge() {
     assert_eq!(seen[0], (u64::from(steps), -f64::from(steps)), "tick");
     assert_eq!(seen[1], (1, -1.0), "edge");
 }
+
+/// The search predicts only the vehicles on the map, as the reference (BARK's prediction gives
+/// every agent not valid yet `BehaviorNotStarted`): with `predict_entries = false` (the default)
+/// no predicted state holds a vehicle that had not entered at the root; with `true` the
+/// scenario's entries happen in the prediction on time.
+#[test]
+fn the_prediction_knows_only_the_vehicles_on_the_map_unless_asked() {
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    let sc = ScenarioFile::parse(&read("scenarios/hand/hand_05_late_entries.toml")).unwrap();
+    let mut e = build_episode(&map, &sc, 0, SimParams::default()).unwrap();
+    // vehicles enter at ticks 10, 20, ...: at tick 6 the first is two edges away
+    for _ in 0..6 {
+        e.step(&EgoAction::Macro(MacroAction::GapKeeping)).unwrap();
+    }
+    assert!(!e.world().pending().is_empty());
+    let on_map = e.world().vehicles().len();
+    let most_in_tree = |predict_entries: bool| {
+        let cfg = MctsConfig {
+            iterations: 200,
+            predict_entries,
+            ..MctsConfig::default()
+        };
+        let mut p =
+            MctsPlanner::new(cfg, Variant::SaLexZipSd, Some(book()), e.goal().clone()).unwrap();
+        p.decide(e.world(), 5).unwrap();
+        let s = p.search();
+        assert_eq!(
+            s.node_state(0).world.pending().is_empty(),
+            !predict_entries,
+            "the root's vehicles still to enter"
+        );
+        (0..s.len())
+            .map(|n| s.node_state(n).world.vehicles().len())
+            .max()
+            .unwrap()
+    };
+    assert_eq!(most_in_tree(false), on_map);
+    assert!(most_in_tree(true) > on_map);
+    // the planner's input is not changed: the episode still has its entries
+    assert!(!e.world().pending().is_empty());
+}

@@ -301,6 +301,12 @@ impl World {
         }
     }
 
+    /// Drops the vehicles that have not entered yet: a planner's prediction that, as BARK's
+    /// (`BehaviorNotStarted` for every agent not valid yet), knows only the vehicles on the map.
+    pub fn forget_pending(&mut self) {
+        self.pending.clear();
+    }
+
     /// The road.
     pub fn road(&self) -> &Road {
         &self.road
