@@ -27,7 +27,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
     threads: u32,
     /// Override one MCTS parameter of every MCTS planner (as `rulesim run --set`): e.g.
-    /// --set monitor=edge (repeatable; kept beside the results, a resume must repeat them).
+    /// --set monitor=edge (repeatable; applied after the grid's `planner_set`; kept beside the
+    /// results, a resume must repeat them).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
     /// Run the slice INDEX/COUNT of the grid.
