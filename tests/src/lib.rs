@@ -363,6 +363,20 @@ impl Finished {
         serde_json::from_str(self.stdout.trim())
             .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.stdout))
     }
+
+    /// Asserts that the command failed and that its standard error says each of `needles`.
+    #[track_caller]
+    pub fn fails_saying(&self, needles: &[&str]) {
+        assert!(
+            !self.status.success(),
+            "expected a failure, exit {:?}: {}",
+            self.status,
+            self.stdout
+        );
+        for n in needles {
+            assert!(self.stderr.contains(n), "missing {n:?} in: {}", self.stderr);
+        }
+    }
 }
 
 /// A running child process, killed (SIGKILL) when dropped.

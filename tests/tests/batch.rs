@@ -269,15 +269,10 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
         ipc.run(name, &args, T)
     };
     // an override the rule set cannot serve is refused before any planner starts
-    let o = run("missing_rule", &["--set", "zipper_rule=nope"]);
-    assert!(!o.status.success());
-    assert!(
-        o.stderr.contains("the grid's variant sa-lex-zip")
-            && o.stderr
-                .contains("needs the rule 'nope', which rule set 'merge' does not define"),
-        "{}",
-        o.stderr
-    );
+    run("missing_rule", &["--set", "zipper_rule=nope"]).fails_saying(&[
+        "the grid's variant sa-lex-zip",
+        "needs the rule 'nope', which rule set 'merge' does not define",
+    ]);
     assert!(!out.join("results.csv").exists());
     // an override the planner processes apply: a one-edge horizon plans another episode
     let default = run("default", &[]);
@@ -310,15 +305,9 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
         md.contains("1 search thread(s) per MCTS planner; MCTS overrides `monitor=edge`."),
         "{md}"
     );
-    let o = run("resume_without", &[]);
-    assert!(!o.status.success());
-    assert!(
-        o.stderr.contains(
-            "made with the MCTS settings [monitor=edge], this run asks for []: rerun with the same --set options"
-        ),
-        "{}",
-        o.stderr
-    );
+    run("resume_without", &[]).fails_saying(&[
+        "made with the MCTS settings [monitor=edge], this run asks for []: rerun with the same --set options",
+    ]);
     let o = run("resume_with", &["--set", "monitor=edge"]);
     assert_eq!(
         (o.json()["ran"].as_u64(), o.json()["skipped"].as_u64()),
@@ -332,9 +321,7 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
             "unknown variant `often`, expected `tick` or `edge`",
         ),
     ] {
-        let o = run("bad", &["--set", bad]);
-        assert!(!o.status.success());
-        assert!(o.stderr.contains(says), "{bad}: {}", o.stderr);
+        run("bad", &["--set", bad]).fails_saying(&[says]);
     }
 }
 
@@ -384,22 +371,14 @@ fn grid_overrides_apply_before_the_command_lines() {
         &ipc.dir,
         &format!("{base}planner_set = [\"monitor=often\"]\n"),
     );
-    let o = ipc.run("bad_value", &["batch", "--grid", &g, "--out", &out_s], T);
-    assert!(!o.status.success());
-    assert!(
-        o.stderr.contains("grid.toml: planner_set")
-            && o.stderr
-                .contains("unknown variant `often`, expected `tick` or `edge`"),
-        "{}",
-        o.stderr
-    );
+    ipc.run("bad_value", &["batch", "--grid", &g, "--out", &out_s], T)
+        .fails_saying(&[
+            "grid.toml: planner_set",
+            "unknown variant `often`, expected `tick` or `edge`",
+        ]);
     let g = grid_of(&ipc.dir, &format!("{base}planner_set = [\"threads=2\"]\n"));
-    let o = ipc.run("bad_key", &["batch", "--grid", &g, "--out", &out_s], T);
-    assert!(!o.status.success());
-    assert!(
-        o.stderr
-            .contains("grid.toml:8:16: planner_set 'threads=2': the thread count is `--threads`"),
-        "{}",
-        o.stderr
-    );
+    ipc.run("bad_key", &["batch", "--grid", &g, "--out", &out_s], T)
+        .fails_saying(&[
+            "grid.toml:8:16: planner_set 'threads=2': the thread count is `--threads`",
+        ]);
 }
