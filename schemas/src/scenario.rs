@@ -164,9 +164,9 @@ pub struct BehaviorSpec {
     /// How the lane-change decision measures distances: `"centre"` (the default, BARK's
     /// reference-point distances) or `"bumper"` (bumper to bumper, more cautious).
     pub lane_change_gaps: Option<LaneChangeGaps>,
-    /// rulesim's physical check of a lane change (default true): start one, and go on with it
-    /// while still in the old lane, only if the new follower can stop behind the vehicle.
-    /// `false` decides as BARK does, with the lane-change filter and MOBIL alone.
+    /// rulesim's physical check of a lane change (default false, BARK's decision: the
+    /// lane-change filter and MOBIL alone): `true` starts one, and goes on with it while still
+    /// in the old lane, only if the new follower can stop behind the vehicle.
     pub cut_in_check: Option<bool>,
     /// Where the IDM stops for the end of an ending lane: `"bark"` (the default: BARK's
     /// `BrakeForLaneEnd`, a standing obstacle `lane_end_stop_m` before the lane's end measured
@@ -184,6 +184,40 @@ pub struct BehaviorSpec {
     /// under the following keep-lane actions; gap keeping returns to the lane of the ego's
     /// centre) or `"revert"` (every keep-lane action tracks the lane of the ego's centre).
     pub ego_lane_change: Option<EgoLaneChange>,
+    /// Which vehicle the IDM follows: `"centre"` (the default, BARK's `GetAgentInFront`: the
+    /// nearest vehicle ahead whose centre lies in the tracked lane; during a lane change only the
+    /// target lane's) or `"overlap"` (rulesim's first rule: any vehicle overlapping the lane by
+    /// more than 0.3 m, and during a change also the leader of the lane being left).
+    pub idm_leader: Option<IdmLeader>,
+    /// Which lanes a lane change may go to: `"bark"` (the default, BARK's
+    /// `MinRemainingLaneCorridorDistance`: a lane is a candidate, the own one included, only
+    /// while its corridor goes on for at least `lane_change_min_remaining_m` from the vehicle's
+    /// centre; when none is, a change in progress is aborted) or `"longer"` (rulesim's first
+    /// rule: never into a lane that ends sooner than the own one, exits endless).
+    pub lane_change_targets: Option<LaneChangeTargets>,
+    /// With `lane_change_targets = "bark"`: the remaining corridor length a lane needs (m;
+    /// default 60, BARK's).
+    pub lane_change_min_remaining_m: Option<f64>,
+}
+
+/// `behavior.idm_leader`: which vehicle the IDM follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IdmLeader {
+    /// The nearest vehicle ahead whose centre is in the lane (BARK's `GetAgentInFront`).
+    Centre,
+    /// Any vehicle overlapping the lane by more than 0.3 m (rulesim's first rule).
+    Overlap,
+}
+
+/// `behavior.lane_change_targets`: which lanes a lane change may go to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaneChangeTargets {
+    /// BARK's `MinRemainingLaneCorridorDistance` filter.
+    Bark,
+    /// Never into a lane that ends sooner than the own one.
+    Longer,
 }
 
 /// `behavior.lane_end`: where the IDM stops for an ending lane.
@@ -230,6 +264,11 @@ impl BehaviorSpec {
             lane_end_stop_m: self.lane_end_stop_m.or(d.lane_end_stop_m),
             lane_end_brake_within_m: self.lane_end_brake_within_m.or(d.lane_end_brake_within_m),
             ego_lane_change: self.ego_lane_change.or(d.ego_lane_change),
+            idm_leader: self.idm_leader.or(d.idm_leader),
+            lane_change_targets: self.lane_change_targets.or(d.lane_change_targets),
+            lane_change_min_remaining_m: self
+                .lane_change_min_remaining_m
+                .or(d.lane_change_min_remaining_m),
         }
     }
 }
@@ -413,6 +452,11 @@ pub fn check_behavior(who: &str, b: &BehaviorSpec) -> Option<String> {
         ("accel_noise_std", b.accel_noise_std, false),
         ("lane_end_stop_m", b.lane_end_stop_m, false),
         ("lane_end_brake_within_m", b.lane_end_brake_within_m, false),
+        (
+            "lane_change_min_remaining_m",
+            b.lane_change_min_remaining_m,
+            false,
+        ),
     ];
     for (name, v, strictly_positive) in fields {
         if let Some(x) = v {

@@ -5,7 +5,9 @@
 //! Parameters default to the paper's (DESIGN.md §2). The IDM acceleration is clamped to
 //! [`IDM_ACCEL_BOUNDS`] = [-5, 8] m/s², BARK's bounds.
 
-use rulesim_schemas::{BehaviorSpec, EgoLaneChange, LaneChangeGaps, LaneEndRule};
+use rulesim_schemas::{
+    BehaviorSpec, EgoLaneChange, IdmLeader, LaneChangeGaps, LaneChangeTargets, LaneEndRule,
+};
 
 /// Clamp range of the IDM acceleration (m/s²), BARK's bounds.
 pub const IDM_ACCEL_BOUNDS: (f64, f64) = (-5.0, 8.0);
@@ -68,13 +70,22 @@ pub struct MobilParams {
     /// accept gaps in which the boxes overlap, and a recording standing in for human traffic
     /// should have no collisions.
     pub bumper_gaps: bool,
-    /// rulesim's physical check of a lane change ([`crate::World::change_safe`]; true, the
-    /// default, still rulesim's: without it the bundled scenarios' other agents crash into
-    /// each other and into an IDM ego, docs/FIDELITY.md): never start a change, nor go on with
-    /// one while still in the old lane, that the new follower could not stop for. False
-    /// decides as BARK does (scenario files: `behavior.cut_in_check`).
+    /// rulesim's physical check of a lane change ([`crate::World::change_safe`]; false, the
+    /// default, decides as BARK does: its agents may cut in so close that the new follower
+    /// cannot stop, docs/FIDELITY.md): never start a change, nor go on with one while still in
+    /// the old lane, that the new follower could not stop for (scenario files:
+    /// `behavior.cut_in_check`).
     pub cut_in_check: bool,
+    /// Which lanes a change may go to: `Some(m)` is BARK's `MinRemainingLaneCorridorDistance`
+    /// (the default, 60 m: a lane, the own one included, is a candidate only while its
+    /// corridor goes on for at least `m` from the centre; with none, a change in progress is
+    /// aborted); `None` is rulesim's first rule (never into a lane that ends sooner than the
+    /// own one).
+    pub min_remaining: Option<f64>,
 }
+
+/// BARK's default `MinRemainingLaneCorridorDistance` (m; `lane_change_behavior.hpp`).
+pub const MIN_REMAINING_M: f64 = 60.0;
 
 impl Default for MobilParams {
     fn default() -> Self {
@@ -86,7 +97,8 @@ impl Default for MobilParams {
             min_front_gap: 1.0,
             time_gap: 0.5,
             bumper_gaps: false,
-            cut_in_check: true,
+            cut_in_check: false,
+            min_remaining: Some(MIN_REMAINING_M),
         }
     }
 }
@@ -127,6 +139,11 @@ pub struct BehaviorParams {
     /// The ego only: after a lane change its keep-lane actions keep the change's target lane
     /// (BARK's macro actions; true, the default) instead of the lane of its centre.
     pub hold_lane_change: bool,
+    /// Which vehicle the IDM follows: true (the default) is BARK's `GetAgentInFront`, the
+    /// nearest vehicle ahead whose centre is in the tracked lane, and during a lane change only
+    /// the target lane's; false is rulesim's first rule, any vehicle overlapping the lane by
+    /// more than [`crate::world::OCCUPY_OVERLAP`], and during a change also the old lane's.
+    pub leader_by_centre: bool,
 }
 
 impl Default for BehaviorParams {
@@ -162,6 +179,12 @@ impl BehaviorParams {
                     .lane_change_gaps
                     .map_or(dm.bumper_gaps, |g| g == LaneChangeGaps::Bumper),
                 cut_in_check: spec.cut_in_check.unwrap_or(dm.cut_in_check),
+                min_remaining: match spec.lane_change_targets {
+                    Some(LaneChangeTargets::Longer) => None,
+                    Some(LaneChangeTargets::Bark) | None => {
+                        Some(pick(spec.lane_change_min_remaining_m, MIN_REMAINING_M))
+                    }
+                },
             },
             accel_noise_std: pick(spec.accel_noise_std, 0.0),
             lane_end: match spec.lane_end.unwrap_or(LaneEndRule::Bark) {
@@ -180,6 +203,7 @@ impl BehaviorParams {
             },
             hold_lane_change: spec.ego_lane_change.unwrap_or(EgoLaneChange::Hold)
                 == EgoLaneChange::Hold,
+            leader_by_centre: spec.idm_leader.unwrap_or(IdmLeader::Centre) == IdmLeader::Centre,
         }
     }
 }
@@ -262,15 +286,7 @@ pub struct MobilInputs {
 /// `b_safe`) and its incentive `a'_self - a_self - p (a_follower - a'_follower)` exceeds
 /// `a_thr`; `None` otherwise. As in BARK, only the new follower enters the incentive.
 pub fn mobil_decide(p: &MobilParams, m: &MobilInputs) -> Option<f64> {
-    // the lane-change filter
-    if let Some(r) = m.rear
-        && r.gap < p.min_rear_gap + p.time_gap * (r.v - m.v_self).abs()
-    {
-        return None;
-    }
-    if let Some(g) = m.front_gap
-        && g < p.min_front_gap
-    {
+    if !lane_change_filter(p, m.rear, m.front_gap, m.v_self) {
         return None;
     }
     // safety: the new follower must brake less than b_safe
@@ -282,6 +298,20 @@ pub fn mobil_decide(p: &MobilParams, m: &MobilInputs) -> Option<f64> {
     let gain_new = m.new_follower.map_or(0.0, |(now, after)| after - now);
     let incentive = m.a_self_new - m.a_self + p.politeness * gain_new;
     (incentive > p.a_thr).then_some(incentive)
+}
+
+/// BARK's lane-change filter (`CheckIfLaneChangeBeneficial`): the new follower `rear` is at
+/// least `min_rear_gap + time_gap · |Δv|` behind, the new leader (or the corridor's end)
+/// `front_gap` at least `min_front_gap` ahead.
+pub fn lane_change_filter(
+    p: &MobilParams,
+    rear: Option<Lead>,
+    front_gap: Option<f64>,
+    v_self: f64,
+) -> bool {
+    let rear_ok = rear.is_none_or(|r| r.gap >= p.min_rear_gap + p.time_gap * (r.v - v_self).abs());
+    let front_ok = front_gap.is_none_or(|g| g >= p.min_front_gap);
+    rear_ok && front_ok
 }
 
 /// Pure-pursuit lane tracking parameters.

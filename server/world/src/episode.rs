@@ -164,10 +164,7 @@ impl Planner for MobilPlanner {
             self.changing_to = w.mobil(i).filter(|c| *c != current);
         }
         let (accel, steer) = match self.changing_to {
-            Some(t) => (
-                w.idm_accel_on(i, t).min(w.idm_accel_leaving(i, current)),
-                w.pursuit(i, t),
-            ),
+            Some(t) => (w.idm_accel_changing(i, t, current), w.pursuit(i, t)),
             None => (w.idm_accel_on(i, current), w.pursuit(i, current)),
         };
         Ok(EgoAction::Raw { accel, steer })

@@ -243,8 +243,12 @@ pub fn generate(
         // the recording stands for the humans of INTERACTION's: they keep their distance when
         // they change lanes (bumper gaps, rulesim's cut-in check) and stop at the lane's end
         // itself, not at BARK's point before it
+        // (rulesim's first rules for the leader and the target lanes as well: the recordings
+        // were made with them)
         params.mobil.bumper_gaps = true;
         params.mobil.cut_in_check = true;
+        params.mobil.min_remaining = None;
+        params.leader_by_centre = false;
         params.lane_end = crate::behavior::LaneEndStop::Bumper;
         let driver = Driver {
             arrival_tick: tick,

@@ -20,7 +20,7 @@ use rulesim_schemas::{EgoAction, MacroAction, recording::SimParams};
 
 use crate::behavior::{
     BehaviorParams, IDM_ACCEL_BOUNDS, LaneEndStop, Lead, MobilInputs, TrackingParams, idm_accel,
-    idm_accel_raw, mobil_decide,
+    idm_accel_raw, lane_change_filter, mobil_decide,
 };
 use crate::digest::Digest;
 use crate::geom::{Frenet, Vec2, box_corners};
@@ -462,6 +462,16 @@ impl World {
     /// its centre outside the lane is not in front, though IDM ([`World::leader_on`]) brakes
     /// for it.
     pub fn front_in_lane(&self, i: usize, c: CorridorIdx) -> Option<(usize, f64)> {
+        self.front_in_lane_excluding(i, c, None)
+    }
+
+    /// [`World::front_in_lane`] as if vehicle `exclude` were not there.
+    fn front_in_lane_excluding(
+        &self,
+        i: usize,
+        c: CorridorIdx,
+        exclude: Option<usize>,
+    ) -> Option<(usize, f64)> {
         let si = self.frame(i, c).s;
         let list = self.sorted_on(c);
         let above = list.partition_point(|&j| {
@@ -473,7 +483,7 @@ impl World {
         list[above..]
             .iter()
             .map(|&j| j.index())
-            .find(|&j| j != i && self.centre_in[j * nc + usize::from(c)])
+            .find(|&j| j != i && Some(j) != exclude && self.centre_in[j * nc + usize::from(c)])
             .map(|j| {
                 let gap = self.frame(j, c).s
                     - si
@@ -539,9 +549,16 @@ impl World {
 
     /// What vehicle `i` sees ahead on corridor `c`: the leader or the lane end, whichever is
     /// nearer. `exclude` ignores one vehicle (for "as if it were not there" MOBIL terms).
+    /// The leader is the vehicle's own rule's: BARK's [`World::front_in_lane`] (the default)
+    /// or any occupant ([`World::leader_on`]).
     fn lead_on(&self, i: usize, c: CorridorIdx, exclude: Option<usize>) -> Option<Lead> {
         let end = self.lane_end_lead(i, c);
-        let veh = self.leader_excluding(i, c, exclude).map(|(j, gap)| Lead {
+        let leader = if self.vehicles[i].params.leader_by_centre {
+            self.front_in_lane_excluding(i, c, exclude)
+        } else {
+            self.leader_excluding(i, c, exclude)
+        };
+        let veh = leader.map(|(j, gap)| Lead {
             gap,
             v: self.vehicles[j].state.v,
         });
@@ -621,6 +638,26 @@ impl World {
         (front, rear)
     }
 
+    /// True if corridor `c` is a lane-change candidate for vehicle `i` as BARK's
+    /// `BehaviorLaneChangeRuleBased::ScanLaneCorridors` and `CheckIfLaneChangeBeneficial`
+    /// filter them: it goes on for at least `min` m from the centre, and the vehicles whose
+    /// centres are in it leave the filter's gaps ([`lane_change_filter`]).
+    fn lane_candidate(&self, i: usize, c: CorridorIdx, min: f64) -> bool {
+        let cor = &self.road.corridors[usize::from(c)];
+        let until_end = cor.length() - self.frame(i, c).s;
+        if until_end < min {
+            return false;
+        }
+        let (front, rear) = self.front_rear_centres(i, c);
+        let rear = rear.map(|(r, d)| Lead {
+            gap: d,
+            v: self.vehicles[r].state.v,
+        });
+        let front_gap = Some(front.map_or(until_end, |(_, d)| d.min(until_end)));
+        let veh = &self.vehicles[i];
+        lane_change_filter(&veh.params.mobil, rear, front_gap, veh.state.v)
+    }
+
     /// MOBIL for vehicle `i`, as BARK's `BehaviorMobilRuleBased` decides (all accelerations
     /// with `i`'s own IDM parameters, unclamped, on the distances to the vehicles whose centres
     /// are in the lane; the lane-change filter of `BehaviorLaneChangeRuleBased` on the same
@@ -660,12 +697,18 @@ impl World {
             if tc == own {
                 continue;
             }
-            // never move into a lane that ends sooner than the own one
-            if self.remaining(i, tc) < own_remaining {
-                continue;
-            }
             let f = self.frame(i, tc);
             let cor = &self.road.corridors[usize::from(tc)];
+            let targetable = match veh.params.mobil.min_remaining {
+                // BARK's `MinRemainingLaneCorridorDistance`: the corridor goes on for long
+                // enough from the centre
+                Some(min) => cor.length() - f.s >= min,
+                // rulesim's first rule: never into a lane that ends sooner than the own one
+                None => self.remaining(i, tc) >= own_remaining,
+            };
+            if !targetable {
+                continue;
+            }
             if f.s < 0.0 || f.s > cor.length() || cor.width_at_frame(f) < veh.width {
                 continue;
             }
@@ -757,14 +800,20 @@ impl World {
         self.idm_with(i, self.lead_on(i, c, None))
     }
 
-    /// The IDM acceleration of vehicle `i` towards the leader on corridor `c`, ignoring the
-    /// lane end: what a vehicle leaving that lane must still respect.
-    pub fn idm_accel_leaving(&self, i: usize, c: CorridorIdx) -> f64 {
-        let lead = self.leader_on(i, c).map(|(j, gap)| Lead {
+    /// The IDM acceleration of vehicle `i` changing from corridor `old` to `target`: BARK's
+    /// (the default, [`crate::behavior::BehaviorParams::leader_by_centre`]) looks at the
+    /// target lane only; rulesim's first rule also respects the leader in the lane being left
+    /// (any occupant, ignoring that lane's end: the vehicle is leaving it).
+    pub fn idm_accel_changing(&self, i: usize, target: CorridorIdx, old: CorridorIdx) -> f64 {
+        let on_target = self.idm_accel_on(i, target);
+        if self.vehicles[i].params.leader_by_centre || old == target {
+            return on_target;
+        }
+        let lead = self.leader_on(i, old).map(|(j, gap)| Lead {
             gap,
             v: self.vehicles[j].state.v,
         });
-        self.idm_with(i, lead)
+        on_target.min(self.idm_with(i, lead))
     }
 
     /// Pure-pursuit steering of vehicle `i` towards corridor `c`'s reference line.
@@ -890,21 +939,29 @@ impl World {
             corridor = in_lane;
             changing = false;
         }
+        if changing
+            && let Some(min) = veh.params.mobil.min_remaining
+            && !self.lane_candidate(i, corridor, min)
+            && !self.lane_candidate(i, in_lane, min)
+        {
+            // BARK: with no lane left that passes the lane-change filter, the vehicle tracks
+            // the nearest corridor (`BehaviorLaneChangeRuleBased::Plan`), aborting the change
+            corridor = in_lane;
+            changing = false;
+        }
         let from = corridor;
         if !changing && let Some(c) = self.mobil(i) {
             corridor = c;
             changing = true;
         }
-        let mut accel = self.idm_with(i, self.lead_on(i, corridor, None));
-        if changing {
-            // while changing lanes, also respect the vehicle ahead in the lane being left (the
-            // corridor just left, or the one of the lane the vehicle is still in), but not
-            // that lane's end: the vehicle is leaving it
+        let accel = if changing {
+            // the lane being left: the corridor just left, or the one of the lane the vehicle
+            // is still in
             let old = if from != corridor { from } else { in_lane };
-            if old != corridor {
-                accel = accel.min(self.idm_accel_leaving(i, old));
-            }
-        }
+            self.idm_accel_changing(i, corridor, old)
+        } else {
+            self.idm_with(i, self.lead_on(i, corridor, None))
+        };
         let steer = self.pursuit(i, corridor);
         (Control { accel, steer }, corridor, changing)
     }

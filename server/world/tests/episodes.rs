@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
-use rulesim_schemas::{EgoAction, MacroAction, Outcome, ScenarioFile, SourceText};
+use rulesim_schemas::{BehaviorSpec, EgoAction, MacroAction, Outcome, ScenarioFile, SourceText};
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
 use rulesim_world::episode::{ErrorSource, ScenarioError};
 use rulesim_world::{AgentId, Episode, Planner, build_episode};
@@ -86,16 +86,37 @@ fn the_seed_matters_only_where_drivers_are_noisy() {
     );
 }
 
-/// Across the bundled set, with the ego driven like the others: every other vehicle that
-/// started on the ending lane either changed into the continuing lane or is still waiting
-/// before the lane end, none passed the lane end, and the others never collide.
-#[test]
-fn others_merge_before_the_lane_end_without_collisions() {
-    let mut merged = 0;
-    let mut on_ramp = 0;
-    let mut total_collisions = 0;
-    for (name, text) in hand_scenarios() {
-        let mut e = build(&text, 0).unwrap();
+/// rulesim's first traffic rules (the rulesim profile's `behavior`, `grids/paper-rulesim.toml`).
+const RULESIM_TRAFFIC: &str = "{ cut_in_check = true, lane_end = \"bumper\", idm_leader = \"overlap\", lane_change_targets = \"longer\" }";
+
+fn build_with(text: &str, seed: u64, defaults: &str) -> Episode {
+    let mut sc = ScenarioFile::parse(&SourceText::new("s.toml", text)).unwrap();
+    let d: BehaviorSpec = toml::from_str(&format!("b = {defaults}"))
+        .map(|t: std::collections::BTreeMap<String, BehaviorSpec>| t["b"].clone())
+        .unwrap();
+    // the scenario's own keys (its top-level defaults already merged in) win
+    for a in &mut sc.agents {
+        let a = a.get_mut();
+        a.behavior = std::mem::take(&mut a.behavior).or(&d);
+    }
+    build_episode(&map(), &sc, seed, SimParams::default()).unwrap()
+}
+
+/// What the other vehicles that start on the ending lane did over the bundled set, with the ego
+/// driven like the others.
+#[derive(Debug, Default)]
+struct RampStats {
+    on_ramp: usize,
+    merged: usize,
+    /// Vehicles whose front passed the usable lane end while tracking the ending lane.
+    passed_end: usize,
+    collisions: usize,
+}
+
+fn ramp_stats(defaults: &str) -> RampStats {
+    let mut st = RampStats::default();
+    for (_, text) in hand_scenarios() {
+        let mut e = build_with(&text, 0, defaults);
         let road = e.world().road_arc().clone();
         let ramp = road.corridor_of(road.lane_by_id("right").unwrap());
         let main = road.corridor_of(road.lane_by_id("left").unwrap());
@@ -109,6 +130,7 @@ fn others_merge_before_the_lane_end_without_collisions() {
             .map(|v| v.id.get())
             .collect();
         let mut changed = std::collections::BTreeSet::new();
+        let mut passed = std::collections::BTreeSet::new();
         let mut planner = MobilPlanner::default();
         e.run(&mut planner, &mut |_, _, _, ep| {
             let w = ep.world();
@@ -118,33 +140,49 @@ fn others_merge_before_the_lane_end_without_collisions() {
                 }
                 if v.corridor == main {
                     changed.insert(v.id);
-                } else {
-                    let front = w.frame(i, ramp).s + v.length / 2.0;
-                    assert!(
-                        front <= lane_end + 0.05,
-                        "{name}: vehicle {} passed the lane end ({front} > {lane_end})",
-                        v.id
-                    );
+                } else if w.frame(i, ramp).s + v.length / 2.0 > lane_end + 0.05 {
+                    passed.insert(v.id);
                 }
             }
         });
-        merged += changed.len();
-        on_ramp += starters.len();
-        total_collisions += e.evaluators().others_collisions.len();
+        st.merged += changed.len();
+        st.passed_end += passed.len();
+        st.on_ramp += starters.len();
+        st.collisions += e.evaluators().others_collisions.len();
     }
+    st
+}
+
+/// Across the bundled set with rulesim's first traffic rules: every other vehicle that started
+/// on the ending lane either changed into the continuing lane or is still waiting before the
+/// lane end, none passed the lane end, and the others never collide.
+#[test]
+fn others_merge_before_the_lane_end_without_collisions_with_rulesims_traffic_rules() {
+    let st = ramp_stats(RULESIM_TRAFFIC);
     // a few may still wait at the lane end when the episode ends (the ego reached its goal)
-    assert!(
-        on_ramp >= 20,
-        "only {on_ramp} vehicles start on the ending lane"
-    );
+    assert!(st.on_ramp >= 20, "{st:?}");
     // BARK's lane-change decision measures centre distances, so in hand_08's crawling queue
     // (4.8 m bumper gaps on the continuing lane) a 4.2 m vehicle waits for a larger gap: four
     // of its six ramp vehicles are still queued when the 30 s are up
+    assert!(st.merged * 4 >= st.on_ramp * 3, "{st:?}");
+    assert_eq!((st.passed_end, st.collisions), (0, 0), "{st:?}");
+}
+
+/// With BARK's traffic rules (the defaults) most ramp vehicles still merge, but BARK's drivers
+/// cut in without a physical check, follow a merging vehicle only once its centre is in their
+/// lane and abort a change when no lane passes the filter, so some collide or overrun the lane
+/// end. Measured on this version: 14 of 21 merge, 1 overruns the end, 5 collisions (rulesim's
+/// rules: 16, 0, 0; BARK's with the overlap leader alone: 19 merge, 4 collisions).
+#[test]
+fn barks_traffic_rules_merge_most_ramp_vehicles_but_do_collide() {
+    let bark = ramp_stats("{}");
+    let ours = ramp_stats(RULESIM_TRAFFIC);
+    assert_eq!(bark.on_ramp, ours.on_ramp);
+    assert!(bark.merged * 3 >= bark.on_ramp * 2, "{bark:?}");
     assert!(
-        merged * 4 >= on_ramp * 3,
-        "only {merged} of {on_ramp} merged"
+        bark.collisions > ours.collisions,
+        "BARK's drivers collide more: {bark:?} vs {ours:?}"
     );
-    assert_eq!(total_collisions, 0, "collisions among the other vehicles");
 }
 
 #[test]
@@ -299,7 +337,7 @@ fn scenario_errors_name_the_agent_and_what_was_expected() {
 }
 
 #[test]
-fn the_cut_in_check_is_rulesims_and_can_be_switched_off_for_barks_decision() {
+fn the_cut_in_check_is_off_by_default_as_barks_decision_and_can_be_switched_on() {
     // a slow vehicle on the ending lane with a fast follower close behind on the other lane:
     // the follower could not stop for a cut-in
     let scenario = |behavior: &str| {
@@ -332,14 +370,14 @@ start = {{ lane = "left", s = 34.0, v = 12.0 }}
         w.change_safe(w.index_of(AgentId(2)).unwrap(), main)
     };
     assert!(
-        !check(""),
-        "the default refuses a cut-in the follower cannot stop for"
+        check(""),
+        "by default only BARK's filter and MOBIL decide, as in the reference"
     );
-    assert!(!check("behavior = { cut_in_check = true }"));
     assert!(
-        check("behavior = { cut_in_check = false }"),
-        "switched off, only BARK's filter and MOBIL decide"
+        !check("behavior = { cut_in_check = true }"),
+        "switched on, a cut-in the follower cannot stop for is refused"
     );
+    assert!(check("behavior = { cut_in_check = false }"));
     // far enough ahead the check passes either way
     let far = scenario("behavior = { cut_in_check = true }")
         .replace("s = 34.0, v = 12.0", "s = 5.0, v = 12.0");
@@ -471,4 +509,85 @@ fn the_lane_end_stop_is_barks_point_before_the_end_or_the_bumper_rule() {
     let (bumper, p, _, gap) = accel("behavior = { lane_end = \"bumper\" }");
     assert_eq!(bumper, idm_accel(&p.idm, 8.0, Some(Lead { gap, v: 0.0 })));
     assert!(gap < 6.0, "the usable end is a few metres ahead: {gap}");
+}
+
+#[test]
+fn the_idm_follows_barks_agent_in_front_or_any_occupant() {
+    // agent 2 on the continuing lane at s = 20; agent 3 ahead at s = 30 on the ending lane, its
+    // centre 1.2 m towards the continuing lane (2.8 m lanes): its box reaches 0.7 m into agent
+    // 2's lane, its centre stays outside it
+    let sc = |behavior: &str| {
+        lone(
+            "",
+            &format!(
+                "[[agents]]\nid = 2\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"left\", s = 20.0, v = 8.0 }}\n{behavior}\n\
+                 [[agents]]\nid = 3\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"right\", s = 30.0, d = 1.2, v = 8.0 }}\n"
+            ),
+        )
+        .replace("lane = \"right\", s = 10.0", "lane = \"down\", s = 30.0")
+    };
+    let accel = |behavior: &str| {
+        let e = build(&sc(behavior), 0).unwrap();
+        let w = e.world();
+        let i = w.index_of(AgentId(2)).unwrap();
+        let c = w.vehicles()[i].corridor;
+        let j = w.index_of(AgentId(3)).unwrap();
+        assert!(w.occupies(j, c), "agent 3 overlaps agent 2's lane");
+        assert!(
+            w.front_in_lane(i, c).is_none_or(|(k, _)| k != j),
+            "agent 3's centre is not in the lane"
+        );
+        w.idm_accel_on(i, c)
+    };
+    let centre = accel("");
+    let overlap = accel("behavior = { idm_leader = \"overlap\" }");
+    assert!(centre > 0.0, "BARK's leader: a free road ({centre})");
+    assert!(
+        overlap < centre - 0.5,
+        "the overlap rule brakes for the straddling vehicle ({overlap} vs {centre})"
+    );
+    assert_eq!(accel("behavior = { idm_leader = \"centre\" }"), centre);
+}
+
+#[test]
+fn barks_lane_change_targets_need_the_minimum_remaining_corridor() {
+    // agent 2 on the ending lane at s = 20 behind a standing vehicle, the continuing lane free:
+    // MOBIL wants to change. The continuing corridor is 120 m long, so from s = 20 it goes on
+    // for about 100 m
+    let sc = |behavior: &str| {
+        lone(
+            "",
+            &format!(
+                "[[agents]]\nid = 2\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"right\", s = 20.0, v = 8.0 }}\n{behavior}\n\
+                 [[agents]]\nid = 3\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"right\", s = 32.0, v = 0.0 }}\n"
+            ),
+        )
+        .replace("lane = \"right\", s = 10.0", "lane = \"down\", s = 30.0")
+    };
+    let wants = |behavior: &str| {
+        let e = build(&sc(behavior), 0).unwrap();
+        let w = e.world();
+        let i = w.index_of(AgentId(2)).unwrap();
+        let own = w.vehicles()[i].corridor;
+        let target = w.road().corridor_of(w.road().lane_by_id("left").unwrap());
+        let remaining = w.road().corridors[usize::from(target)].length() - w.frame(i, target).s;
+        (w.mobil(i).filter(|c| *c != own).is_some(), remaining)
+    };
+    let (bark, remaining) = wants("");
+    assert!(remaining > 60.0 && remaining < 120.0, "{remaining}");
+    assert!(bark, "60 m (BARK's default) is available");
+    assert!(wants("behavior = { lane_change_targets = \"longer\" }").0);
+    let over = format!(
+        "behavior = {{ lane_change_min_remaining_m = {} }}",
+        remaining + 1.0
+    );
+    assert!(
+        !wants(&over).0,
+        "more than the corridor's remaining length: no candidate"
+    );
+    let under = format!(
+        "behavior = {{ lane_change_min_remaining_m = {} }}",
+        remaining - 1.0
+    );
+    assert!(wants(&under).0);
 }
