@@ -37,11 +37,44 @@ pub struct Polyline {
     boxes: Vec<(Vec2, Vec2)>,
     /// Bounding box (min, max) of all points.
     bbox: (Vec2, Vec2),
+    /// For [`Polyline::project_hint`]: `gaps[h * n + j] = (max(g - HINT_MARGIN, 0) / 2)²` with
+    /// `g` a lower bound of the distance between the closed segments `h` and `j` (`n`
+    /// segments; empty for polylines of fewer than [`HINT_MIN_SEGMENTS`] segments or with the
+    /// long lines' broad phase): compared with a squared distance, no square root needed.
+    gaps: Vec<f64>,
 }
+
+/// Polylines of fewer segments are projected by the full scan even with a hint.
+const HINT_MIN_SEGMENTS: usize = 5;
+/// Safety margin of [`Polyline::project_hint`]'s pruning (m): far above the rounding error of
+/// a distance on a map of kilometres (about 1e-12 m), far below any segment gap that matters.
+const HINT_MARGIN: f64 = 1e-6;
 
 /// Inner segments per bounding box of [`Polyline::project`]'s broad phase; polylines with at
 /// most `2 * CHUNK` segments are scanned whole.
 const CHUNK: usize = 8;
+
+/// A lower bound of the distance between the closed segments `a0 a1` and `b0 b1`: 0 when they
+/// cross or touch, else the least of the four end-point-to-segment distances, less a relative
+/// rounding allowance.
+fn segment_gap(a0: Vec2, a1: Vec2, b0: Vec2, b1: Vec2) -> f64 {
+    let orient = |p: Vec2, q: Vec2, r: Vec2| (q - p).perp(&(r - p));
+    let (o1, o2) = (orient(a0, a1, b0), orient(a0, a1, b1));
+    let (o3, o4) = (orient(b0, b1, a0), orient(b0, b1, a1));
+    if o1 * o2 <= 0.0 && o3 * o4 <= 0.0 {
+        return 0.0;
+    }
+    let point_seg = |p: Vec2, a: Vec2, b: Vec2| {
+        let ab = b - a;
+        let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+        (p - (a + ab * t)).norm()
+    };
+    let d = point_seg(a0, b0, b1)
+        .min(point_seg(a1, b0, b1))
+        .min(point_seg(b0, a0, a1))
+        .min(point_seg(b1, a0, a1));
+    (d - 1e-9 * (1.0 + d)).max(0.0)
+}
 
 /// Why a polyline could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -105,13 +138,58 @@ impl Polyline {
             lo = lo.inf(q);
             hi = hi.sup(q);
         }
+        let gaps = if boxes.is_empty() && nseg >= HINT_MIN_SEGMENTS {
+            let mut g = vec![0.0; nseg * nseg];
+            for h in 0..nseg {
+                for j in (h + 1)..nseg {
+                    let d = segment_gap(pts[h], pts[h + 1], pts[j], pts[j + 1]);
+                    let half = (d - HINT_MARGIN).max(0.0) / 2.0;
+                    g[h * nseg + j] = half * half;
+                    g[j * nseg + h] = half * half;
+                }
+            }
+            g
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             pts,
             cum,
             dirs,
             boxes,
             bbox: (lo, hi),
+            gaps,
         })
+    }
+
+    /// [`Polyline::project`], bit for bit, searched from a guess of the nearest segment (e.g.
+    /// the one of the point's projection a step ago): with the foot on segment `hint` at distance
+    /// `r`, a closed inner segment whose gap to `hint`'s is above `2 r` cannot be nearer (the
+    /// triangle inequality), so only the others and the two extended end segments are measured.
+    /// Any hint gives the same answer; a good one is cheaper.
+    #[inline]
+    pub fn project_hint(&self, p: Vec2, hint: usize) -> Frenet {
+        let n = self.dirs.len();
+        if self.gaps.is_empty() || hint >= n {
+            return self.project(p);
+        }
+        let (d2, t) = self.segment_dist2(hint, p);
+        let seg_len = self.cum[hint + 1] - self.cum[hint];
+        // the bound holds for a foot on the closed segment (the end segments are extended)
+        if !(0.0..=seg_len).contains(&t) {
+            return self.project(p);
+        }
+        // segment i can be nearer only if its gap g to the hint's is at most 2 r + margin,
+        // r² = d2: ((g - margin) / 2)² <= d2
+        let mut best = Best::default();
+        let mut best_dist = f64::INFINITY;
+        let row = &self.gaps[hint * n..(hint + 1) * n];
+        for (i, &half_sq) in row.iter().enumerate() {
+            if i == 0 || i == n - 1 || half_sq <= d2 {
+                self.consider(i, p, &mut best, &mut best_dist);
+            }
+        }
+        self.finish(p, best)
     }
 
     /// Squared distance from `p` to segment `i` (the end segments extended beyond the ends),
@@ -167,6 +245,12 @@ impl Polyline {
         } else {
             self.search_boxes(p)
         };
+        self.finish(p, best)
+    }
+
+    /// The Frenet frame of `p` from its nearest segment and arc length.
+    #[inline(always)]
+    fn finish(&self, p: Vec2, best: Best) -> Frenet {
         // `d` is the signed distance to the foot point (left of the tangent positive).
         let i = best.seg;
         let (pt, dir) = self.point_dir_on_segment(i, best.s);
@@ -902,6 +986,42 @@ mod tests {
             let (seg, s) = project_by_scan(&l, p);
             prop_assert_eq!(f.seg, seg);
             prop_assert_eq!(f.s.to_bits(), s.to_bits());
+        }
+
+        /// A projection hint never changes the answer, bit for bit: polylines of 5 to 16
+        /// segments (the ones the hint prunes), with sharp turns, zigzags that come back near
+        /// themselves, equal-distance ties at vertices; any hint, points near and far.
+        #[test]
+        fn projection_hints_change_nothing(
+            turns in proptest::collection::vec(prop_oneof![-0.6f64..0.6, Just(std::f64::consts::FRAC_PI_2), Just(-2.8f64)], 5..16),
+            steps in proptest::collection::vec(0.3f64..12.0, 16),
+            near in any::<bool>(), along in 0.0f64..1.0, off in -6.0f64..6.0,
+            px in -60.0f64..120.0, py in -60.0f64..60.0, hint in 0usize..20, at_vertex in any::<bool>(),
+        ) {
+            let mut pts = vec![Vec2::new(1000.0, -2000.0)];
+            let mut h = 0.3f64;
+            for (k, t) in turns.iter().enumerate() {
+                h += t;
+                let q = pts[pts.len() - 1] + Vec2::new(h.cos(), h.sin()) * steps[k];
+                pts.push(q);
+            }
+            let l = Polyline::new(pts.clone()).unwrap();
+            prop_assert!(!l.gaps.is_empty());
+            let p = if at_vertex {
+                pts[hint % pts.len()]
+            } else if near {
+                let (q, dir) = l.point_at(l.length() * along);
+                q + Vec2::new(-dir.y, dir.x) * off
+            } else {
+                Vec2::new(1000.0 + px, -2000.0 + py)
+            };
+            let f = l.project(p);
+            for g in [l.project_hint(p, hint), l.project_hint(p, f.seg)] {
+                prop_assert_eq!(
+                    (g.s.to_bits(), g.d.to_bits(), g.seg),
+                    (f.s.to_bits(), f.d.to_bits(), f.seg)
+                );
+            }
         }
 
         /// A segment guess never changes the answer: any hint, any arc length (segment

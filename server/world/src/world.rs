@@ -168,6 +168,12 @@ pub struct World {
     pending: Vec<Vehicle>,
     /// Frenet coordinates of each active vehicle on each corridor: `frames[i * nc + c]`.
     frames: Vec<Frenet>,
+    /// The ids of the vehicles `frames` was computed for, in its order.
+    frame_ids: Vec<AgentId>,
+    /// The frames before the last refresh and their ids: scratch for the next refresh's
+    /// projection hints ([`Polyline::project_hint`], which do not change a result).
+    hint_frames: Vec<Frenet>,
+    hint_ids: Vec<AgentId>,
     /// Whether each active vehicle occupies each corridor, same layout as `frames`.
     occ: Vec<bool>,
     /// Whether each active vehicle's centre lies inside each corridor's lane (`|d|` at most
@@ -238,6 +244,9 @@ impl World {
             vehicles: active,
             pending,
             frames: Vec::new(),
+            frame_ids: Vec::new(),
+            hint_frames: Vec::new(),
+            hint_ids: Vec::new(),
             occ: Vec::new(),
             centre_in: Vec::new(),
             lanes: Vec::new(),
@@ -272,6 +281,9 @@ impl World {
         reserve_total(&mut self.vehicles, most);
         reserve_total(&mut self.pending, other.pending.len());
         reserve_total(&mut self.frames, most * nc);
+        reserve_total(&mut self.frame_ids, most);
+        reserve_total(&mut self.hint_frames, most * nc);
+        reserve_total(&mut self.hint_ids, most);
         reserve_total(&mut self.occ, most * nc);
         reserve_total(&mut self.centre_in, most * nc);
         reserve_total(&mut self.lanes, most);
@@ -283,6 +295,7 @@ impl World {
         self.vehicles.clone_from(&other.vehicles);
         self.pending.clone_from(&other.pending);
         self.frames.clone_from(&other.frames);
+        self.frame_ids.clone_from(&other.frame_ids);
         self.occ.clone_from(&other.occ);
         self.centre_in.clone_from(&other.centre_in);
         self.lanes.clone_from(&other.lanes);
@@ -390,14 +403,31 @@ impl World {
 
     fn refresh_frames(&mut self) {
         let nc = self.road.corridors.len();
+        // the frames a moment ago are the projections' hints: the same vehicle is near the
+        // same segment
+        std::mem::swap(&mut self.frames, &mut self.hint_frames);
+        std::mem::swap(&mut self.frame_ids, &mut self.hint_ids);
         self.frames.clear();
+        self.frame_ids.clear();
         self.occ.clear();
         self.centre_in.clear();
         self.lanes.clear();
+        let mut k = 0;
         for v in &self.vehicles {
             let first = self.frames.len();
-            for cor in &self.road.corridors {
-                let f = cor.project(v.state.pos());
+            // both id lists ascend
+            while k < self.hint_ids.len() && self.hint_ids[k] < v.id {
+                k += 1;
+            }
+            let hints = (self.hint_ids.get(k) == Some(&v.id)
+                && self.hint_frames.len() >= (k + 1) * nc)
+                .then(|| &self.hint_frames[k * nc..(k + 1) * nc]);
+            self.frame_ids.push(v.id);
+            for (c, cor) in self.road.corridors.iter().enumerate() {
+                let f = match hints {
+                    Some(h) => cor.line.project_hint(v.state.pos(), h[c].seg),
+                    None => cor.project(v.state.pos()),
+                };
                 let within = f.s >= -v.length / 2.0 && f.s <= cor.length() + v.length / 2.0;
                 let width = cor.width_at_frame(f);
                 let occupies = within && f.d.abs() < width / 2.0 + v.width / 2.0 - OCCUPY_OVERLAP;
