@@ -224,7 +224,14 @@ pub const RULESIM_WORLD: &[&str] = &[
 ];
 
 /// The rulesim profile's MCTS overrides, as `rulesim run` arguments.
-pub const RULESIM_MCTS_SETS: &[&str] = &["--set", "monitor=tick", "--set", "accel_cost=step"];
+pub const RULESIM_MCTS_SETS: &[&str] = &[
+    "--set",
+    "monitor=tick",
+    "--set",
+    "accel_cost=step",
+    "--set",
+    "predict_neighbours=own",
+];
 
 /// Standard error as text.
 pub fn stderr(o: &Output) -> String {

@@ -59,7 +59,16 @@ fn the_rulesim_profile_here_is_the_grids() {
         grid.contains(&format!("\nbehavior = {RULESIM_BEHAVIOR}\n")),
         "grids/paper-rulesim.toml's behavior differs from this test's"
     );
-    assert!(grid.contains("planner_set = [\"monitor=tick\", \"accel_cost=step\"]\n"));
+    // the grid's planner_set is this test's --set list
+    let sets: Vec<String> = RULESIM_MCTS_SETS
+        .iter()
+        .filter(|a| **a != "--set")
+        .map(|a| format!("\"{a}\""))
+        .collect();
+    assert!(
+        grid.contains(&format!("planner_set = [{}]\n", sets.join(", "))),
+        "grids/paper-rulesim.toml's planner_set differs from this test's"
+    );
     assert!(grid.contains("rules = \"../scenarios/rules/merge-rulesim.toml\"\n"));
 }
 

@@ -36,6 +36,9 @@
 //!                           # the reference) or the commanded accelerations' mean square ("step")
 //! predict_entries = false   # the prediction knows no vehicle that has not entered yet (the
 //!                           # reference: BehaviorNotStarted); true lets them enter on time
+//! predict_neighbours = "fresh" # the two others nearest to the ego are predicted as fresh
+//!                           # clones of their model, losing a lane change in progress (the
+//!                           # reference); "own" keeps every agent's state
 //! ```
 //!
 //! `threads` is part of what a decision depends on: with `threads = 1` the search is the one
@@ -137,7 +140,28 @@ pub struct MctsConfig {
     /// show up" in the search) predicts only the vehicles on the map; `true` knows the
     /// scenario's future entries.
     pub predict_entries: bool,
+    /// How the search predicts the agents nearest to the ego.
+    pub predict_neighbours: PredictNeighbours,
 }
+
+/// How the search's root predicts the other agents nearest to the ego.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PredictNeighbours {
+    /// The two others nearest to the ego get fresh clones of their behaviour model, as the
+    /// reference's `BehaviorRulesMcts::Plan` (`GetNearestAgents(ego, 3)`, the ego included, with
+    /// new `DefaultModel` instances): they forget a lane change in progress and track the lane
+    /// of their centre until their MOBIL decides again (the default).
+    #[default]
+    Fresh,
+    /// Every agent keeps its state, a change in progress included: the prediction is what
+    /// would happen without noise (rulesim's profile).
+    Own,
+}
+
+/// The number of nearest others [`PredictNeighbours::Fresh`] renews (the reference's
+/// `GetNearestAgents(ego, 3)` less the ego).
+pub const FRESH_NEIGHBOURS: usize = 2;
 
 /// When the planner's rule monitors step inside a tree edge of `edge_steps` world steps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -196,6 +220,7 @@ impl Default for MctsConfig {
             monitor: MonitorSteps::Edge,
             accel_cost: AccelCost::Edge,
             predict_entries: false,
+            predict_neighbours: PredictNeighbours::Fresh,
         }
     }
 }

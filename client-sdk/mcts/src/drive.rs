@@ -30,7 +30,10 @@ use rulesim_world::mechanics::collide;
 use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{Planner, RuleBook, World};
 
-use crate::config::{AccelCost, Element, MctsConfig, MonitorSteps, Variant, elements};
+use crate::config::{
+    AccelCost, Element, FRESH_NEIGHBOURS, MctsConfig, MonitorSteps, PredictNeighbours, Variant,
+    elements,
+};
 use crate::search::{
     MAX_ELEMENTS, Model, Rewards, RootTotals, Search, SearchCounts, SearchParams, merged_choice,
     split_iterations, thread_seed,
@@ -683,6 +686,11 @@ impl Planner for MctsPlanner {
         root.world.clear_noise();
         if !self.model.cfg.predict_entries {
             root.world.forget_pending();
+        }
+        if self.model.cfg.predict_neighbours == PredictNeighbours::Fresh {
+            for i in root.world.nearest_others(FRESH_NEIGHBOURS) {
+                root.world.forget_lane_change(i);
+            }
         }
         let params = self.model.search_params();
         let threads = self.model.cfg.threads.max(1);

@@ -23,6 +23,6 @@ pub mod process;
 pub mod search;
 pub mod tlo;
 
-pub use config::{AccelCost, MctsConfig, MonitorSteps, Variant};
+pub use config::{AccelCost, MctsConfig, MonitorSteps, PredictNeighbours, Variant};
 pub use drive::{DriveModel, DriveState, MctsPlanner, PlannerError};
 pub use search::{Model, Search, SearchParams};

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use rulesim_mcts::{MctsConfig, MctsPlanner, MonitorSteps, Variant};
+use rulesim_mcts::{MctsConfig, MctsPlanner, MonitorSteps, PredictNeighbours, Variant};
 use rulesim_rules::MonitorState;
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
@@ -422,4 +422,74 @@ fn the_prediction_knows_only_the_vehicles_on_the_map_unless_asked() {
     assert!(most_in_tree(true) > on_map);
     // the planner's input is not changed: the episode still has its entries
     assert!(!e.world().pending().is_empty());
+}
+
+/// The reference's prediction gives the two others nearest to the ego fresh clones of their
+/// model (`predict_neighbours = "fresh"`, the default): at the search's root they have
+/// forgotten a lane change in progress and track the lane of their centre; every other vehicle,
+/// and with `"own"` every vehicle, keeps its state.
+#[test]
+fn the_nearest_neighbours_are_predicted_as_fresh_clones_unless_asked() {
+    let map = MapFile::parse(&read("scenarios/maps/merging_mt.toml")).unwrap();
+    // a tick at which one of the two others nearest to the ego is changing lanes
+    let mut found = None;
+    'search: for name in [
+        "hand_03_zipper.toml",
+        "hand_07_queue_at_lane_end.toml",
+        "hand_08_dense_twenty.toml",
+        "hand_04_left_platoon.toml",
+    ] {
+        let sc = ScenarioFile::parse(&read(&format!("scenarios/hand/{name}"))).unwrap();
+        let mut e = build_episode(&map, &sc, 0, SimParams::default()).unwrap();
+        for _ in 0..120 {
+            let w = e.world();
+            let near = w.nearest_others(2);
+            if near.iter().any(|&i| w.vehicles()[i].changing) {
+                found = Some(e);
+                break 'search;
+            }
+            if e.step(&EgoAction::Macro(MacroAction::GapKeeping)).is_err() || e.outcome().is_some()
+            {
+                break;
+            }
+        }
+    }
+    let e = found.expect("a neighbour changing lanes in one of the hand scenarios");
+    let w = e.world();
+    let near = w.nearest_others(2);
+    let root = |predict_neighbours: PredictNeighbours| {
+        let cfg = MctsConfig {
+            iterations: 20,
+            predict_neighbours,
+            ..MctsConfig::default()
+        };
+        let mut p =
+            MctsPlanner::new(cfg, Variant::SaLexZipSd, Some(book()), e.goal().clone()).unwrap();
+        p.decide(w, 5).unwrap();
+        p.search().node_state(0).world.vehicles().to_vec()
+    };
+    let fresh = root(PredictNeighbours::Fresh);
+    let own = root(PredictNeighbours::Own);
+    for (i, v) in w.vehicles().iter().enumerate() {
+        assert_eq!((own[i].corridor, own[i].changing), (v.corridor, v.changing));
+        if near.contains(&i) {
+            let centre = w.road().corridor_of(w.lane_of(i));
+            assert_eq!((fresh[i].corridor, fresh[i].changing), (centre, false));
+        } else {
+            assert_eq!(
+                (fresh[i].corridor, fresh[i].changing),
+                (v.corridor, v.changing)
+            );
+        }
+    }
+    assert!(near.iter().any(|&i| w.vehicles()[i].changing));
+    assert_eq!(near.len(), 2);
+    // nearest first
+    let d = |i: usize| (w.vehicles()[i].state.pos() - w.ego().state.pos()).norm();
+    assert!(d(near[0]) <= d(near[1]));
+    assert!(
+        (0..w.vehicles().len())
+            .filter(|i| *i != w.ego_index() && !near.contains(i))
+            .all(|i| d(i) >= d(near[1]))
+    );
 }

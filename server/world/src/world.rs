@@ -320,6 +320,29 @@ impl World {
         self.pending.clear();
     }
 
+    /// The `k` other vehicles nearest to the ego (Euclidean distance of the centres, ties to
+    /// the lower index), nearest first: BARK's `GetNearestAgents(ego, k + 1)` less the ego.
+    pub fn nearest_others(&self, k: usize) -> Vec<usize> {
+        let ei = self.ego_index();
+        let e = self.vehicles[ei].state.pos();
+        let mut others: Vec<(f64, usize)> = (0..self.vehicles.len())
+            .filter(|&i| i != ei)
+            .map(|i| ((self.vehicles[i].state.pos() - e).norm_squared(), i))
+            .collect();
+        others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        others.into_iter().take(k).map(|(_, i)| i).collect()
+    }
+
+    /// Vehicle `i` forgets a lane change in progress and tracks the corridor of the lane its
+    /// centre is in, as a fresh clone of its behaviour model would (BARK's prediction gives the
+    /// nearest agents new instances of the default model: `BehaviorRulesMcts::Plan`).
+    pub fn forget_lane_change(&mut self, i: usize) {
+        let c = self.road.corridor_of(self.lanes[i]);
+        let v = &mut self.vehicles[i];
+        v.corridor = c;
+        v.changing = false;
+    }
+
     /// The road.
     pub fn road(&self) -> &Road {
         &self.road
