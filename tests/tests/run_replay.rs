@@ -1,7 +1,7 @@
 //! `rulesim run --in-process`, `rulesim replay` and `rulesim bench world` as a user runs them
 //! (the IPC mode of `rulesim run` is covered in `ipc.rs`).
 
-use rulesim_e2e::{root, rulesim, scratch, stderr, stdout};
+use rulesim_e2e::{RULESIM_BEHAVIOR, root, rulesim, scratch, stderr, stdout};
 use rulesim_schemas::recording::Recording;
 use rulesim_schemas::{EgoAction, MacroAction};
 
@@ -47,9 +47,12 @@ fn run_json_has_the_promised_fields_and_replay_reproduces_it() {
     }
     assert_eq!(r["scenario"], "hand_03_zipper");
     assert_eq!(r["seed"], 3);
-    assert_eq!(r["outcome"], "goal");
-    assert_eq!(r["reached_goal"], true);
-    assert_eq!(r["collided"], false);
+    // a MOBIL ego among BARK's drivers (the defaults) cuts in as they do and is hit here; the
+    // flags follow the outcome
+    let outcome = r["outcome"].as_str().unwrap().to_string();
+    assert!(["goal", "collision", "timeout", "off_road"].contains(&outcome.as_str()));
+    assert_eq!(r["reached_goal"], outcome == "goal");
+    assert_eq!(r["collided"], outcome == "collision");
     assert_eq!(r["recording"], rec_s);
     let steps = r["steps"].as_u64().unwrap();
     assert!((r["sim_time_s"].as_f64().unwrap() - steps as f64 * 0.2).abs() < 1e-9);
@@ -64,7 +67,7 @@ fn run_json_has_the_promised_fields_and_replay_reproduces_it() {
     let rep = json(&rulesim(&["replay", rec_s, "--json"]));
     assert_eq!(rep["final_digest"], digest.as_str());
     assert_eq!(rep["ticks"], steps);
-    assert_eq!(rep["outcome"], "goal");
+    assert_eq!(rep["outcome"], outcome.as_str());
 
     // the same run again is bit-identical; another seed on a noise-free scenario too
     let again = json(&rulesim(&[
@@ -259,6 +262,19 @@ fn every_bundled_scenario_runs_with_every_planner() {
                 p.display()
             );
             if planner == "mobil" {
+                // among drivers with rulesim's traffic rules (the recording's, the rulesim
+                // profile's) the others never collide; BARK's (the defaults) may
+                let r = json(&rulesim(&[
+                    "run",
+                    "--in-process",
+                    "--scenario",
+                    p.to_str().unwrap(),
+                    "--planner",
+                    planner,
+                    "--behavior",
+                    RULESIM_BEHAVIOR,
+                    "--json",
+                ]));
                 assert_eq!(
                     r["evaluators"]["others_collisions"]
                         .as_array()

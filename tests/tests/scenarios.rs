@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use rulesim_e2e::{root, rulesim, scratch, stderr, stdout};
+use rulesim_e2e::{RULESIM_BEHAVIOR, root, rulesim, scratch, stderr, stdout};
 
 fn ok(o: &std::process::Output) -> String {
     assert!(o.status.success(), "exit {:?}: {}", o.status, stderr(o));
@@ -88,13 +88,18 @@ fn recordings_are_deterministic_and_build_into_runnable_scenarios() {
         name.starts_with("s0001_ego") && name.ends_with(".toml"),
         "{name}"
     );
-    // every built scenario loads and runs in-process with the IDM ego; the ego rarely collides
+    // every built scenario loads and runs in-process with the IDM ego; among other agents that
+    // decide as the recording's drivers do (rulesim's traffic rules: BARK's drivers cut in
+    // without checking that the follower can stop, and an IDM ego is hit in about a quarter of
+    // the episodes, docs/FIDELITY.md "Physical check") the ego rarely collides
     let o = rulesim(&[
         "run",
         "--in-process",
         "--planner",
         "idm",
         "--no-rules",
+        "--behavior",
+        RULESIM_BEHAVIOR,
         "--scenario",
         out.to_str().unwrap(),
     ]);
