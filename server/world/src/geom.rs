@@ -650,7 +650,8 @@ impl Polygon {
             lo = lo.inf(q);
             hi = hi.sup(q);
         }
-        for i in 0..n {
+        // false if edge i crosses `inner` or its first vertex lies strictly inside it
+        let fails = |i: usize| {
             let (a, b) = self.edge(i);
             let clear = a.x.max(b.x) < lo.x
                 || a.x.min(b.x) > hi.x
@@ -661,17 +662,27 @@ impl Polygon {
                     let c = inner[j];
                     let d = inner[(j + 1) % m];
                     if segments_cross_properly(a, b, c, d) {
-                        return false;
+                        return true;
                     }
                 }
             }
             // a vertex of this polygon strictly inside `inner`
             let in_box = a.x >= lo.x && a.x <= hi.x && a.y >= lo.y && a.y <= hi.y;
-            if in_box && strictly_inside_convex(a, inner) {
-                return false;
-            }
+            in_box && strictly_inside_convex(a, inner)
+        };
+        if self.slab_y.len() >= 2 {
+            // only the edges of the slabs `inner`'s box spans can fail: a crossing, or a vertex
+            // in the box, has a y in [lo.y, hi.y], which lies in one of those slabs, and every
+            // edge through that y is listed in its slab (an edge may be tried twice)
+            let last = self.slab_y.len() - 2;
+            let slab = |y: f64| (self.slab_y.partition_point(|&s| s <= y).max(1) - 1).min(last);
+            let (from, to) = (
+                self.slab_start[slab(lo.y)] as usize,
+                self.slab_start[slab(hi.y) + 1] as usize,
+            );
+            return !self.slab_edges[from..to].iter().any(|&i| fails(i as usize));
         }
-        true
+        !(0..n).any(fails)
     }
 }
 
@@ -962,6 +973,27 @@ mod tests {
                 _ => pts[i] + (pts[(i + 1) % n] - pts[i]) * t,
             };
             prop_assert_eq!(poly.contains_point(p), contains_point_plain(&poly, p));
+        }
+
+        /// The slab index's convex containment answers exactly what the scan of every edge
+        /// answers: random star-shaped polygons of 12 to 60 points, boxes of any pose and size
+        /// inside, outside, across the boundary and around vertices.
+        #[test]
+        fn slab_convex_containment_equals_the_full_scan(
+            radii in proptest::collection::vec(4.0f64..20.0, 12..60),
+            px in -22.0f64..22.0, py in -22.0f64..22.0, theta in -3.2f64..3.2,
+            len in 0.2f64..9.0, wid in 0.2f64..4.0, vertex in any::<prop::sample::Index>(), at_vertex in any::<bool>(),
+        ) {
+            let n = radii.len();
+            let pts: Vec<Vec2> = radii.iter().enumerate().map(|(i, r)| {
+                let a = i as f64 / n as f64 * std::f64::consts::TAU;
+                Vec2::new(r * a.cos(), r * a.sin())
+            }).collect();
+            let poly = Polygon::new_unchecked(pts.clone());
+            prop_assert!(!poly.slab_y.is_empty());
+            let centre = if at_vertex { pts[vertex.index(n)] * 0.9 } else { Vec2::new(px, py) };
+            let corners = box_corners(centre, theta, len, wid);
+            prop_assert_eq!(poly.contains_convex(&corners), contains_convex_plain(&poly, &corners));
         }
 
         /// The broad phase of long polylines answers exactly what the full scan answers
