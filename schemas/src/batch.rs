@@ -7,6 +7,8 @@
 //! name = "paper"
 //! scenario_sets = ["scenarios/merge100"]     # folders of *.toml scenarios (relative to the grid file)
 //! variants = ["sa", "sa-lex", "sa-lex-zip", "sa-lex-sd", "sa-lex-zip-sd", "sa-lex-sd-zip"]
+//! variants_file = "variants.toml"        # optional: a variants file (relative to the grid file)
+//!                                        # whose variants are added to the bundled six
 //! iterations = [200, 500, 1000]
 //! seeds = [0]
 //! limit = 20          # optional: only N scenarios of each set (sorted by file name): the first N,
@@ -46,6 +48,8 @@ struct RawGrid {
     #[serde(default)]
     rules: Option<String>,
     #[serde(default)]
+    variants_file: Option<String>,
+    #[serde(default)]
     planner_set: Vec<Spanned<String>>,
     #[serde(default)]
     behavior: Option<Spanned<crate::scenario::BehaviorSpec>>,
@@ -58,8 +62,12 @@ pub struct GridFile {
     pub name: String,
     /// Folders of scenario files.
     pub scenario_sets: Vec<String>,
-    /// MCTS variant names (checked by the planner crate when the batch starts).
+    /// Planner names: MCTS variant names, `idm` or `constant` (checked against the grid's
+    /// variants when its jobs are named).
     pub variants: Vec<String>,
+    /// A variants file (`rulesim-variants`, relative to the grid file's folder) whose variants
+    /// are added to the bundled ones.
+    pub variants_file: Option<String>,
     /// Iteration budgets.
     pub iterations: Vec<u32>,
     /// Episode seeds (default `[0]`).
@@ -186,6 +194,7 @@ impl GridFile {
             limit: raw.limit.map(Spanned::into_inner),
             spread: raw.spread,
             rules: raw.rules,
+            variants_file: raw.variants_file,
             planner_set: raw
                 .planner_set
                 .into_iter()

@@ -4,7 +4,8 @@
 //! validation errors can name file, line and column), the ego action vocabulary, the binary
 //! recording format (framed bincode, readable up to the last complete frame), and the episode
 //! result type, the batch grid and result rows ([`batch`]), the rule set file format, the action
-//! script format, the names and labels of the paper's MCTS variants ([`variant`]), the planner
+//! script format, the MCTS variants file format and the registry of variants, with the paper's
+//! six bundled ([`variant`]: names, labels, reward elements as data), the planner
 //! description shared by the command line, the batch grid and the report ([`planner`]), and the
 //! iceoryx2 wire messages ([`wire`], documented byte by byte in `schemas/WIRE.md`; the
 //! iceoryx2 layer itself, with the service names, is `rulesim-ipc`). Parsing and encoding live here because they *are* the format;
@@ -39,4 +40,4 @@ pub use scenario::{
 };
 pub use script::ActionScript;
 pub use source::{FormatError, LineCol, SourceText};
-pub use variant::Variant;
+pub use variant::{Element, VariantDef, VariantSet};

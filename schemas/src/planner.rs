@@ -10,46 +10,52 @@
 //! | `constant` | keep speed and lane |
 //! | `mobil` | drive like the other agents (in-process only) |
 //! | `script:PATH` | replay an action script (in-process only) |
-//! | `mcts`, `mcts:VARIANT`, `mcts:VARIANT:ITERATIONS` | the MCTS family ([`Variant`]; default `sa-lex-zip-sd`, iterations from the config) |
+//! | `mcts`, `mcts:VARIANT`, `mcts:VARIANT:ITERATIONS` | the MCTS family (a variant of a [`VariantSet`]; default `sa-lex-zip-sd`, iterations from the config) |
 //!
+//! A variant is named here, not resolved: which variants exist depends on the added variants
+//! files ([`MctsSpec::variants`]), which a planner process is given too (`--variants FILE`).
 //! A batch grid names planners by their row name instead ([`PlannerSpec::from_grid`]): `idm`,
-//! `constant`, or a variant name (an MCTS planner with the grid's iteration budget).
+//! `constant`, or a variant name of its [`VariantSet`] (an MCTS planner with the grid's
+//! iteration budget).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::variant::{UnknownVariant, Variant};
+use crate::variant::{UnknownVariant, VariantSet, check_name};
 
 /// The MCTS planner's options.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MctsSpec {
-    /// The variant (`None`: [`MctsSpec::DEFAULT_VARIANT`]).
-    pub variant: Option<Variant>,
+    /// The variant's name (`None`: [`MctsSpec::DEFAULT_VARIANT`]).
+    pub variant: Option<String>,
     /// Iterations per planning step (`None`: the config file's, else the default 200).
     pub iterations: Option<u32>,
     /// An MCTS config file (TOML, format `rulesim-mcts`).
     pub config: Option<PathBuf>,
     /// `key=value` overrides of config parameters, in order.
     pub sets: Vec<String>,
+    /// Variants files (format `rulesim-variants`) whose variants are added to the bundled ones.
+    pub variants: Vec<PathBuf>,
 }
 
 impl MctsSpec {
     /// The default variant, `sa-lex-zip-sd`, with the config's iterations.
-    pub const DEFAULT_VARIANT: Variant = Variant::SaLexZipSd;
+    pub const DEFAULT_VARIANT: &'static str = "sa-lex-zip-sd";
 
     /// A variant with an iteration budget, no config file, no overrides.
-    pub fn new(variant: Option<Variant>, iterations: Option<u32>) -> MctsSpec {
+    pub fn new(variant: Option<&str>, iterations: Option<u32>) -> MctsSpec {
         MctsSpec {
-            variant,
+            variant: variant.map(str::to_string),
             iterations,
             config: None,
             sets: Vec::new(),
+            variants: Vec::new(),
         }
     }
 
-    /// The variant that runs.
-    pub fn variant(&self) -> Variant {
-        self.variant.unwrap_or(Self::DEFAULT_VARIANT)
+    /// The name of the variant that runs.
+    pub fn variant(&self) -> &str {
+        self.variant.as_deref().unwrap_or(Self::DEFAULT_VARIANT)
     }
 
     /// The `--set` list a config loader applies: the overrides, then `iterations=N` if a
@@ -87,9 +93,17 @@ pub enum PlannerSpecError {
     /// `script:` without a path.
     #[error("script: needs a path, as in script:actions.txt")]
     ScriptPath,
-    /// `mcts:VARIANT` with an unknown variant.
+    /// A grid's variant that is not one of its variants.
     #[error(transparent)]
     Variant(#[from] UnknownVariant),
+    /// `mcts:VARIANT` or `--variant` with a name no variant can have.
+    #[error("planner '{spec}': {message}")]
+    VariantName {
+        /// The planner text.
+        spec: String,
+        /// What is wrong with the name.
+        message: String,
+    },
     /// `mcts:VARIANT:N` with a bad budget.
     #[error("planner '{0}': the iterations must be a whole number of at least 1")]
     Iterations(String),
@@ -99,7 +113,7 @@ pub enum PlannerSpecError {
         /// The `--planner` text.
         spec: String,
         /// The `--variant` value.
-        flag: Variant,
+        flag: String,
     },
     /// Two budgets for one planner.
     #[error("planner '{spec}' and --iterations {flag} name different budgets")]
@@ -121,58 +135,59 @@ pub enum PlannerSpecError {
 }
 
 impl PlannerSpec {
-    /// The planner a batch grid names by its row name: `idm`, `constant`, or a variant name
-    /// (MCTS with `iterations`).
-    pub fn from_grid(name: &str, iterations: u32) -> Result<PlannerSpec, PlannerSpecError> {
+    /// The planner a batch grid names by its row name: `idm`, `constant`, or a variant of
+    /// `variants` (MCTS with `iterations`, and the set's added files for its planner process).
+    pub fn from_grid(
+        name: &str,
+        iterations: u32,
+        variants: &VariantSet,
+    ) -> Result<PlannerSpec, PlannerSpecError> {
         Ok(match name {
             "idm" => PlannerSpec::Idm,
             "constant" => PlannerSpec::Constant,
-            v => PlannerSpec::Mcts(MctsSpec::new(Some(Variant::parse(v)?), Some(iterations))),
+            v => {
+                variants.get(v)?;
+                let mut m = MctsSpec::new(Some(v), Some(iterations));
+                m.variants = variants.added_files().to_vec();
+                PlannerSpec::Mcts(m)
+            }
         })
     }
 
-    /// The variant, for an MCTS planner.
-    pub fn variant(&self) -> Option<Variant> {
+    /// The variant's name, for an MCTS planner.
+    pub fn variant(&self) -> Option<&str> {
         match self {
             PlannerSpec::Mcts(m) => Some(m.variant()),
             _ => None,
         }
     }
 
-    /// The label of a result-row name (`variant` column): the paper's label of a variant,
-    /// else the name itself.
-    pub fn row_label(name: &str) -> String {
-        Variant::parse(name).map_or_else(|_| name.to_string(), |v| v.label().to_string())
-    }
-
-    /// The sort key of a result-row name: the variants in the paper's order, then other
-    /// planners by name.
-    pub fn row_rank(name: &str) -> (usize, String) {
-        match Variant::parse(name) {
-            Ok(v) => (v.rank(), String::new()),
-            Err(_) => (Variant::ALL.len(), name.to_string()),
-        }
-    }
-
     /// Adds the MCTS options of the command line (`--variant`, `--iterations`, `--config`,
-    /// `--set`) to an `mcts` planner; other planners ignore them. A variant or budget that
-    /// contradicts the `mcts:VARIANT:N` text is an error.
+    /// `--set`, `--variants`) to an `mcts` planner; other planners ignore them. A variant or
+    /// budget that contradicts the `mcts:VARIANT:N` text is an error.
     pub fn with_mcts_options(
         self,
-        variant: Option<Variant>,
+        variant: Option<String>,
         iterations: Option<u32>,
         config: Option<PathBuf>,
         sets: Vec<String>,
+        variants: Vec<PathBuf>,
     ) -> Result<PlannerSpec, PlannerSpecError> {
         let PlannerSpec::Mcts(mut m) = self else {
             return Ok(self);
         };
         let spec = PlannerSpec::Mcts(m.clone()).to_string();
-        match (m.variant, variant) {
-            (Some(a), Some(b)) if a != b => {
+        match (&m.variant, variant) {
+            (Some(a), Some(b)) if *a != b => {
                 return Err(PlannerSpecError::VariantConflict { spec, flag: b });
             }
-            (_, Some(b)) => m.variant = Some(b),
+            (_, Some(b)) => {
+                check_name(&b).map_err(|message| PlannerSpecError::VariantName {
+                    spec: format!("--variant {b}"),
+                    message,
+                })?;
+                m.variant = Some(b);
+            }
             _ => {}
         }
         match (m.iterations, iterations) {
@@ -184,12 +199,14 @@ impl PlannerSpec {
         }
         m.config = config.or(m.config);
         m.sets.extend(sets);
+        m.variants.extend(variants);
         Ok(PlannerSpec::Mcts(m))
     }
 
     /// The arguments of `rulesim plan` (after `--instance NAME`) that run this planner in a
-    /// planner process (every planner can); a config path is made absolute (the process may run
-    /// elsewhere), a script path is kept as given (it names the planner in results).
+    /// planner process (every planner can); config and variants paths are made absolute (the
+    /// process may run elsewhere), a script path is kept as given (it names the planner in
+    /// results).
     pub fn plan_args(&self) -> Result<Vec<String>, PlannerSpecError> {
         let mut v: Vec<String> = vec!["--planner".into()];
         match self {
@@ -200,7 +217,10 @@ impl PlannerSpec {
             // and `batch` start in their working folder
             PlannerSpec::Script(p) => v.push(format!("script:{}", p.display())),
             PlannerSpec::Mcts(m) => {
-                v.extend(["mcts".into(), "--variant".into(), m.variant().name().into()]);
+                v.extend(["mcts".into(), "--variant".into(), m.variant().into()]);
+                for f in &m.variants {
+                    v.extend(["--variants".into(), absolute(f)?]);
+                }
                 if let Some(n) = m.iterations {
                     v.extend(["--iterations".into(), n.to_string()]);
                 }
@@ -246,10 +266,11 @@ impl std::str::FromStr for PlannerSpec {
                 }
                 None => (rest, None),
             };
-            return Ok(PlannerSpec::Mcts(MctsSpec::new(
-                Some(Variant::parse(variant)?),
-                iterations,
-            )));
+            check_name(variant).map_err(|message| PlannerSpecError::VariantName {
+                spec: s.to_string(),
+                message,
+            })?;
+            return Ok(PlannerSpec::Mcts(MctsSpec::new(Some(variant), iterations)));
         }
         Ok(match s {
             "idm" => PlannerSpec::Idm,
@@ -271,10 +292,10 @@ impl fmt::Display for PlannerSpec {
             PlannerSpec::Script(p) => write!(f, "script:{}", p.display()),
             PlannerSpec::Mcts(m) => {
                 f.write_str("mcts")?;
-                match (m.variant, m.iterations) {
+                match (&m.variant, m.iterations) {
                     (None, None) => Ok(()),
-                    (v, None) => write!(f, ":{}", v.unwrap_or(MctsSpec::DEFAULT_VARIANT)),
-                    (v, Some(n)) => write!(f, ":{}:{n}", v.unwrap_or(MctsSpec::DEFAULT_VARIANT)),
+                    (_, None) => write!(f, ":{}", m.variant()),
+                    (_, Some(n)) => write!(f, ":{}:{n}", m.variant()),
                 }
             }
         }
@@ -303,7 +324,7 @@ mod tests {
             assert_eq!(p(s).to_string(), s);
         }
         assert_eq!(p("mcts").to_string(), "mcts");
-        assert_eq!(p("mcts").variant(), Some(Variant::SaLexZipSd));
+        assert_eq!(p("mcts").variant(), Some("sa-lex-zip-sd"));
         let e = "magic".parse::<PlannerSpec>().unwrap_err().to_string();
         assert_eq!(
             e,
@@ -311,14 +332,27 @@ mod tests {
         );
         assert!("script:".parse::<PlannerSpec>().is_err());
         assert!("mcts:sa:0".parse::<PlannerSpec>().is_err());
-        assert!("mcts:nope".parse::<PlannerSpec>().is_err());
+        // a name is resolved against a variant set later; only its form is checked here
+        assert!("mcts:nope".parse::<PlannerSpec>().is_ok());
+        let e = "mcts:a b".parse::<PlannerSpec>().unwrap_err().to_string();
+        assert!(
+            e.starts_with("planner 'mcts:a b': variant name 'a b': ' '"),
+            "{e}"
+        );
+        assert!("mcts:".parse::<PlannerSpec>().is_err());
     }
 
     #[test]
     fn plan_args_are_those_of_rulesim_plan() {
         assert_eq!(p("idm").plan_args().unwrap(), ["--planner", "idm"]);
         let m = p("mcts")
-            .with_mcts_options(Some(Variant::Sa), Some(50), None, vec!["horizon=10".into()])
+            .with_mcts_options(
+                Some("sa".into()),
+                Some(50),
+                None,
+                vec!["horizon=10".into()],
+                Vec::new(),
+            )
             .unwrap();
         assert_eq!(
             m.plan_args().unwrap(),
@@ -340,34 +374,58 @@ mod tests {
         );
         assert!(
             p("mcts:sa:200")
-                .with_mcts_options(None, Some(300), None, Vec::new())
+                .with_mcts_options(None, Some(300), None, Vec::new(), Vec::new())
                 .is_err()
         );
         assert!(
             p("mcts:sa")
-                .with_mcts_options(Some(Variant::SaLex), None, None, Vec::new())
+                .with_mcts_options(Some("sa-lex".into()), None, None, Vec::new(), Vec::new())
                 .is_err()
         );
     }
 
     #[test]
-    fn grid_names_and_labels() {
+    fn grid_names() {
+        let set = VariantSet::bundled();
         assert_eq!(
-            PlannerSpec::from_grid("idm", 200).unwrap(),
+            PlannerSpec::from_grid("idm", 200, set).unwrap(),
             PlannerSpec::Idm
         );
         assert_eq!(
-            PlannerSpec::from_grid("sa-lex", 500).unwrap().to_string(),
+            PlannerSpec::from_grid("sa-lex", 500, set)
+                .unwrap()
+                .to_string(),
             "mcts:sa-lex:500"
         );
-        let e = PlannerSpec::from_grid("sa-lexx", 1)
+        let e = PlannerSpec::from_grid("sa-lexx", 1, set)
             .unwrap_err()
             .to_string();
         assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
-        assert_eq!(PlannerSpec::row_label("sa-lex-zip-sd"), "SA-Lex (Zip > SD)");
-        assert_eq!(PlannerSpec::row_label("mine"), "mine");
-        let mut v = vec!["zz", "sa-lex-sd-zip", "aa", "sa", "sa-lex-zip"];
-        v.sort_by_key(|v| PlannerSpec::row_rank(v));
-        assert_eq!(v, vec!["sa", "sa-lex-zip", "sa-lex-sd-zip", "aa", "zz"]);
+    }
+
+    #[test]
+    fn added_variants_files_reach_the_planner_process() {
+        let m = p("mcts:mine:300")
+            .with_mcts_options(
+                None,
+                None,
+                None,
+                Vec::new(),
+                vec![PathBuf::from("/abs/v.toml")],
+            )
+            .unwrap();
+        assert_eq!(
+            m.plan_args().unwrap(),
+            [
+                "--planner",
+                "mcts",
+                "--variant",
+                "mine",
+                "--variants",
+                "/abs/v.toml",
+                "--iterations",
+                "300"
+            ]
+        );
     }
 }

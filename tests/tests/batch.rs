@@ -253,7 +253,7 @@ fn bad_grids_are_reported_with_positions() {
 
 /// `batch --set` reaches every MCTS planner process, is kept beside the results and named by
 /// the report, and a resume without it is refused; overrides the batch decides itself, bad
-/// values and rules the rule set lacks are refused before anything starts.
+/// values and variants naming rules the rule set lacks are refused before anything starts.
 #[test]
 fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
     let ipc = Ipc::new("batch_sets");
@@ -268,11 +268,22 @@ fn mcts_overrides_reach_the_planners_and_are_kept_with_the_results() {
         args.extend_from_slice(extra);
         ipc.run(name, &args, T)
     };
-    // an override the rule set cannot serve is refused before any planner starts
-    run("missing_rule", &["--set", "zipper_rule=nope"]).fails_saying(&[
-        "the grid's variant sa-lex-zip",
-        "needs the rule 'nope', which rule set 'merge' does not define",
+    // an added variant the rule set cannot serve is refused, with its position, before any
+    // planner starts
+    let variants = ipc.dir.join("nope.toml");
+    std::fs::write(
+        &variants,
+        "format = \"rulesim-variants\"\nversion = 1\n[[variants]]\nname = \"sa-lex-nope\"\nlabel = \"N\"\nelements = [\"collision\", \"nope\", \"base\"]\n",
+    )
+    .unwrap();
+    let v = variants.display().to_string();
+    run("missing_rule", &["--variants", &v]).fails_saying(&[
+        &format!("{v}:6:26: variant 'sa-lex-nope': element 'nope' is neither"),
+        "nor a rule of rule set 'merge'",
     ]);
+    assert!(!out.join("results.csv").exists());
+    // the former rule-name keys of the config are gone: a variant names its rules
+    run("old_key", &["--set", "zipper_rule=zipper"]).fails_saying(&["unknown field `zipper_rule`"]);
     assert!(!out.join("results.csv").exists());
     // an override the planner processes apply: a one-edge horizon plans another episode
     let default = run("default", &[]);

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use rulesim_mcts::search::Model;
-use rulesim_mcts::{DriveModel, DriveState, MctsConfig, MctsPlanner, Variant};
+use rulesim_mcts::{DriveModel, DriveState, MctsConfig, MctsPlanner, VariantDef, VariantSet};
 use rulesim_schemas::{EgoAction, MacroAction, SourceText};
 use rulesim_world::generation::dense_merge;
 use rulesim_world::{Planner, RuleBook};
@@ -33,7 +33,7 @@ fn planning_step(c: &mut Criterion) {
             ..MctsConfig::default()
         };
         let mut p =
-            MctsPlanner::new(cfg, Variant::SaLexZipSd, Some(book()), e.goal().clone()).unwrap();
+            MctsPlanner::new(cfg, v("sa-lex-zip-sd"), Some(book()), e.goal().clone()).unwrap();
         p.decide(e.world(), 1).unwrap();
         let mut seed = 0;
         g.bench_function(
@@ -53,7 +53,7 @@ fn model_step(c: &mut Criterion) {
     let e = dense_merge(15, 3).with_rules(book()).unwrap();
     let mut model = DriveModel::new(
         MctsConfig::default(),
-        Variant::SaLexZipSd,
+        v("sa-lex-zip-sd"),
         Some(book()),
         e.goal().clone(),
     )
@@ -76,3 +76,9 @@ fn model_step(c: &mut Criterion) {
 
 criterion_group!(benches, planning_step, model_step);
 criterion_main!(benches);
+
+/// A bundled variant.
+#[allow(dead_code)]
+fn v(name: &str) -> &'static VariantDef {
+    VariantSet::bundled().get(name).expect("a bundled variant")
+}

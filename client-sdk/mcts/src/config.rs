@@ -20,6 +20,7 @@
 //!                                  # of the last element is the largest mean at each node
 //! collision_threshold = -0.19      # TLO threshold on the raw collision return (the reference)
 //! rule_threshold = -0.3     # the same for every rule element; the base element has +infinity
+//!                           # (a variant may give its own per element: rulesim-schemas' variant)
 //! sa_collision_weight = 400.0 # SA has one element, r_col + r_base: a collision or leaving
 //!                           # the road costs 400 (the reference's sa_mcts)
 //! w_accel = 0.5             # r_base: -w_a a² Δt (the reference's acceleration weight)
@@ -27,8 +28,6 @@
 //! w_speed = 5.0             # r_base: -w_v |v - v_r| Δt, v at the start of the edge
 //! w_potential = 32.0        # φ(s) = -w_φ |v - v_r| Δt (the reference potential weight)
 //! desired_speed = 14.0      # v_r, the ego's desired speed (m/s)
-//! zipper_rule = "zipper"    # which rules of the rule set are r_zip and r_sd
-//! safe_distance_rule = "safe_distance"
 //! threads = 1               # root-parallel search: N trees, iterations split between them
 //! monitor = "edge"          # the rule monitors inside an edge: once at its end ("edge", as the
 //!                           # reference) or at every world step ("tick", as the evaluators)
@@ -43,41 +42,18 @@
 //! [`crate::search::split_iterations`] and [`crate::search::thread_seed`]) and merges their root
 //! statistics in thread order, so the action depends only on the seed and N, never on the
 //! scheduling. The budget stays the total number of iterations.
+//!
+//! Which reward elements a planner optimises, and so which rules it monitors, is its variant's
+//! ([`rulesim_schemas::VariantDef`], from a variants file; the paper's six are bundled): the
+//! config holds the parameters every variant shares. (The former `zipper_rule` and
+//! `safe_distance_rule` keys are gone: a variant names its rules itself.)
 
 use serde::{Deserialize, Serialize};
 
-/// The paper's six variants: names, labels and order live in `rulesim-schemas` (one list for
-/// the command line, the grid, the rows and the report); this crate adds their reward vectors
-/// ([`elements`]).
-pub use rulesim_schemas::Variant;
-
-/// One element of a variant's reward vector.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Element {
-    /// r_col + r_base in one (SA).
-    CollisionAndBase,
-    /// r_col: -1 when the ego collides or leaves the road.
-    Collision,
-    /// The zipper rule's penalties.
-    Zipper,
-    /// The safe-distance rule's penalties.
-    SafeDistance,
-    /// r_base, the comfort reward with potential shaping.
-    Base,
-}
-
-/// The reward vector of a variant, in priority order.
-pub fn elements(v: Variant) -> &'static [Element] {
-    use Element::*;
-    match v {
-        Variant::Sa => &[CollisionAndBase],
-        Variant::SaLex => &[Collision, Base],
-        Variant::SaLexZip => &[Collision, Zipper, Base],
-        Variant::SaLexSd => &[Collision, SafeDistance, Base],
-        Variant::SaLexZipSd => &[Collision, Zipper, SafeDistance, Base],
-        Variant::SaLexSdZip => &[Collision, SafeDistance, Zipper, Base],
-    }
-}
+/// The variants as data (names, labels, reward elements) live in `rulesim-schemas` (one
+/// registry for the command line, the grid, the rows and the report); this crate turns each
+/// element into its reward computation ([`crate::drive`]).
+pub use rulesim_schemas::variant::{Element, VariantDef, VariantSet};
 
 /// The planner's parameters (see the module docs for each one's meaning and default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -121,10 +97,6 @@ pub struct MctsConfig {
     pub w_potential: f64,
     /// Desired speed v_r (m/s).
     pub desired_speed: f64,
-    /// Name of the zipper rule in the rule set.
-    pub zipper_rule: String,
-    /// Name of the safe-distance rule in the rule set.
-    pub safe_distance_rule: String,
     /// Search threads (root parallelisation; 1: the single tree).
     pub threads: u32,
     /// When the rule monitors of a tree edge step.
@@ -190,8 +162,6 @@ impl Default for MctsConfig {
             w_speed: 5.0,
             w_potential: 32.0,
             desired_speed: 14.0,
-            zipper_rule: "zipper".into(),
-            safe_distance_rule: "safe_distance".into(),
             threads: 1,
             monitor: MonitorSteps::Edge,
             accel_cost: AccelCost::Edge,
@@ -250,7 +220,7 @@ impl MctsConfig {
             let Some((k, v)) = s.split_once('=') else {
                 return Err(ConfigError::Set(
                     s.clone(),
-                    "expected key=value (value in TOML syntax, e.g. horizon=30 or zipper_rule=\"zip\")".into(),
+                    "expected key=value (value in TOML syntax, e.g. horizon=30 or monitor=\"tick\")".into(),
                 ));
             };
             let k = k.trim();
@@ -361,11 +331,11 @@ mod tests {
                 "c.toml",
                 "format = \"rulesim-mcts\"\nversion = 1\nhorizon = 30\n",
             )),
-            &["iterations=1000".into(), "zipper_rule=zip".into()],
+            &["iterations=1000".into(), "monitor=tick".into()],
         )
         .unwrap();
         assert_eq!((c.horizon, c.iterations), (30, 1000));
-        assert_eq!(c.zipper_rule, "zip");
+        assert_eq!(c.monitor, MonitorSteps::Tick);
         let e = MctsConfig::load(None, &["horizon=x".into()]).unwrap_err();
         assert!(
             e.to_string().starts_with("--set horizon=x: invalid type"),
@@ -399,8 +369,6 @@ mod tests {
         );
         let e = MctsConfig::load(None, &["iterations".into()]).unwrap_err();
         assert!(e.to_string().contains("expected key=value"), "{e}");
-        assert!("sa-lex-zip-sd".parse::<Variant>().is_ok());
-        assert!("sa-lex-zipsd".parse::<Variant>().is_err());
     }
 
     #[test]
@@ -408,26 +376,5 @@ mod tests {
         let text = include_str!("../../../scenarios/mcts/default.toml");
         let c = MctsConfig::load(Some(("default.toml", text)), &[]).unwrap();
         assert_eq!(c, MctsConfig::default());
-    }
-
-    #[test]
-    fn variants_have_the_papers_reward_vectors() {
-        assert_eq!(elements(Variant::Sa).len(), 1);
-        assert_eq!(
-            elements(Variant::SaLexSdZip),
-            &[
-                Element::Collision,
-                Element::SafeDistance,
-                Element::Zipper,
-                Element::Base
-            ]
-        );
-        for v in Variant::ALL {
-            assert_eq!(v.name().parse::<Variant>().unwrap(), v);
-            assert_eq!(
-                *elements(v).last().unwrap() == Element::Base,
-                v != Variant::Sa
-            );
-        }
     }
 }

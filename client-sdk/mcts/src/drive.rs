@@ -10,6 +10,11 @@
 //! leaving the road, goal; a terminal edge also pays the rules' final transits (the reference's
 //! terminal reward). At the horizon the reward is the final transits of all instances.
 //!
+//! The reward elements are the variant's ([`VariantDef`], data from a variants file): r_col for
+//! `collision`, r_base for `base`, `sa_collision_weight · r_col + r_base` for `collision+base`,
+//! and for each rule element the penalties of that rule of the rule book. The monitored rules
+//! are exactly those the elements name ([`element_rules`]).
+//!
 //! Before each search the planner advances its own monitors on the real state (the initial
 //! state at tick 0 included), so rule history persists across re-planning; instances are
 //! synchronised with the agents present between searches, never inside the tree.
@@ -30,7 +35,7 @@ use rulesim_world::mechanics::collide;
 use rulesim_world::observation::{LabelFrame, LabelNeeds};
 use rulesim_world::{Planner, RuleBook, World};
 
-use crate::config::{AccelCost, Element, MctsConfig, MonitorSteps, Variant, elements};
+use crate::config::{AccelCost, Element, MctsConfig, MonitorSteps, VariantDef};
 use crate::search::{
     MAX_ELEMENTS, Model, Rewards, RootTotals, Search, SearchCounts, SearchParams, merged_choice,
     split_iterations, thread_seed,
@@ -59,64 +64,33 @@ pub struct PlannerInstance {
 /// Why a planner could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlannerError {
-    /// The variant needs a rule the rule set does not have.
-    #[error(
-        "variant {variant} needs the rule '{rule}', which rule set '{set}' does not define (rules: {known})"
-    )]
-    MissingRule {
-        /// The variant.
-        variant: String,
-        /// The rule name it needs.
-        rule: String,
-        /// The rule set.
-        set: String,
-        /// The rules it has.
-        known: String,
-    },
+    /// A rule element of the variant is not a rule of the rule set (the message names the
+    /// variants file, line and column of the element).
+    #[error("{0}")]
+    MissingRule(String),
 }
 
 /// Per reward element of `variant`, the index in `book` of the rule it pays for (`None` for
 /// the collision and base elements): what [`DriveModel::new`] looks up, for checking a
-/// variant's rules before planners start (e.g. a batch's `--set zipper_rule=...`).
+/// variant's rules before planners start.
 pub fn element_rules(
-    cfg: &MctsConfig,
-    variant: Variant,
+    variant: &VariantDef,
     book: Option<&RuleBook>,
 ) -> Result<Vec<Option<usize>>, PlannerError> {
-    let elements = elements(variant);
-    let mut element_rule = Vec::with_capacity(elements.len());
-    for e in elements {
-        let name = match e {
-            Element::Zipper => Some(&cfg.zipper_rule),
-            Element::SafeDistance => Some(&cfg.safe_distance_rule),
+    let names: Vec<&str> =
+        book.map_or(Vec::new(), |b| b.rules().iter().map(|r| r.name()).collect());
+    let set = book.map_or("(none)", |b| b.name());
+    variant
+        .check_rules(set, &names)
+        .map_err(|e| PlannerError::MissingRule(e.to_string()))?;
+    Ok(variant
+        .elements
+        .iter()
+        .map(|e| match e {
+            Element::Rule(r) => names.iter().position(|n| n == r),
             _ => None,
-        };
-        let idx = match name {
-            None => None,
-            Some(n) => {
-                let found = book.and_then(|b| b.rules().iter().position(|r| r.name() == n));
-                match found {
-                    Some(i) => Some(i),
-                    None => {
-                        return Err(PlannerError::MissingRule {
-                            variant: variant.name().into(),
-                            rule: n.clone(),
-                            set: book.map_or("(none)".into(), |b| b.name().into()),
-                            known: book.map_or(String::new(), |b| {
-                                b.rules()
-                                    .iter()
-                                    .map(|r| r.name().to_string())
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            }),
-                        });
-                    }
-                }
-            }
-        };
-        element_rule.push(idx);
-    }
-    Ok(element_rule)
+        })
+        .collect())
 }
 
 /// The model: how edges are simulated and rewarded.
@@ -124,6 +98,8 @@ pub fn element_rules(
 pub struct DriveModel {
     cfg: MctsConfig,
     elements: Vec<Element>,
+    /// Per element, the variant's own TLO threshold (`None`: the config's).
+    thresholds: Vec<Option<f64>>,
     book: Option<Arc<RuleBook>>,
     /// Rule index per element (None for collision/base elements).
     element_rule: Vec<Option<usize>>,
@@ -179,12 +155,12 @@ impl DriveModel {
     /// A model for a variant; `book` must define the rules the variant uses.
     pub fn new(
         cfg: MctsConfig,
-        variant: Variant,
+        variant: &VariantDef,
         book: Option<Arc<RuleBook>>,
         goal: Polygon,
     ) -> Result<DriveModel, PlannerError> {
-        let elements = elements(variant).to_vec();
-        let element_rule = element_rules(&cfg, variant, book.as_deref())?;
+        let elements = variant.elements.clone();
+        let element_rule = element_rules(variant, book.as_deref())?;
         // only what the monitored rules read: e.g. the box intersections of the collision
         // rule's `collide` are not computed for a planner with its own collision element
         let needs = book
@@ -194,6 +170,7 @@ impl DriveModel {
         Ok(DriveModel {
             cfg,
             elements,
+            thresholds: variant.thresholds.clone(),
             book,
             element_rule,
             instances: Vec::new(),
@@ -420,16 +397,16 @@ impl DriveModel {
         let c = &self.cfg;
         let mut bounds = Vec::new();
         let mut thresholds = Vec::new();
-        for e in &self.elements {
+        for (e, own) in self.elements.iter().zip(&self.thresholds) {
             let (b, t) = match e {
                 // SA's one element holds the collision cost and the base reward; its bounds
                 // are the base element's, as the reference's sa_mcts
                 Element::CollisionAndBase | Element::Base => (c.base_bounds, f64::INFINITY),
                 Element::Collision => (c.collision_bounds, c.collision_threshold),
-                Element::Zipper | Element::SafeDistance => (c.rule_bounds, c.rule_threshold),
+                Element::Rule(_) => (c.rule_bounds, c.rule_threshold),
             };
             bounds.push((b[0], b[1]));
-            thresholds.push(t);
+            thresholds.push(own.unwrap_or(t));
         }
         if let Some(t) = thresholds.last_mut() {
             *t = f64::INFINITY;
@@ -535,7 +512,7 @@ impl Model for DriveModel {
                 Element::CollisionAndBase => r[i] += c.sa_collision_weight * col + base,
                 Element::Collision => r[i] += col,
                 Element::Base => r[i] += base,
-                _ => {}
+                Element::Rule(_) => {}
             }
         }
         crashed || goal
@@ -557,7 +534,8 @@ pub struct PlanStats {
 
 /// The MCTS planner (in-process: it implements the world's [`Planner`] trait).
 pub struct MctsPlanner {
-    variant: Variant,
+    /// The variant's name.
+    variant: String,
     model: DriveModel,
     search: Search<DriveModel>,
     /// The planner's own monitors of the real trace, one per monitored rule.
@@ -575,7 +553,7 @@ impl MctsPlanner {
     /// A planner for a variant with a rule set (needed by the rule variants) and the ego's goal.
     pub fn new(
         cfg: MctsConfig,
-        variant: Variant,
+        variant: &VariantDef,
         book: Option<Arc<RuleBook>>,
         goal: Polygon,
     ) -> Result<MctsPlanner, PlannerError> {
@@ -588,7 +566,7 @@ impl MctsPlanner {
             })
             .collect();
         Ok(MctsPlanner {
-            variant,
+            variant: variant.name.clone(),
             model,
             search: Search::new(),
             real,
@@ -645,7 +623,7 @@ impl MctsPlanner {
 
 impl Planner for MctsPlanner {
     fn name(&self) -> String {
-        format!("mcts:{}:{}", self.variant.name(), self.model.cfg.iterations)
+        format!("mcts:{}:{}", self.variant, self.model.cfg.iterations)
     }
 
     fn iterations_per_decision(&self) -> Option<u32> {

@@ -2,8 +2,9 @@
 //! vectorised rewards (DESIGN.md §5).
 //!
 //! Owns: the generic vector-reward MCTS over an arena tree ([`search`]), the thresholded
-//! lexicographic order ([`tlo`]), the six variants and the planner parameters with their config
-//! file ([`config`]), and the driving model whose tree states are the product of the predicted
+//! lexicographic order ([`tlo`]), the planner parameters with their config file and the reward
+//! computation of each variant element ([`config`]; the variants themselves are data, from
+//! `rulesim-schemas`' variants files), and the driving model whose tree states are the product of the predicted
 //! world and the rule automata states ([`drive`]). Deterministic: the budget is a number of
 //! iterations, randomness comes from a `rand_chacha` stream seeded by the caller (the snapshot's
 //! planner seed), no clock is read.
@@ -13,7 +14,7 @@
 //! host.
 //!
 //! May depend on: `rulesim-world` (prediction, labels, the episode mirror), `rulesim-rules`
-//! (monitors), `rulesim-schemas` (actions), and with `client` `rulesim-client` (never
+//! (monitors), `rulesim-schemas` (actions, the variants as data), and with `client` `rulesim-client` (never
 //! `rulesim-server`).
 
 pub mod config;
@@ -23,6 +24,6 @@ pub mod process;
 pub mod search;
 pub mod tlo;
 
-pub use config::{AccelCost, MctsConfig, MonitorSteps, Variant};
+pub use config::{AccelCost, Element, MctsConfig, MonitorSteps, VariantDef, VariantSet};
 pub use drive::{DriveModel, DriveState, MctsPlanner, PlannerError};
 pub use search::{Model, Search, SearchParams};

@@ -14,7 +14,7 @@ use rulesim_world::Planner as WorldPlanner;
 use rulesim_world::World;
 use rulesim_world::episode::{HeaderEpisode, episode_of_header, snapshot_mismatch};
 
-use crate::{MctsConfig, MctsPlanner, Variant};
+use crate::{MctsConfig, MctsPlanner, VariantDef};
 
 /// Makes the in-process planner of an episode from its rebuilt copy.
 pub type Factory = Box<dyn FnMut(&HeaderEpisode) -> Result<Box<dyn WorldPlanner>, String>>;
@@ -42,9 +42,10 @@ impl MirrorPlanner {
         }
     }
 
-    /// The MCTS planner of a variant and configuration (checked by the caller).
-    pub fn mcts(cfg: MctsConfig, variant: Variant) -> Self {
-        let name = format!("mcts:{}:{}", variant.name(), cfg.iterations);
+    /// The MCTS planner of a variant and configuration (checked by the caller; the variant's
+    /// rules against each episode's rule set when its header arrives).
+    pub fn mcts(cfg: MctsConfig, variant: VariantDef) -> Self {
+        let name = format!("mcts:{}:{}", variant.name, cfg.iterations);
         let iterations = cfg.iterations;
         Self::new(
             name,
@@ -52,7 +53,7 @@ impl MirrorPlanner {
             Box::new(move |copy: &HeaderEpisode| {
                 MctsPlanner::new(
                     cfg.clone(),
-                    variant,
+                    &variant,
                     copy.rules.clone(),
                     copy.episode.goal().clone(),
                 )

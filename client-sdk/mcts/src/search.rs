@@ -39,7 +39,7 @@ use rand_core::{Rng, SeedableRng};
 use crate::tlo::tlo_cmp;
 
 /// The most reward elements a model may have.
-pub const MAX_ELEMENTS: usize = 6;
+pub const MAX_ELEMENTS: usize = rulesim_schemas::variant::MAX_ELEMENTS;
 /// The most actions a model may have.
 pub const MAX_ACTIONS: usize = 8;
 

@@ -7,7 +7,7 @@ use std::alloc::System;
 use std::path::Path;
 use std::sync::Arc;
 
-use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner, Search, Variant};
+use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner, Search, VariantDef, VariantSet};
 use rulesim_schemas::{EgoAction, MacroAction, SourceText};
 use rulesim_world::generation::dense_merge;
 use rulesim_world::{Planner, RuleBook};
@@ -31,7 +31,7 @@ fn searches_allocate_nothing_per_iteration_in_steady_state() {
     for _ in 0..10 {
         e.step(&EgoAction::Macro(MacroAction::GapKeeping)).unwrap();
     }
-    let variant = Variant::SaLexZipSd;
+    let variant = v("sa-lex-zip-sd");
     let mut p =
         MctsPlanner::new(cfg.clone(), variant, Some(book.clone()), e.goal().clone()).unwrap();
     p.decide(e.world(), 0).unwrap();
@@ -61,4 +61,10 @@ fn searches_allocate_nothing_per_iteration_in_steady_state() {
         change.reallocations,
         4 * iterations
     );
+}
+
+/// A bundled variant.
+#[allow(dead_code)]
+fn v(name: &str) -> &'static VariantDef {
+    VariantSet::bundled().get(name).expect("a bundled variant")
 }

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use rulesim_mcts::{MctsConfig, MctsPlanner, Variant};
+use rulesim_mcts::{MctsConfig, MctsPlanner, VariantDef, VariantSet};
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{Outcome, ScenarioFile, SourceText};
@@ -50,7 +50,7 @@ fn hand() -> Vec<String> {
 
 /// Runs a variant on every bundled scenario; returns per scenario (outcome, zipper, sd, collision
 /// rule violations).
-fn run_all(variant: Variant, iterations: u32) -> Vec<(String, Outcome, u32, u32, u32)> {
+fn run_all(variant: &str, iterations: u32) -> Vec<(String, Outcome, u32, u32, u32)> {
     hand()
         .into_iter()
         .map(|s| {
@@ -59,7 +59,7 @@ fn run_all(variant: Variant, iterations: u32) -> Vec<(String, Outcome, u32, u32,
                 iterations,
                 ..MctsConfig::default()
             };
-            let mut p = MctsPlanner::new(cfg, variant, Some(book()), e.goal().clone()).unwrap();
+            let mut p = MctsPlanner::new(cfg, v(variant), Some(book()), e.goal().clone()).unwrap();
             e.run(&mut p, &mut |_, _, _, _| {});
             let t = e.ltl().unwrap().tallies();
             (s, e.outcome().unwrap(), t[0].count, t[1].count, t[2].count)
@@ -69,8 +69,8 @@ fn run_all(variant: Variant, iterations: u32) -> Vec<(String, Outcome, u32, u32,
 
 #[test]
 fn zipper_variants_obey_the_zipper_rule_and_sa_does_not() {
-    let sa = run_all(Variant::Sa, 200);
-    let zs = run_all(Variant::SaLexZipSd, 200);
+    let sa = run_all("sa", 200);
+    let zs = run_all("sa-lex-zip-sd", 200);
     for (v, rows) in [("sa", &sa), ("sa-lex-zip-sd", &zs)] {
         for (s, o, z, sd, c) in rows.iter() {
             eprintln!("{v:14} {s:48} {o:9} zipper {z} safe_distance {sd} collision {c}");
@@ -91,4 +91,10 @@ fn zipper_variants_obey_the_zipper_rule_and_sa_does_not() {
         sa_zipper > zs.iter().filter(|r| r.2 > 0).count(),
         "the zipper penalty makes a difference"
     );
+}
+
+/// A bundled variant.
+#[allow(dead_code)]
+fn v(name: &str) -> &'static VariantDef {
+    VariantSet::bundled().get(name).expect("a bundled variant")
 }

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use rulesim_mcts::{MctsConfig, MctsPlanner, MonitorSteps, Variant};
+use rulesim_mcts::{MctsConfig, MctsPlanner, MonitorSteps, VariantDef, VariantSet};
 use rulesim_rules::MonitorState;
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
@@ -45,17 +45,17 @@ fn rule_index(b: &RuleBook, name: &str) -> usize {
     b.rules().iter().position(|r| r.name() == name).unwrap()
 }
 
-fn planner(variant: Variant, iterations: u32, e: &Episode) -> MctsPlanner {
+fn planner(variant: &str, iterations: u32, e: &Episode) -> MctsPlanner {
     let cfg = MctsConfig {
         iterations,
         ..MctsConfig::default()
     };
-    MctsPlanner::new(cfg, variant, Some(book()), e.goal().clone()).unwrap()
+    MctsPlanner::new(cfg, v(variant), Some(book()), e.goal().clone()).unwrap()
 }
 
 /// The ego's acceleration over one step with the planner's action.
 fn accel_after(e: &Episode, seed: u64) -> (MacroAction, f64) {
-    let mut p = planner(Variant::SaLex, 500, e);
+    let mut p = planner("sa-lex", 500, e);
     let a = p.decide(e.world(), seed).unwrap();
     let mut w: World = e.world().clone();
     w.step(&a).unwrap();
@@ -92,7 +92,7 @@ fn leaving_the_road_is_penalised_like_a_collision() {
     let e = world_of(&[(1, 44.0, -2.55, 10.0)]);
     let mut changed = 0;
     for seed in 0..SEEDS {
-        let mut p = planner(Variant::SaLex, 300, &e);
+        let mut p = planner("sa-lex", 300, &e);
         let a = p.decide(e.world(), seed).unwrap();
         changed += usize::from(a == EgoAction::Macro(MacroAction::ChangeLeft));
         for s in p.search().root_stats() {
@@ -130,7 +130,7 @@ fn node_states_replay(monitor: MonitorSteps) {
         monitor,
         ..MctsConfig::default()
     };
-    let mut p = MctsPlanner::new(cfg, Variant::SaLexZipSd, Some(book()), e.goal().clone()).unwrap();
+    let mut p = MctsPlanner::new(cfg, v("sa-lex-zip-sd"), Some(book()), e.goal().clone()).unwrap();
     for _ in 0..12 {
         let a = p.decide(e.world(), e.world().tick()).unwrap();
         e.step(&a).unwrap();
@@ -185,7 +185,7 @@ fn the_same_seed_gives_the_same_actions() {
             .unwrap()
             .with_rules(book())
             .unwrap();
-        let mut p = planner(Variant::SaLexZip, 100, &e);
+        let mut p = planner("sa-lex-zip", 100, &e);
         let mut actions = Vec::new();
         e.run(&mut p, &mut |_, a, _, _| actions.push(*a));
         (actions, e.world().digest())
@@ -216,8 +216,7 @@ fn two_threads_decide_reproducibly_and_one_thread_is_the_single_tree() {
             threads,
             ..MctsConfig::default()
         };
-        let mut p =
-            MctsPlanner::new(cfg, Variant::SaLexZip, Some(book()), e.goal().clone()).unwrap();
+        let mut p = MctsPlanner::new(cfg, v("sa-lex-zip"), Some(book()), e.goal().clone()).unwrap();
         let mut actions = Vec::new();
         let mut steps = Vec::new();
         for _ in 0..12 {
@@ -245,7 +244,7 @@ fn two_threads_decide_reproducibly_and_one_thread_is_the_single_tree() {
                 iterations: 101,
                 ..MctsConfig::default()
             },
-            Variant::SaLexZip,
+            v("sa-lex-zip"),
             Some(book()),
             e.goal().clone(),
         )
@@ -279,17 +278,18 @@ fn instances_of_absent_agents_read_false() {
     let zip = rule_index(&b, "zipper");
     let mut m = DriveModel::new(
         MctsConfig::default(),
-        Variant::SaLexZipSd,
+        v("sa-lex-zip-sd"),
         Some(b.clone()),
         e.goal().clone(),
     )
     .unwrap();
-    let elem =
-        |k: rulesim_mcts::config::Element| m.element_kinds().iter().position(|&x| x == k).unwrap();
-    let (e_sd, e_zip) = (
-        elem(rulesim_mcts::config::Element::SafeDistance),
-        elem(rulesim_mcts::config::Element::Zipper),
-    );
+    let elem = |k: &str| {
+        m.element_kinds()
+            .iter()
+            .position(|x| *x == rulesim_mcts::Element::Rule(k.into()))
+            .unwrap()
+    };
+    let (e_sd, e_zip) = (elem("safe_distance"), elem("zipper"));
     m.set_instances(vec![
         PlannerInstance {
             rule: sd,
@@ -355,11 +355,11 @@ fn monitors_step_per_tick_or_once_per_edge() {
             ..MctsConfig::default()
         };
         let mut m =
-            DriveModel::new(cfg, Variant::SaLexSd, Some(b.clone()), e.goal().clone()).unwrap();
+            DriveModel::new(cfg, v("sa-lex-sd"), Some(b.clone()), e.goal().clone()).unwrap();
         let e_sd = m
             .element_kinds()
             .iter()
-            .position(|&x| x == rulesim_mcts::config::Element::SafeDistance)
+            .position(|x| *x == rulesim_mcts::Element::Rule("safe_distance".into()))
             .unwrap();
         m.set_instances(vec![PlannerInstance {
             rule: sd,
@@ -405,7 +405,7 @@ fn the_prediction_knows_only_the_vehicles_on_the_map_unless_asked() {
             ..MctsConfig::default()
         };
         let mut p =
-            MctsPlanner::new(cfg, Variant::SaLexZipSd, Some(book()), e.goal().clone()).unwrap();
+            MctsPlanner::new(cfg, v("sa-lex-zip-sd"), Some(book()), e.goal().clone()).unwrap();
         p.decide(e.world(), 5).unwrap();
         let s = p.search();
         assert_eq!(
@@ -422,4 +422,10 @@ fn the_prediction_knows_only_the_vehicles_on_the_map_unless_asked() {
     assert!(most_in_tree(true) > on_map);
     // the planner's input is not changed: the episode still has its entries
     assert!(!e.world().pending().is_empty());
+}
+
+/// A bundled variant.
+#[allow(dead_code)]
+fn v(name: &str) -> &'static VariantDef {
+    VariantSet::bundled().get(name).expect("a bundled variant")
 }

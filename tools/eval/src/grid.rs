@@ -8,7 +8,8 @@
 use std::path::{Path, PathBuf};
 
 use rulesim_schemas::batch::GridFile;
-use rulesim_schemas::{PlannerSpec, PlannerSpecError};
+use rulesim_schemas::variant::LoadVariantsError;
+use rulesim_schemas::{PlannerSpec, PlannerSpecError, VariantSet};
 
 /// One episode of the grid.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -36,6 +37,9 @@ pub enum GridError {
     /// A variant is not a planner a planner process runs.
     #[error(transparent)]
     Planner(#[from] PlannerSpecError),
+    /// The grid's variants file or an added one is refused.
+    #[error(transparent)]
+    Variants(#[from] LoadVariantsError),
     /// A scenario set folder cannot be listed.
     #[error("scenario set {set}: cannot list {dir}: {cause}")]
     List {
@@ -135,10 +139,28 @@ impl Shard {
     }
 }
 
-/// The jobs of a grid (paths relative to `base`, the grid file's folder), in the fixed order.
-pub fn jobs(grid: &GridFile, base: &Path) -> Result<Vec<Job>, GridError> {
+/// The variants a grid's planners are named from: the bundled ones, the grid's
+/// `variants_file` (relative to `base`, the grid file's folder), then the `extra` files (the
+/// command line's `--variants`).
+pub fn grid_variants(
+    grid: &GridFile,
+    base: &Path,
+    extra: &[PathBuf],
+) -> Result<VariantSet, GridError> {
+    let files: Vec<PathBuf> = grid
+        .variants_file
+        .iter()
+        .map(|f| base.join(f))
+        .chain(extra.iter().cloned())
+        .collect();
+    Ok(VariantSet::load(&files)?)
+}
+
+/// The jobs of a grid (paths relative to `base`, the grid file's folder), in the fixed order;
+/// its planner names are those of `variants` (or `idm`, `constant`).
+pub fn jobs(grid: &GridFile, base: &Path, variants: &VariantSet) -> Result<Vec<Job>, GridError> {
     for v in &grid.variants {
-        PlannerSpec::from_grid(v, 1)?;
+        PlannerSpec::from_grid(v, 1, variants)?;
     }
     let mut out = Vec::new();
     for set in &grid.scenario_sets {
@@ -172,7 +194,7 @@ pub fn jobs(grid: &GridFile, base: &Path) -> Result<Vec<Job>, GridError> {
                             set: set.clone(),
                             file: f.clone(),
                             variant: v.clone(),
-                            planner: PlannerSpec::from_grid(v, it)?,
+                            planner: PlannerSpec::from_grid(v, it, variants)?,
                             iterations: it,
                             seed,
                         });
@@ -222,6 +244,7 @@ mod tests {
             limit,
             spread: false,
             rules: None,
+            variants_file: None,
             planner_set: Vec::new(),
             behavior: None,
         }
@@ -243,9 +266,9 @@ mod tests {
         assert_eq!(pick(files.clone(), 12, true), files);
         // on the bundled hand set: first and spread differ, both give distinct scenarios
         let mut g = grid(&["scenarios/hand"], Some(3));
-        let first = jobs(&g, &root()).unwrap();
+        let first = jobs(&g, &root(), VariantSet::bundled()).unwrap();
         g.spread = true;
-        let spread = jobs(&g, &root()).unwrap();
+        let spread = jobs(&g, &root(), VariantSet::bundled()).unwrap();
         assert_eq!(first.len(), spread.len());
         assert_eq!(first[0].file, spread[0].file);
         assert_ne!(first.last().unwrap().file, spread.last().unwrap().file);
@@ -259,7 +282,12 @@ mod tests {
 
     #[test]
     fn jobs_are_ordered_unique_and_shards_partition_them() {
-        let all = jobs(&grid(&["scenarios/hand"], Some(4)), &root()).unwrap();
+        let all = jobs(
+            &grid(&["scenarios/hand"], Some(4)),
+            &root(),
+            VariantSet::bundled(),
+        )
+        .unwrap();
         assert_eq!(all.len(), 4 * 2 * 2 * 3);
         let keys: BTreeSet<&str> = all.iter().map(|j| j.key.as_str()).collect();
         assert_eq!(keys.len(), all.len(), "keys are unique");
@@ -285,11 +313,17 @@ mod tests {
     fn bad_grids_and_shards_are_explained() {
         let mut g = grid(&["scenarios/hand"], None);
         g.variants.push("sa-lexx".into());
-        let e = jobs(&g, &root()).unwrap_err().to_string();
-        assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
-        let e = jobs(&grid(&["scenarios/nope"], None), &root())
+        let e = jobs(&g, &root(), VariantSet::bundled())
             .unwrap_err()
             .to_string();
+        assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
+        let e = jobs(
+            &grid(&["scenarios/nope"], None),
+            &root(),
+            VariantSet::bundled(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("scenario set scenarios/nope: cannot list"),
             "{e}"

@@ -4,7 +4,8 @@
 //! pairs that run them ([`batch::pair`]), the worker pool that runs a grid and appends one result row
 //! per episode ([`batch`]), the result-row files, CSV and Parquet ([`rows`]), and the report
 //! that merges them into `report.md` and `report.svg` ([`report`]). The planner of a row is a
-//! [`rulesim_schemas::PlannerSpec`]; the variant labels are `rulesim_schemas::Variant`'s.
+//! [`rulesim_schemas::PlannerSpec`]; the variants (names, labels, order) are a
+//! [`rulesim_schemas::VariantSet`]'s.
 //!
 //! May depend on: `rulesim-schemas`, `rulesim-client` (control requests), `rulesim-server`
 //! (rule sets); never on the world or the planners themselves (episodes run in processes).
@@ -19,5 +20,5 @@ pub use batch::{
     BatchError, BatchOptions, BatchSummary, Progress, Quiet, job_work, planner_sets, read_grid,
     run_grid, run_grid_file,
 };
-pub use grid::{GridError, Job, Shard, jobs, shard_jobs};
+pub use grid::{GridError, Job, Shard, grid_variants, jobs, shard_jobs};
 pub use rows::{CsvAppender, RowsError, read_csv, read_parquet, read_rows, write_parquet};

@@ -31,6 +31,10 @@ pub struct Args {
     /// results, a resume must repeat them).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// Add the MCTS variants of this file (format "rulesim-variants") to the bundled six and
+    /// the grid's `variants_file` (repeatable), for the grid's `variants` to name.
+    #[arg(long = "variants", value_name = "FILE")]
+    variants: Vec<PathBuf>,
     /// Run the slice INDEX/COUNT of the grid.
     #[arg(long, conflicts_with = "shards")]
     shard: Option<String>,
@@ -65,7 +69,9 @@ pub fn command(a: Args) -> Result<()> {
     // they need are checked with the command line's, which may override them)
     rulesim_mcts::MctsConfig::load(None, &grid.planner_set)
         .with_context(|| format!("{}: planner_set", a.grid.display()))?;
+    let variants = rulesim_eval::grid_variants(&grid, &base, &a.variants)?;
     crate::planner::check_batch_planners(
+        &variants,
         &grid.variants,
         &book,
         &rulesim_eval::planner_sets(&grid, &a.sets),
@@ -79,6 +85,7 @@ pub fn command(a: Args) -> Result<()> {
         fault_first: a.fault_first,
         planner_threads: a.threads,
         planner_sets: a.sets.clone(),
+        variants: a.variants.clone(),
     };
     let bar = BatchBar::new(!a.json);
     let summary = run_grid(&grid, &base, &opts, &bar)?;

@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use rulesim_schemas::{EgoAction, MacroAction, Variant};
+use rulesim_schemas::{EgoAction, MacroAction, VariantDef, VariantSet};
 use std::sync::Arc;
 
 use rulesim_lanelet2::{ExportOptions, ImportOptions};
@@ -28,9 +28,13 @@ pub struct Args {
 enum BenchCommand {
     /// Time per planning step and iterations/s of an MCTS variant on a dense merge.
     Mcts {
-        /// The variant.
+        /// The variant (bundled, or of a --variants file).
         #[arg(long, default_value = "sa-lex-zip-sd")]
-        variant: Variant,
+        variant: String,
+        /// Add the variants of this file (format "rulesim-variants") to the bundled six
+        /// (repeatable; their rules must be the bundled merge rules').
+        #[arg(long = "variants", value_name = "FILE")]
+        variants: Vec<std::path::PathBuf>,
         /// Iterations per planning step.
         #[arg(long, default_value_t = 1000)]
         iterations: u32,
@@ -92,6 +96,7 @@ pub fn command(a: Args) -> Result<()> {
         } => world(vehicles, steps, bend_radius, json),
         BenchCommand::Mcts {
             variant,
+            variants,
             iterations,
             vehicles,
             decisions,
@@ -100,7 +105,7 @@ pub fn command(a: Args) -> Result<()> {
             json,
         } => mcts(
             &MctsBench {
-                variant,
+                variant: bench_variant(&variant, &variants)?,
                 iterations,
                 vehicles,
                 decisions,
@@ -113,10 +118,21 @@ pub fn command(a: Args) -> Result<()> {
     }
 }
 
+/// The variant `bench mcts` times, its rules and those of every added variant checked against
+/// the bundled merge rules it runs with.
+fn bench_variant(name: &str, files: &[std::path::PathBuf]) -> Result<VariantDef> {
+    let set = VariantSet::load(files)?;
+    let book = crate::rules::bundled()?;
+    for v in set.added_variants() {
+        rulesim_mcts::drive::element_rules(v, Some(&book))?;
+    }
+    Ok(set.get(name)?.clone())
+}
+
 /// What `rulesim bench mcts` times.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 struct MctsBench {
-    variant: Variant,
+    variant: VariantDef,
     iterations: u32,
     vehicles: usize,
     decisions: u32,
@@ -196,13 +212,13 @@ fn mcts(b: &MctsBench, sets: &[String], json: bool) -> Result<()> {
     use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner};
     use rulesim_world::Planner;
     let MctsBench {
-        variant: name,
+        variant,
         iterations,
         vehicles,
         decisions,
         threads,
-    } = *b;
-    let variant = name;
+    } = b;
+    let (iterations, vehicles, decisions, threads) = (*iterations, *vehicles, *decisions, *threads);
     if vehicles == 0 || iterations == 0 || decisions == 0 {
         bail!("--vehicles, --iterations and --decisions must be at least 1");
     }
@@ -362,7 +378,7 @@ fn mcts(b: &MctsBench, sets: &[String], json: bool) -> Result<()> {
     let outside = 1.0 - timed.spent / timed_total;
     if json {
         out(&serde_json::json!({
-            "variant": variant.name(),
+            "variant": variant.name,
             "iterations": iterations,
             "vehicles": vehicles,
             "horizon": cfg.horizon,
@@ -382,7 +398,7 @@ fn mcts(b: &MctsBench, sets: &[String], json: bool) -> Result<()> {
     } else {
         out(&format!(
             "{} at {iterations} iterations, {vehicles} vehicles, {threads} threads: {ms_mean:.1} ms per planning step (max {max_ms:.1}), {ips:.0} iterations/s, {:.1} µs per model step, {:.0} % of the time outside prediction, labels and monitors",
-            variant.name(),
+            variant.name,
             per_step * 1e6,
             outside * 100.0
         ))?;

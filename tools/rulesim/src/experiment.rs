@@ -42,6 +42,10 @@ pub struct Args {
     /// --set monitor=edge (repeatable; kept beside the results, a resume must repeat them).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// Add the MCTS variants of this file (format "rulesim-variants") to the bundled six and
+    /// the grid's `variants_file` (repeatable), for a --grid's `variants` to name.
+    #[arg(long = "variants", value_name = "FILE")]
+    variants: Vec<PathBuf>,
 }
 
 /// The default subset: this many scenarios spread evenly over the bundled set (18 episodes
@@ -95,7 +99,9 @@ pub fn command(a: Args) -> Result<()> {
         Some(r) => crate::rules::load(&base.join(r))?,
         None => crate::rules::bundled()?,
     };
+    let variants = rulesim_eval::grid_variants(&grid, &base, &a.variants)?;
     crate::planner::check_batch_planners(
+        &variants,
         &grid.variants,
         &rules,
         &rulesim_eval::planner_sets(&grid, &a.sets),
@@ -109,6 +115,7 @@ pub fn command(a: Args) -> Result<()> {
         fault_first: None,
         planner_threads: a.threads,
         planner_sets: a.sets.clone(),
+        variants: a.variants.clone(),
     };
     let bar = BatchBar::new(true);
     let summary = run_grid(&grid, &base, &opts, &bar)?;

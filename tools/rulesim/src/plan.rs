@@ -19,7 +19,7 @@ use rulesim_mcts::process::{Factory, MirrorPlanner};
 use rulesim_world::episode::HeaderEpisode;
 use rulesim_world::episode::MobilPlanner;
 
-use crate::planner::{PlannerArgs, mcts_config, script_planner};
+use crate::planner::{PlannerArgs, mcts_config, script_planner, variant_set};
 
 /// `rulesim plan`.
 #[derive(clap::Args)]
@@ -202,7 +202,7 @@ pub fn command(a: Args) -> Result<()> {
         PlannerSpec::Constant => FixedPlanner::constant(),
         PlannerSpec::Mcts(m) => {
             return mirrored(
-                MirrorPlanner::mcts(mcts_config(m)?, m.variant()),
+                MirrorPlanner::mcts(mcts_config(m)?, variant_set(m)?.get(m.variant())?.clone()),
                 &opts,
                 "mcts",
             );

@@ -1,10 +1,11 @@
-//! The planner options of `rulesim run` and `rulesim plan` (one [`PlannerSpec`]) and the
-//! planners built from them in this process.
+//! The planner options of `rulesim run` and `rulesim plan` (one [`PlannerSpec`]), the variants
+//! they name (the bundled six and `--variants FILE`), and the planners built from them in this
+//! process.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use rulesim_schemas::{ActionScript, MctsSpec, PlannerSpec, SourceText, Variant};
+use rulesim_schemas::{ActionScript, MctsSpec, PlannerSpec, SourceText, VariantDef, VariantSet};
 use rulesim_server::Prepared;
 use rulesim_world::Planner;
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner, ScriptPlanner};
@@ -16,9 +17,14 @@ pub struct PlannerArgs {
     /// (an action script).
     #[arg(long, default_value = "idm")]
     pub planner: PlannerSpec,
-    /// MCTS variant: sa, sa-lex, sa-lex-zip, sa-lex-sd, sa-lex-zip-sd (default), sa-lex-sd-zip.
+    /// MCTS variant: sa, sa-lex, sa-lex-zip, sa-lex-sd, sa-lex-zip-sd (default), sa-lex-sd-zip
+    /// (scenarios/mcts/variants.toml), or one of a --variants file.
     #[arg(long)]
-    pub variant: Option<Variant>,
+    pub variant: Option<String>,
+    /// Add the MCTS variants of this file (TOML, format "rulesim-variants") to the bundled
+    /// six (repeatable; a name may not clash, a rule element must be a rule of the rule set).
+    #[arg(long = "variants", value_name = "FILE")]
+    pub variants: Vec<PathBuf>,
     /// MCTS iterations per planning step (overrides the config file).
     #[arg(long)]
     pub iterations: Option<u32>,
@@ -42,19 +48,21 @@ impl PlannerArgs {
             sets.push(format!("threads={n}"));
         }
         Ok(self.planner.clone().with_mcts_options(
-            self.variant,
+            self.variant.clone(),
             self.iterations,
             self.mcts_config.clone(),
             sets,
+            self.variants.clone(),
         )?)
     }
 }
 
 /// Checks the MCTS planners of a batch before any starts: the `--set` overrides are valid
 /// MCTS parameters and none of those the batch decides itself (`iterations`: the grid;
-/// `threads`: `--threads`), and the rule set has the rules each MCTS variant of the grid needs
-/// with them (e.g. `--set zipper_rule=...`). Otherwise every episode would fail alike.
+/// `threads`: `--threads`), and the rule set has the rules each MCTS variant of the grid and
+/// each added variant names. Otherwise every episode would fail alike.
 pub fn check_batch_planners(
+    set: &VariantSet,
     variants: &[String],
     book: &rulesim_world::RuleBook,
     sets: &[String],
@@ -67,14 +75,36 @@ pub fn check_batch_planners(
             _ => {}
         }
     }
-    let cfg = rulesim_mcts::MctsConfig::load(None, sets).context("the MCTS settings of --set")?;
+    rulesim_mcts::MctsConfig::load(None, sets).context("the MCTS settings of --set")?;
+    for v in set.added_variants() {
+        rulesim_mcts::drive::element_rules(v, Some(book))?;
+    }
     for v in variants {
-        if let Ok(PlannerSpec::Mcts(m)) = PlannerSpec::from_grid(v, 1) {
-            rulesim_mcts::drive::element_rules(&cfg, m.variant(), Some(book))
+        if let Ok(PlannerSpec::Mcts(m)) = PlannerSpec::from_grid(v, 1, set) {
+            rulesim_mcts::drive::element_rules(set.get(m.variant())?, Some(book))
                 .with_context(|| format!("the grid's variant {v}"))?;
         }
     }
     Ok(())
+}
+
+/// The variants of an MCTS planner's options: the bundled ones and its `--variants` files.
+pub fn variant_set(m: &MctsSpec) -> Result<VariantSet> {
+    Ok(VariantSet::load(&m.variants)?)
+}
+
+/// The variant an MCTS planner runs, checked: its name is a variant's, and it and every added
+/// variant name only rules of `book` (`None`: no rules). What a planner process would refuse,
+/// said before any process starts.
+pub fn check_mcts(m: &MctsSpec, book: Option<&rulesim_world::RuleBook>) -> Result<VariantDef> {
+    mcts_config(m)?;
+    let set = variant_set(m)?;
+    for v in set.added_variants() {
+        rulesim_mcts::drive::element_rules(v, book)?;
+    }
+    let v = set.get(m.variant())?.clone();
+    rulesim_mcts::drive::element_rules(&v, book)?;
+    Ok(v)
 }
 
 /// The MCTS configuration of the options (config file, overrides, budget).
@@ -114,7 +144,7 @@ pub fn in_process(spec: &PlannerSpec, prepared: &Prepared) -> Result<Box<dyn Pla
         PlannerSpec::Script(path) => Box::new(script_planner(path)?),
         PlannerSpec::Mcts(m) => Box::new(rulesim_mcts::MctsPlanner::new(
             mcts_config(m)?,
-            m.variant(),
+            variant_set(m)?.get(m.variant())?,
             prepared.rules.clone(),
             prepared.goal.clone(),
         )?),

@@ -183,7 +183,12 @@ mod tests {
             set: "set".into(),
             file: "s.toml".into(),
             variant: "sa".into(),
-            planner: rulesim_schemas::PlannerSpec::from_grid("sa", 1000).unwrap(),
+            planner: rulesim_schemas::PlannerSpec::from_grid(
+                "sa",
+                1000,
+                rulesim_schemas::VariantSet::bundled(),
+            )
+            .unwrap(),
             iterations: 1000,
             seed: 0,
         };

@@ -21,7 +21,7 @@ use rulesim_server::{EpisodeSetup, TRACE_HEADER, prepare_episode, run_episode};
 use rulesim_world::RuleBook;
 
 use crate::out;
-use crate::planner::{PlannerArgs, in_process, mcts_config, script_planner};
+use crate::planner::{PlannerArgs, check_mcts, in_process, script_planner};
 
 /// The folder a spawned server may write this run's recordings in (created here, by the user's
 /// own process): the recording's folder, or the working folder without one.
@@ -114,10 +114,11 @@ pub fn command(a: Args) -> Result<()> {
         behavior: a.behavior.clone(),
         pair: None,
     };
-    // the planner process would refuse these; say so before anything is spawned
+    // the planner process would refuse these; say so before anything is spawned (the
+    // variants are checked against the rule set in both modes, before any episode)
     match &runner.planner {
-        PlannerSpec::Mcts(m) if over_wire => {
-            mcts_config(m)?;
+        PlannerSpec::Mcts(m) => {
+            check_mcts(m, runner.rules.as_deref())?;
         }
         PlannerSpec::Script(path) if over_wire => {
             script_planner(path)?;

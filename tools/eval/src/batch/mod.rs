@@ -30,7 +30,7 @@ use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{EpisodeResult, FormatError, Outcome, PlannerSpecError, SourceText};
 use rulesim_server::RulesLoadError;
 
-use crate::grid::{GridError, Job, Shard, jobs, shard_jobs};
+use crate::grid::{GridError, Job, Shard, grid_variants, jobs, shard_jobs};
 use crate::rows::{CsvAppender, RowsError, read_csv, write_parquet};
 use pair::{Pair, PairError, RequestError, request_episode};
 
@@ -63,6 +63,9 @@ pub struct BatchOptions {
     /// whole list is kept in the settings file like the thread count: a resume with others is
     /// refused ([`BatchError::SetsDiffer`]).
     pub planner_sets: Vec<String>,
+    /// Variants files added to the bundled variants and the grid's `variants_file` (the
+    /// command line's `--variants`); every MCTS planner process gets them too.
+    pub variants: Vec<PathBuf>,
 }
 
 /// What a batch run did.
@@ -367,7 +370,8 @@ pub fn run_grid(
         }
         None => (None, rulesim_server::bundled_rules()?.name().to_string()),
     };
-    let all = shard_jobs(jobs(grid, base)?, opts.shard);
+    let variants = grid_variants(grid, base, &opts.variants)?;
+    let all = shard_jobs(jobs(grid, base, &variants)?, opts.shard);
     std::fs::create_dir_all(&opts.out)
         .map_err(io(format!("cannot create {}", opts.out.display())))?;
     let csv = opts.out.join(format!("results{}.csv", opts.shard.suffix()));
@@ -674,7 +678,8 @@ mod tests {
             set: "set".into(),
             file: format!("{scenario}.toml").into(),
             variant: variant.into(),
-            planner: PlannerSpec::from_grid(variant, it).unwrap(),
+            planner: PlannerSpec::from_grid(variant, it, rulesim_schemas::VariantSet::bundled())
+                .unwrap(),
             iterations: it,
             seed: 0,
         }

@@ -2,7 +2,8 @@
 //! and writes `report.md` (tables with 95 % Wilson intervals; [`markdown`]) and `report.svg`
 //! (the paper's benchmark figure: collision, success, zipper and safe-distance violation
 //! shares per variant and iteration budget; [`svg`]). Both take their numbers from
-//! [`summarize`]. Variants are labelled and ordered as `rulesim_schemas::Variant` says.
+//! [`summarize`]. Variants are labelled and ordered as the bundled `rulesim_schemas::VariantSet` says
+//! (an added variant is shown by its name, after the bundled ones).
 
 pub mod markdown;
 pub mod svg;
@@ -12,7 +13,7 @@ mod tests;
 use std::collections::BTreeMap;
 use std::path::{Component, Path, PathBuf};
 
-use rulesim_schemas::PlannerSpec;
+use rulesim_schemas::VariantSet;
 use rulesim_schemas::batch::BatchRow;
 
 use crate::rows::{RowsError, read_rows};
@@ -20,14 +21,14 @@ use crate::rows::{RowsError, read_rows};
 pub use markdown::{markdown, markdown_with};
 pub use svg::svg;
 
-/// The label of a result row's variant: the paper's label, else the name itself.
+/// The label of a result row's variant: a bundled variant's label, else the name itself.
 pub fn label(variant: &str) -> String {
-    PlannerSpec::row_label(variant)
+    VariantSet::bundled().label(variant)
 }
 
-/// Sort key: known variants in the paper's order, then unknown ones by name.
+/// Sort key: bundled variants in the paper's order, then others by name.
 fn variant_rank(variant: &str) -> (usize, String) {
-    PlannerSpec::row_rank(variant)
+    VariantSet::bundled().rank(variant)
 }
 
 /// Why a report could not be written.

@@ -1,0 +1,153 @@
+//! Variants as data (issue 25, part 1), following docs/ARCHITECTURE.md "Adding a variant": a
+//! rule set with `keep_lane = "G !lane_change"` (scenarios/examples/keep-lane-rules.toml) and a
+//! variants file adding `sa-lex-keep` (scenarios/examples/keep-lane-variants.toml), over IPC
+//! (the planner process gets the variants file too), and the refusals of bad variants files
+//! with their position, before any planner starts.
+
+use rulesim_e2e::{rulesim, scratch, stderr, stdout};
+
+const SCENARIO: &str = "scenarios/hand/hand_01_single_merge.toml";
+const RULES: &str = "scenarios/examples/keep-lane-rules.toml";
+const VARIANTS: &str = "scenarios/examples/keep-lane-variants.toml";
+
+fn run(variant: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--rules",
+        RULES,
+        "--variants",
+        VARIANTS,
+        "--planner",
+        "mcts",
+        "--variant",
+        variant,
+        "--iterations",
+        "300",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let o = rulesim(&args);
+    assert!(o.status.success(), "exit {:?}: {}", o.status, stderr(&o));
+    serde_json::from_str(stdout(&o).trim()).unwrap()
+}
+
+fn keep_lane(r: &serde_json::Value) -> u64 {
+    r["violations"]["keep_lane"].as_u64().unwrap()
+}
+
+/// The done-when: SA-Lex changes lanes, SA-Lex (Keep) does not, neither collides or leaves the
+/// road. It holds with the planner's monitors stepped at every world step (`monitor = tick`):
+/// `lane_change` is true on the one world step where the ego's centre crosses into the other
+/// lane, and the default `monitor = edge` (the reference's) reads the labels at the last world
+/// step of each 3-step edge only, so the planner sees a lane change in a third of the cases and
+/// SA-Lex (Keep) changes lanes like SA-Lex (pinned below, so a change of that is noticed).
+#[test]
+fn a_variant_from_a_file_optimises_a_rule_from_a_file() {
+    let tick = ["--set", "monitor=tick"];
+    let lex = run("sa-lex", &tick);
+    let keep = run("sa-lex-keep", &tick);
+    assert_eq!(lex["planner"], "mcts:sa-lex:300");
+    assert_eq!(keep["planner"], "mcts:sa-lex-keep:300");
+    assert!(keep_lane(&lex) >= 1, "SA-Lex changes lanes: {lex}");
+    assert_eq!(keep_lane(&keep), 0, "SA-Lex (Keep) keeps its lane: {keep}");
+    for r in [&lex, &keep] {
+        assert_eq!(r["violations"]["collision"], 0, "{r}");
+        assert_ne!(r["outcome"], "collision", "{r}");
+        assert_ne!(r["outcome"], "off_road", "{r}");
+    }
+    // the edge monitor misses the one-step event (see above)
+    let keep_edge = run("sa-lex-keep", &[]);
+    assert_eq!(keep_lane(&keep_edge), 1, "{keep_edge}");
+}
+
+/// A bundled variant named by a file's rule set gives the same episode with or without the
+/// added file (adding variants changes nothing of the others).
+#[test]
+fn adding_variants_leaves_the_bundled_ones_alone() {
+    let base = [
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--planner",
+        "mcts:sa-lex-zip:30",
+        "--json",
+        "--in-process",
+    ];
+    let plain = rulesim(&base);
+    let mut with = base.to_vec();
+    with.extend_from_slice(&["--variants", VARIANTS, "--rules", RULES]);
+    let with = rulesim(&with);
+    let d = |o: &std::process::Output| -> serde_json::Value {
+        assert!(o.status.success(), "{}", stderr(o));
+        serde_json::from_str::<serde_json::Value>(stdout(o).trim()).unwrap()["final_digest"].clone()
+    };
+    assert_eq!(d(&plain), d(&with));
+}
+
+/// Bad variants files are refused with file:line:col before anything runs.
+#[test]
+fn bad_variants_files_are_refused_with_their_position() {
+    let dir = scratch("variants_refusals");
+    let head = "format = \"rulesim-variants\"\nversion = 1\n[[variants]]\n";
+    let cases: [(&str, String, &str); 4] = [
+        (
+            "clash",
+            format!("{head}name = \"sa-lex\"\nlabel = \"X\"\nelements = [\"base\"]\n"),
+            ":4:8: variant 'sa-lex' is already defined in scenarios/mcts/variants.toml",
+        ),
+        (
+            "not_a_rule",
+            format!(
+                "{head}name = \"x\"\nlabel = \"X\"\nelements = [\"collision\", \"keep_lane\", \"base\"]\n"
+            ),
+            ":6:26: variant 'x': element 'keep_lane' is neither \"collision\", \"base\" nor a rule of rule set 'merge'",
+        ),
+        (
+            "unknown_key",
+            format!("{head}name = \"x\"\nlabel = \"X\"\nelements = [\"base\"]\nweight = 2\n"),
+            ":7:1: unknown field `weight`",
+        ),
+        (
+            "empty",
+            format!("{head}name = \"x\"\nlabel = \"X\"\nelements = []\n"),
+            ":6:12: variant 'x': elements must list at least one reward element",
+        ),
+    ];
+    for (name, text, want) in cases {
+        let f = dir.join(format!("{name}.toml"));
+        std::fs::write(&f, text).unwrap();
+        let f = f.display().to_string();
+        // the bundled merge rules: keep_lane is not one of them
+        let o = rulesim(&[
+            "run",
+            "--scenario",
+            SCENARIO,
+            "--planner",
+            "mcts:sa-lex:5",
+            "--variants",
+            &f,
+        ]);
+        assert!(!o.status.success(), "{name}: {}", stdout(&o));
+        let want = format!("{f}{want}");
+        assert!(
+            stderr(&o).contains(&want),
+            "{name}: want {want:?} in {}",
+            stderr(&o)
+        );
+    }
+    // an unknown variant names those there are
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        SCENARIO,
+        "--planner",
+        "mcts:sa-lex-kep:5",
+    ]);
+    assert!(
+        stderr(&o).contains("unknown variant 'sa-lex-kep', expected one of sa, sa-lex,"),
+        "{}",
+        stderr(&o)
+    );
+}
