@@ -68,7 +68,9 @@ fn run_with_mcts_reports_planning_statistics_and_is_reproducible() {
     ]);
     assert!(!o.status.success());
     assert!(
-        stderr(&o).contains("needs the rule 'zipper'"),
+        stderr(&o).contains(
+            "scenarios/mcts/variants.toml:25:26: variant 'sa-lex-zip': element 'zipper' is neither"
+        ),
         "{}",
         stderr(&o)
     );
