@@ -245,8 +245,8 @@ fn every_bundled_scenario_runs_with_every_planner() {
         if p.extension().is_none_or(|e| e != "toml") {
             continue;
         }
-        for planner in ["idm", "constant", "mobil"] {
-            let r = json(&rulesim(&[
+        let run = |planner: &str, extra: &[&str]| {
+            let mut args = vec![
                 "run",
                 "--in-process",
                 "--scenario",
@@ -254,7 +254,12 @@ fn every_bundled_scenario_runs_with_every_planner() {
                 "--planner",
                 planner,
                 "--json",
-            ]));
+            ];
+            args.extend_from_slice(extra);
+            json(&rulesim(&args))
+        };
+        for planner in ["idm", "constant", "mobil"] {
+            let r = run(planner, &[]);
             let outcome = r["outcome"].as_str().unwrap();
             assert!(
                 ["goal", "collision", "off_road", "timeout"].contains(&outcome),
@@ -264,17 +269,7 @@ fn every_bundled_scenario_runs_with_every_planner() {
             if planner == "mobil" {
                 // among drivers with rulesim's traffic rules (the recording's, the rulesim
                 // profile's) the others never collide; BARK's (the defaults) may
-                let r = json(&rulesim(&[
-                    "run",
-                    "--in-process",
-                    "--scenario",
-                    p.to_str().unwrap(),
-                    "--planner",
-                    planner,
-                    "--behavior",
-                    RULESIM_BEHAVIOR,
-                    "--json",
-                ]));
+                let r = run(planner, &["--behavior", RULESIM_BEHAVIOR]);
                 assert_eq!(
                     r["evaluators"]["others_collisions"]
                         .as_array()

@@ -893,6 +893,21 @@ mod tests {
         true
     }
 
+    /// A star-shaped polygon with one vertex per radius, at equal angles (and its points).
+    fn star(radii: &[f64]) -> (Vec<Vec2>, Polygon) {
+        let n = radii.len();
+        let pts: Vec<Vec2> = radii
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let a = i as f64 / n as f64 * std::f64::consts::TAU;
+                Vec2::new(r * a.cos(), r * a.sin())
+            })
+            .collect();
+        let poly = Polygon::new_unchecked(pts.clone());
+        (pts, poly)
+    }
+
     proptest! {
         /// A prefix's projection taken from the longer line's is its own bit for bit, and it
         /// is taken whenever the longer line's foot is on the prefix's inner segments
@@ -960,11 +975,7 @@ mod tests {
             vertex in any::<prop::sample::Index>(), t in 0.0f64..1.0, which in 0u8..3,
         ) {
             let n = radii.len();
-            let pts: Vec<Vec2> = radii.iter().enumerate().map(|(i, r)| {
-                let a = i as f64 / n as f64 * std::f64::consts::TAU;
-                Vec2::new(r * a.cos(), r * a.sin())
-            }).collect();
-            let poly = Polygon::new_unchecked(pts.clone());
+            let (pts, poly) = star(&radii);
             prop_assert!(!poly.slab_y.is_empty());
             let i = vertex.index(n);
             let p = match which {
@@ -985,11 +996,7 @@ mod tests {
             len in 0.2f64..9.0, wid in 0.2f64..4.0, vertex in any::<prop::sample::Index>(), at_vertex in any::<bool>(),
         ) {
             let n = radii.len();
-            let pts: Vec<Vec2> = radii.iter().enumerate().map(|(i, r)| {
-                let a = i as f64 / n as f64 * std::f64::consts::TAU;
-                Vec2::new(r * a.cos(), r * a.sin())
-            }).collect();
-            let poly = Polygon::new_unchecked(pts.clone());
+            let (pts, poly) = star(&radii);
             prop_assert!(!poly.slab_y.is_empty());
             let centre = if at_vertex { pts[vertex.index(n)] * 0.9 } else { Vec2::new(px, py) };
             let corners = box_corners(centre, theta, len, wid);

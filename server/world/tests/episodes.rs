@@ -511,20 +511,30 @@ fn the_lane_end_stop_is_barks_point_before_the_end_or_the_bumper_rule() {
     assert!(gap < 6.0, "the usable end is a few metres ahead: {gap}");
 }
 
+/// The ego out of the way (on the lane after the merge) and agents 2 (with `behavior`) and 3 at
+/// the given starts.
+fn two_others(start2: &str, behavior: &str, start3: &str) -> String {
+    lone(
+        "",
+        &format!(
+            "[[agents]]\nid = 2\nlength = 4.0\nwidth = 1.8\nstart = {{ {start2} }}\n{behavior}\n\
+             [[agents]]\nid = 3\nlength = 4.0\nwidth = 1.8\nstart = {{ {start3} }}\n"
+        ),
+    )
+    .replace("lane = \"right\", s = 10.0", "lane = \"down\", s = 30.0")
+}
+
 #[test]
 fn the_idm_follows_barks_agent_in_front_or_any_occupant() {
     // agent 2 on the continuing lane at s = 20; agent 3 ahead at s = 30 on the ending lane, its
     // centre 1.2 m towards the continuing lane (2.8 m lanes): its box reaches 0.7 m into agent
     // 2's lane, its centre stays outside it
     let sc = |behavior: &str| {
-        lone(
-            "",
-            &format!(
-                "[[agents]]\nid = 2\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"left\", s = 20.0, v = 8.0 }}\n{behavior}\n\
-                 [[agents]]\nid = 3\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"right\", s = 30.0, d = 1.2, v = 8.0 }}\n"
-            ),
+        two_others(
+            "lane = \"left\", s = 20.0, v = 8.0",
+            behavior,
+            "lane = \"right\", s = 30.0, d = 1.2, v = 8.0",
         )
-        .replace("lane = \"right\", s = 10.0", "lane = \"down\", s = 30.0")
     };
     let accel = |behavior: &str| {
         let e = build(&sc(behavior), 0).unwrap();
@@ -555,14 +565,11 @@ fn barks_lane_change_targets_need_the_minimum_remaining_corridor() {
     // MOBIL wants to change. The continuing corridor is 120 m long, so from s = 20 it goes on
     // for about 100 m
     let sc = |behavior: &str| {
-        lone(
-            "",
-            &format!(
-                "[[agents]]\nid = 2\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"right\", s = 20.0, v = 8.0 }}\n{behavior}\n\
-                 [[agents]]\nid = 3\nlength = 4.0\nwidth = 1.8\nstart = {{ lane = \"right\", s = 32.0, v = 0.0 }}\n"
-            ),
+        two_others(
+            "lane = \"right\", s = 20.0, v = 8.0",
+            behavior,
+            "lane = \"right\", s = 32.0, v = 0.0",
         )
-        .replace("lane = \"right\", s = 10.0", "lane = \"down\", s = 30.0")
     };
     let wants = |behavior: &str| {
         let e = build(&sc(behavior), 0).unwrap();
