@@ -515,16 +515,6 @@ impl World {
     /// its centre outside the lane is not in front, though IDM ([`World::leader_on`]) brakes
     /// for it.
     pub fn front_in_lane(&self, i: usize, c: CorridorIdx) -> Option<(usize, f64)> {
-        self.front_in_lane_excluding(i, c, None)
-    }
-
-    /// [`World::front_in_lane`] as if vehicle `exclude` were not there.
-    fn front_in_lane_excluding(
-        &self,
-        i: usize,
-        c: CorridorIdx,
-        exclude: Option<usize>,
-    ) -> Option<(usize, f64)> {
         let si = self.frame(i, c).s;
         let list = self.sorted_on(c);
         let above = list.partition_point(|&j| {
@@ -536,7 +526,7 @@ impl World {
         list[above..]
             .iter()
             .map(|&j| j.index())
-            .find(|&j| j != i && Some(j) != exclude && self.centre_in[j * nc + usize::from(c)])
+            .find(|&j| j != i && self.centre_in[j * nc + usize::from(c)])
             .map(|j| {
                 let gap = self.frame(j, c).s
                     - si
@@ -601,15 +591,14 @@ impl World {
     }
 
     /// What vehicle `i` sees ahead on corridor `c`: the leader or the lane end, whichever is
-    /// nearer. `exclude` ignores one vehicle (for "as if it were not there" MOBIL terms).
-    /// The leader is the vehicle's own rule's: BARK's [`World::front_in_lane`] (the default)
-    /// or any occupant ([`World::leader_on`]).
-    fn lead_on(&self, i: usize, c: CorridorIdx, exclude: Option<usize>) -> Option<Lead> {
+    /// nearer. The leader is the vehicle's own rule's: BARK's [`World::front_in_lane`] (the
+    /// default) or any occupant ([`World::leader_on`]).
+    fn lead_on(&self, i: usize, c: CorridorIdx) -> Option<Lead> {
         let end = self.lane_end_lead(i, c);
         let leader = if self.vehicles[i].params.leader_by_centre {
-            self.front_in_lane_excluding(i, c, exclude)
+            self.front_in_lane(i, c)
         } else {
-            self.leader_excluding(i, c, exclude)
+            self.leader_on(i, c)
         };
         let veh = leader.map(|(j, gap)| Lead {
             gap,
@@ -850,7 +839,7 @@ impl World {
     /// The IDM acceleration vehicle `i` (with its own parameters) would apply on corridor `c`,
     /// to the nearer of the leader and the lane end.
     pub fn idm_accel_on(&self, i: usize, c: CorridorIdx) -> f64 {
-        self.idm_with(i, self.lead_on(i, c, None))
+        self.idm_with(i, self.lead_on(i, c))
     }
 
     /// The IDM acceleration of vehicle `i` changing from corridor `old` to `target`: BARK's
@@ -953,7 +942,7 @@ impl World {
                 // `PrimitiveGapKeeping::SelectTargetCorridor`)
                 MacroAction::GapKeeping => (
                     Control {
-                        accel: self.idm_with(i, self.lead_on(i, current, None)),
+                        accel: self.idm_with(i, self.lead_on(i, current)),
                         steer: self.pursuit(i, current),
                     },
                     current,
@@ -1013,7 +1002,7 @@ impl World {
             let old = if from != corridor { from } else { in_lane };
             self.idm_accel_changing(i, corridor, old)
         } else {
-            self.idm_with(i, self.lead_on(i, corridor, None))
+            self.idm_with(i, self.lead_on(i, corridor))
         };
         let steer = self.pursuit(i, corridor);
         (Control { accel, steer }, corridor, changing)
