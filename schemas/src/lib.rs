@@ -35,7 +35,7 @@ pub use recording::{Recording, RecordingError, RecordingHeader, TickRecord};
 pub use result::{EpisodeResult, Outcome, ViolationEvent};
 pub use ruleset::{LabelParams, RuleSetFile, RuleSpec};
 pub use scenario::{
-    AgentSpec, BehaviorSpec, EgoLaneChange, GoalSpec, IdmLeader, LaneChangeGaps, LaneChangeTargets,
+    AgentSpec, BehaviorSpec, EgoLaneChange, GoalSpec, IdmLeader, LaneChangeGaps, LaneChangeTargets, Tracking,
     LaneEndRule, ScenarioFile, StartSpec,
 };
 pub use script::ActionScript;

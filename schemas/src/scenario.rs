@@ -198,6 +198,24 @@ pub struct BehaviorSpec {
     /// With `lane_change_targets = "bark"`: the remaining corridor length a lane needs (m;
     /// default 60, BARK's).
     pub lane_change_min_remaining_m: Option<f64>,
+    /// How a vehicle steers along the lane it tracks: `"stanley"` (the default, BARK's
+    /// `CalculateSteeringAngle`: Stanley on the front axle, the steering recomputed at each of
+    /// ten Euler sub-steps of a world step, bounded by 0.2 rad and a 4 m/s² lateral
+    /// acceleration) or `"pursuit"` (rulesim's first rule: pure pursuit, one steering per step,
+    /// the world's sub-steps).
+    pub tracking: Option<Tracking>,
+    /// With `tracking = "stanley"`: the cross-track gain (default 1, BARK's class default).
+    pub tracking_gain: Option<f64>,
+}
+
+/// `behavior.tracking`: how a vehicle steers along its lane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tracking {
+    /// BARK's Stanley controller at ten Euler sub-steps.
+    Stanley,
+    /// Pure pursuit, one steering per step.
+    Pursuit,
 }
 
 /// `behavior.idm_leader`: which vehicle the IDM follows.
@@ -269,6 +287,8 @@ impl BehaviorSpec {
             lane_change_min_remaining_m: self
                 .lane_change_min_remaining_m
                 .or(d.lane_change_min_remaining_m),
+            tracking: self.tracking.or(d.tracking),
+            tracking_gain: self.tracking_gain.or(d.tracking_gain),
         }
     }
 }
@@ -457,6 +477,7 @@ pub fn check_behavior(who: &str, b: &BehaviorSpec) -> Option<String> {
             b.lane_change_min_remaining_m,
             false,
         ),
+        ("tracking_gain", b.tracking_gain, true),
     ];
     for (name, v, strictly_positive) in fields {
         if let Some(x) = v {

@@ -27,18 +27,18 @@ use crate::scenario::BehaviorSpec;
 
 /// Version of the wire layout; every fixed-size message and every bincode message carries it.
 /// Bump it on any change of a layout, a type name or a bincode message.
-pub const WIRE_SCHEMA_VERSION: u32 = 6;
+pub const WIRE_SCHEMA_VERSION: u32 = 7;
 /// Maximum number of other agents in a [`Snapshot`] (the nearest ones to the ego).
 pub const MAX_AGENTS: usize = 32;
 /// Maximum number of rules whose violation counts a [`Snapshot`] carries.
 pub const MAX_RULES: usize = 16;
 
 /// iceoryx2 type name of [`Snapshot`].
-pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v6";
+pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v7";
 /// iceoryx2 type name of [`AgentState`].
-pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v6";
+pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v7";
 /// iceoryx2 type name of [`Action`].
-pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v6";
+pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v7";
 
 /// `Snapshot::status`: the episode is running.
 pub const STATUS_RUNNING: u32 = 0;
@@ -53,7 +53,7 @@ pub const NO_INDEX: u32 = u32::MAX;
 
 /// One vehicle in a snapshot. 96 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rulesim::AgentState.v6")]
+#[type_name("rulesim::AgentState.v7")]
 #[repr(C)]
 pub struct AgentState {
     /// Agent id (as in the scenario).
@@ -88,7 +88,7 @@ pub struct AgentState {
 
 /// The per-tick request from the simulator to the planner. 3304 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Snapshot.v6")]
+#[type_name("rulesim::Snapshot.v7")]
 #[repr(C)]
 pub struct Snapshot {
     /// [`WIRE_SCHEMA_VERSION`].
@@ -300,7 +300,7 @@ pub const REASON_BYTES: usize = 200;
 
 /// The planner's reply to a [`Snapshot`]. 256 bytes, alignment 8.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Action.v6")]
+#[type_name("rulesim::Action.v7")]
 #[repr(C)]
 pub struct Action {
     /// [`WIRE_SCHEMA_VERSION`].

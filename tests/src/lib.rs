@@ -213,7 +213,7 @@ pub fn stdout(o: &Output) -> String {
 }
 
 /// grids/paper-rulesim.toml's `behavior` (the golden test checks they agree).
-pub const RULESIM_BEHAVIOR: &str = r#"{ cut_in_check = true, lane_end = "bumper", ego_lane_change = "revert", idm_leader = "overlap", lane_change_targets = "longer" }"#;
+pub const RULESIM_BEHAVIOR: &str = r#"{ cut_in_check = true, lane_end = "bumper", ego_lane_change = "revert", idm_leader = "overlap", lane_change_targets = "longer", tracking = "pursuit" }"#;
 
 /// The rulesim profile's rule set and behaviour, as `rulesim run` arguments.
 pub const RULESIM_WORLD: &[&str] = &[

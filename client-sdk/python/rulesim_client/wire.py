@@ -9,7 +9,7 @@ from typing import Any
 
 from .bincode import Reader, Writer
 
-WIRE_SCHEMA_VERSION = 6
+WIRE_SCHEMA_VERSION = 7
 MAX_AGENTS = 32
 MAX_RULES = 16
 
@@ -62,7 +62,7 @@ class AgentState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::AgentState.v6"
+        return "rulesim::AgentState.v7"
 
 
 class Snapshot(ctypes.Structure):
@@ -89,7 +89,7 @@ class Snapshot(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Snapshot.v6"
+        return "rulesim::Snapshot.v7"
 
 
 class Action(ctypes.Structure):
@@ -112,7 +112,7 @@ class Action(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Action.v6"
+        return "rulesim::Action.v7"
 
 
 def others(snapshot: Snapshot) -> "list[AgentState]":
@@ -220,6 +220,8 @@ def parse_header(buf: bytes) -> "dict[str, Any]":
         r.option(r.varint)  # idm_leader
         r.option(r.varint)  # lane_change_targets
         r.option(r.f64)  # lane_change_min_remaining_m
+        r.option(r.varint)  # tracking
+        r.option(r.f64)  # tracking_gain
         agents.append(a)
     h["agents"] = agents
     h["rules_text"] = r.string()

@@ -6,9 +6,9 @@
 use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
-use rulesim_schemas::{EgoAction, MacroAction};
+use rulesim_schemas::{BehaviorSpec, EgoAction, MacroAction, Tracking};
 use rulesim_world::RuleBook;
-use rulesim_world::generation::{dense_merge, merge_road};
+use rulesim_world::generation::{dense_merge, dense_merge_with, merge_road};
 use rulesim_world::map::{Polyline, Vec2};
 use rulesim_world::mechanics::collide;
 use rulesim_world::observation::LabelFrame;
@@ -70,6 +70,42 @@ fn world_step(c: &mut Criterion) {
         }
         let mut k = 0;
         g.bench_function(format!("{n}_vehicles"), |b| {
+            b.iter_batched_ref(
+                || {
+                    k = (k + 1) % states.len();
+                    states[k].clone()
+                },
+                |w| w.step(black_box(&action)).unwrap(),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+/// One world step of the 20-vehicle dense merge with BARK's Stanley tracking (the default: ten
+/// Euler sub-steps, a front-axle projection each) against rulesim's pure pursuit (one steering,
+/// the world's two sub-steps), from the same states.
+fn tracking(c: &mut Criterion) {
+    let mut g = c.benchmark_group("world_step_tracking");
+    g.throughput(Throughput::Elements(1));
+    let action = EgoAction::Macro(MacroAction::GapKeeping);
+    for (name, mode) in [
+        ("stanley", Tracking::Stanley),
+        ("pursuit", Tracking::Pursuit),
+    ] {
+        let spec = BehaviorSpec {
+            tracking: Some(mode),
+            ..Default::default()
+        };
+        let mut w = dense_merge_with(20, 7, &spec).world().clone();
+        let mut states = Vec::new();
+        for _ in 0..25 {
+            states.push(w.clone());
+            w.step(&action).unwrap();
+        }
+        let mut k = 0;
+        g.bench_function(format!("20_vehicles/{name}"), |b| {
             b.iter_batched_ref(
                 || {
                     k = (k + 1) % states.len();
@@ -173,6 +209,7 @@ criterion_group!(
     benches,
     labels_and_monitors,
     world_step,
+    tracking,
     episode_step,
     frenet,
     lane_lookup,

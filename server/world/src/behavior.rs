@@ -1,12 +1,14 @@
 //! The other agents' behavior, after BARK's `BehaviorMobilRuleBased`: IDM longitudinal control,
-//! MOBIL lane-change decisions with BARK's lane-change filter, and lane tracking (pure pursuit on the
-//! tracked corridor's reference line).
+//! MOBIL lane-change decisions with BARK's lane-change filter, and lane tracking (BARK's Stanley
+//! controller by default, rulesim's pure pursuit on the tracked corridor's reference line as an
+//! option; the world applies them, `World::step`).
 //!
 //! Parameters default to the paper's (DESIGN.md §2). The IDM acceleration is clamped to
 //! [`IDM_ACCEL_BOUNDS`] = [-5, 8] m/s², BARK's bounds.
 
 use rulesim_schemas::{
     BehaviorSpec, EgoLaneChange, IdmLeader, LaneChangeGaps, LaneChangeTargets, LaneEndRule,
+    Tracking,
 };
 
 /// Clamp range of the IDM acceleration (m/s²), BARK's bounds.
@@ -144,7 +146,34 @@ pub struct BehaviorParams {
     /// the target lane's; false is rulesim's first rule, any vehicle overlapping the lane by
     /// more than [`crate::world::OCCUPY_OVERLAP`], and during a change also the old lane's.
     pub leader_by_centre: bool,
+    /// How the vehicle steers along the lane it tracks.
+    pub tracking: TrackingMode,
 }
+
+/// How a vehicle steers along the lane it tracks (`behavior.tracking`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrackingMode {
+    /// BARK's `CalculateSteeringAngle` (Stanley on the front axle, `single_track.hpp`),
+    /// recomputed at each of [`STANLEY_SUBSTEPS`] Euler sub-steps of a world step.
+    Stanley {
+        /// Cross-track gain `k` of `δ = θ_e + atan2(−k e, v)`.
+        gain: f64,
+    },
+    /// rulesim's first rule: pure pursuit ([`TrackingParams`]), one steering per world step,
+    /// integrated over the world's sub-steps.
+    Pursuit,
+}
+
+/// BARK's sub-steps of one plan (`BehaviorIDMClassic::NumTrajectoryTimePoints` 11, so 10
+/// Euler steps of `dt / 10`).
+pub const STANLEY_SUBSTEPS: u32 = 10;
+/// BARK's `BehaviorIDMLaneTracking::CrosstrackErrorGain` class default.
+pub const STANLEY_GAIN: f64 = 1.0;
+/// BARK's `DynamicModel::delta_max` (rad).
+pub const STANLEY_MAX_STEER: f64 = 0.2;
+/// BARK's `DynamicModel::lat_acc_max` (m/s²): the steering is also bounded by
+/// `atan2(lat_acc_max · wheel base, v²)`.
+pub const STANLEY_LAT_ACC_MAX: f64 = 4.0;
 
 impl Default for BehaviorParams {
     fn default() -> Self {
@@ -204,6 +233,12 @@ impl BehaviorParams {
             hold_lane_change: spec.ego_lane_change.unwrap_or(EgoLaneChange::Hold)
                 == EgoLaneChange::Hold,
             leader_by_centre: spec.idm_leader.unwrap_or(IdmLeader::Centre) == IdmLeader::Centre,
+            tracking: match spec.tracking.unwrap_or(Tracking::Stanley) {
+                Tracking::Stanley => TrackingMode::Stanley {
+                    gain: pick(spec.tracking_gain, STANLEY_GAIN),
+                },
+                Tracking::Pursuit => TrackingMode::Pursuit,
+            },
         }
     }
 }

@@ -139,7 +139,7 @@ impl Planner for ScriptPlanner {
 
 /// The ego driven like the other agents (`BehaviorMobilRuleBased` with the ego's parameters,
 /// desired speed 14 m/s), through raw controls: MOBIL picks a target corridor, which is then
-/// tracked (pure pursuit) until the lateral offset is small; the acceleration is IDM on the
+/// tracked (the ego's tracking mode, its steering held over the step) until the lateral offset is small; the acceleration is IDM on the
 /// tracked corridor (and, while changing, also to the leader in the lane being left).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MobilPlanner {
@@ -164,8 +164,8 @@ impl Planner for MobilPlanner {
             self.changing_to = w.mobil(i).filter(|c| *c != current);
         }
         let (accel, steer) = match self.changing_to {
-            Some(t) => (w.idm_accel_changing(i, t, current), w.pursuit(i, t)),
-            None => (w.idm_accel_on(i, current), w.pursuit(i, current)),
+            Some(t) => (w.idm_accel_changing(i, t, current), w.steering_now(i, t)),
+            None => (w.idm_accel_on(i, current), w.steering_now(i, current)),
         };
         Ok(EgoAction::Raw { accel, steer })
     }

@@ -32,17 +32,28 @@ pub struct Polyline {
     pts: Vec<Vec2>,
     cum: Vec<f64>,
     dirs: Vec<Vec2>,
+    /// The heading of each segment (rad, `atan2` of its direction), then of each inner vertex
+    /// (the mean direction of its two segments).
+    heads: Vec<f64>,
     /// Bounding boxes of the inner segments `1..n-1` in groups of [`CHUNK`], for the
     /// projection's broad phase (empty for short polylines).
     boxes: Vec<(Vec2, Vec2)>,
     /// Bounding box (min, max) of all points.
     bbox: (Vec2, Vec2),
-    /// For [`Polyline::project_hint`]: `gaps[h * n + j] = (max(g - HINT_MARGIN, 0) / 2)²` with
-    /// `g` a lower bound of the distance between the closed segments `h` and `j` (`n`
-    /// segments; empty for polylines of fewer than [`HINT_MIN_SEGMENTS`] segments or with the
-    /// long lines' broad phase): compared with a squared distance, no square root needed.
-    gaps: Vec<f64>,
+    /// For [`Polyline::project_hint`]: row `h` (entries `h * n .. (h + 1) * n`, `n` segments)
+    /// holds every segment `j` with `(max(g - HINT_MARGIN, 0) / 2)²`, `g` a lower bound of the
+    /// distance between the closed segment `h` and segment `j` as the projection sees it (the
+    /// end segments extended beyond the ends), in ascending order of that bound (ties by
+    /// index): compared with a squared distance, no square root needed, and the scan stops at
+    /// the first that is too far. Empty for polylines of fewer than [`HINT_MIN_SEGMENTS`]
+    /// segments or with the long lines' broad phase.
+    gaps: Vec<(f64, u32)>,
 }
+
+/// A foot this close to an inner vertex along the line (m) is at the vertex for
+/// [`Polyline::tangent_heading`]: a foot clamped to a segment's end lands there up to the
+/// rounding of the arc length.
+pub const VERTEX_TOLERANCE: f64 = 1e-9;
 
 /// Polylines of fewer segments are projected by the full scan even with a hint.
 const HINT_MIN_SEGMENTS: usize = 5;
@@ -139,23 +150,50 @@ impl Polyline {
             hi = hi.sup(q);
         }
         let gaps = if boxes.is_empty() && nseg >= HINT_MIN_SEGMENTS {
-            let mut g = vec![0.0; nseg * nseg];
-            for h in 0..nseg {
-                for j in (h + 1)..nseg {
-                    let d = segment_gap(pts[h], pts[h + 1], pts[j], pts[j + 1]);
-                    let half = (d - HINT_MARGIN).max(0.0) / 2.0;
-                    g[h * nseg + j] = half * half;
-                    g[j * nseg + h] = half * half;
+            // the end segments as the projection sees them: extended beyond the ends, far
+            // enough that the nearest point to any segment of the polyline is on the part kept
+            // (a point of the extension at distance t from the polyline's bounding box's point
+            // is at least t - diag from every segment, and the end point is at most diag away)
+            let diag = (hi - lo).norm();
+            let reach = 2.0 * diag + 1.0;
+            let seen = |j: usize| {
+                let (mut a, mut b) = (pts[j], pts[j + 1]);
+                if j == 0 {
+                    a -= dirs[0] * reach;
                 }
+                if j == nseg - 1 {
+                    b += dirs[nseg - 1] * reach;
+                }
+                (a, b)
+            };
+            let mut g = Vec::with_capacity(nseg * nseg);
+            for h in 0..nseg {
+                let row = g.len();
+                for j in 0..nseg {
+                    let (b0, b1) = seen(j);
+                    let d = segment_gap(pts[h], pts[h + 1], b0, b1);
+                    let half = (d - HINT_MARGIN).max(0.0) / 2.0;
+                    g.push((half * half, j as u32));
+                }
+                g[row..].sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
             }
             g
         } else {
             Vec::new()
         };
+        let heads = dirs
+            .iter()
+            .map(|d| d.y.atan2(d.x))
+            .chain(dirs.windows(2).map(|w| {
+                let m = w[0] + w[1];
+                m.y.atan2(m.x)
+            }))
+            .collect();
         Ok(Self {
             pts,
             cum,
             dirs,
+            heads,
             boxes,
             bbox: (lo, hi),
             gaps,
@@ -180,14 +218,14 @@ impl Polyline {
             return self.project(p);
         }
         // segment i can be nearer only if its gap g to the hint's is at most 2 r + margin,
-        // r² = d2: ((g - margin) / 2)² <= d2
+        // r² = d2: ((g - margin) / 2)² <= d2; the row is in ascending order of that bound
         let mut best = Best::default();
         let mut best_dist = f64::INFINITY;
-        let row = &self.gaps[hint * n..(hint + 1) * n];
-        for (i, &half_sq) in row.iter().enumerate() {
-            if i == 0 || i == n - 1 || half_sq <= d2 {
-                self.consider(i, p, &mut best, &mut best_dist);
+        for &(half_sq, i) in &self.gaps[hint * n..(hint + 1) * n] {
+            if half_sq > d2 {
+                break;
             }
+            self.consider(i as usize, p, &mut best, &mut best_dist);
         }
         self.finish(p, best)
     }
@@ -414,6 +452,23 @@ impl Polyline {
     pub fn to_cartesian(&self, s: f64, d: f64) -> Vec2 {
         let (p, dir) = self.point_at(s);
         p + Vec2::new(-dir.y, dir.x) * d
+    }
+
+    /// The tangent's heading (rad, in (-π, π]) at a projection's foot, as BARK's
+    /// `GetTangentAngleAtS`: the heading of the foot's segment, or at an inner vertex (the foot
+    /// within [`VERTEX_TOLERANCE`] of it, as every point in a bend's outer wedge projects) the
+    /// mean direction of the vertex's two segments.
+    #[inline]
+    pub fn tangent_heading(&self, f: &Frenet) -> f64 {
+        let n = self.dirs.len();
+        let i = f.seg;
+        if i > 0 && f.s - self.cum[i] <= VERTEX_TOLERANCE {
+            self.heads[n + i - 1]
+        } else if i + 1 < n && self.cum[i + 1] - f.s <= VERTEX_TOLERANCE {
+            self.heads[n + i]
+        } else {
+            self.heads[i]
+        }
     }
 
     /// Heading (rad) of the tangent at `s`.

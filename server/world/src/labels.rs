@@ -38,6 +38,7 @@
 
 use rulesim_schemas::LabelParams;
 
+use crate::road::CorridorIdx;
 use crate::collision::{collide, distance_within};
 use crate::world::{AgentId, World};
 
@@ -249,8 +250,17 @@ impl LabelFrame {
         Self::default()
     }
 
-    /// Computes every label of `w`'s current state, reusing this frame's buffers.
+    /// Computes every label of `w`'s current state, reusing this frame's buffers; the previous
+    /// state (of `lane_change`) is the world's last tick.
     pub fn compute(&mut self, w: &World, needs: LabelNeeds) {
+        self.compute_since(w, needs, w.prev_ego_corridor());
+    }
+
+    /// [`LabelFrame::compute`] for a monitor that steps less often than the world: `since` is
+    /// the ego's corridor at the monitor's previous state (a planner's edge start), so that
+    /// `lane_change` holds when the ego changed lanes since then, as BARK's label compares the
+    /// ego's position with its previous history entry (`lane_change_label_function.cpp`).
+    pub fn compute_since(&mut self, w: &World, needs: LabelNeeds, since: CorridorIdx) {
         let road = w.road();
         let ei = w.ego_index();
         let ego = &w.vehicles()[ei];
@@ -260,7 +270,7 @@ impl LabelFrame {
         let merged = |i: usize| merge.map(|(c, ms)| w.frame(i, c).s > ms);
         self.tick = w.tick();
         self.merged_ego = merged(ei);
-        self.lane_change = ec != w.prev_ego_corridor();
+        self.lane_change = ec != since;
         self.ego_v = ego.state.v;
         // BARK's `GetAgentInFront`: centre inside the ego's lane, ahead of the ego's centre
         let leader = w.front_in_lane(ei, ec);

@@ -3,9 +3,9 @@
 
 use std::sync::Arc;
 
-use rulesim_schemas::SourceText;
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
+use rulesim_schemas::{BehaviorSpec, SourceText};
 
 use crate::behavior::BehaviorParams;
 use crate::episode::{Episode, EpisodeLimits};
@@ -63,7 +63,13 @@ pub const DENSE_PITCH: f64 = 11.0;
 /// [`DENSE_PITCH`] on both lanes, 8-10 m/s, on a merge road stretched so that all fit; the ego
 /// (id 0) is the first right-lane vehicle.
 pub fn dense_merge(n: usize, seed: u64) -> Episode {
-    match dense_merge_on(n, seed, |a, b, c| {
+    dense_merge_with(n, seed, &BehaviorSpec::default())
+}
+
+/// [`dense_merge`] with every vehicle's behavior overrides `spec` (e.g. another lane tracking,
+/// for the benches' comparison).
+pub fn dense_merge_with(n: usize, seed: u64, spec: &BehaviorSpec) -> Episode {
+    match dense_merge_on_with(n, seed, spec, |a, b, c| {
         Ok::<_, std::convert::Infallible>(merge_road(a, b, c))
     }) {
         Ok(e) => e,
@@ -78,6 +84,16 @@ pub fn dense_merge(n: usize, seed: u64) -> Episode {
 pub fn dense_merge_on<E>(
     n: usize,
     seed: u64,
+    road_of: impl FnOnce(f64, f64, f64) -> Result<Arc<Road>, E>,
+) -> Result<Episode, E> {
+    dense_merge_on_with(n, seed, &BehaviorSpec::default(), road_of)
+}
+
+/// [`dense_merge_on`] with every vehicle's behavior overrides `spec`.
+pub fn dense_merge_on_with<E>(
+    n: usize,
+    seed: u64,
+    spec: &BehaviorSpec,
     road_of: impl FnOnce(f64, f64, f64) -> Result<Arc<Road>, E>,
 ) -> Result<Episode, E> {
     let n = n.clamp(1, MAX_DENSE);
@@ -101,7 +117,7 @@ pub fn dense_merge_on<E>(
             theta: line.heading_at(s),
             v,
         };
-        let params = BehaviorParams::from_spec(&Default::default(), id == 0);
+        let params = BehaviorParams::from_spec(spec, id == 0);
         vehicles.push(Vehicle::new(AgentId(id), 4.2, 1.8, state, params, c, 0));
         id += 1;
     };

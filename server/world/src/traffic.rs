@@ -243,13 +243,14 @@ pub fn generate(
         // the recording stands for the humans of INTERACTION's: they keep their distance when
         // they change lanes (bumper gaps, rulesim's cut-in check) and stop at the lane's end
         // itself, not at BARK's point before it
-        // (rulesim's first rules for the leader and the target lanes as well: the recordings
-        // were made with them)
+        // (rulesim's first rules for the leader, the target lanes and the lane tracking as
+        // well: the recordings were made with them)
         params.mobil.bumper_gaps = true;
         params.mobil.cut_in_check = true;
         params.mobil.min_remaining = None;
         params.leader_by_centre = false;
         params.lane_end = crate::behavior::LaneEndStop::Bumper;
+        params.tracking = crate::behavior::TrackingMode::Pursuit;
         let driver = Driver {
             arrival_tick: tick,
             length: draw(r, LENGTH_RANGE),

@@ -3,10 +3,12 @@
 //! One [`World::step`] is one world step (`SimParams::step_ms`, 0.2 s by default):
 //! 1. every vehicle's control (acceleration, steering, tracked corridor) is computed in
 //!    ascending id from the frozen state of the tick: the ego from its action, the others
-//!    from their behavior (IDM, MOBIL, pure pursuit);
-//! 2. every vehicle is integrated with the kinematic single-track model over
-//!    `SimParams::substeps` equal sub-steps (controls held; speed clamped at 0; midpoint
-//!    heading per sub-step);
+//!    from their behavior (IDM, MOBIL, lane tracking);
+//! 2. every vehicle is integrated with the kinematic single-track model: with BARK's Stanley
+//!    tracking (the default) over ten explicit Euler sub-steps, the steering recomputed from the
+//!    front axle at each; with pure pursuit or a raw control over `SimParams::substeps` equal
+//!    sub-steps (steering held; midpoint heading per sub-step); the acceleration is held and the
+//!    speed clamped at 0 in both;
 //! 3. the tick advances; other vehicles whose rear bumper passed an exit leave; agents whose
 //!    entry tick has come appear; the per-corridor Frenet frames are refreshed.
 //!
@@ -19,11 +21,12 @@ use rand_core::{Rng, SeedableRng};
 use rulesim_schemas::{EgoAction, MacroAction, recording::SimParams};
 
 use crate::behavior::{
-    BehaviorParams, IDM_ACCEL_BOUNDS, LaneEndStop, Lead, MobilInputs, TrackingParams, idm_accel,
-    idm_accel_raw, lane_change_filter, mobil_decide,
+    BehaviorParams, IDM_ACCEL_BOUNDS, LaneEndStop, Lead, MobilInputs, STANLEY_LAT_ACC_MAX,
+    STANLEY_MAX_STEER, STANLEY_SUBSTEPS, TrackingMode, TrackingParams, idm_accel, idm_accel_raw,
+    lane_change_filter, mobil_decide,
 };
 use crate::digest::Digest;
-use crate::geom::{Frenet, Vec2, box_corners};
+use crate::geom::{Frenet, Polyline, Vec2, box_corners};
 use crate::ids::Slot;
 use crate::road::{CorridorIdx, LaneIdx, Road};
 
@@ -134,11 +137,26 @@ pub struct TooManyVehicles {
     pub count: usize,
 }
 
-/// A control held for one step.
+/// A control for one step: the acceleration is held, the steering held or tracked.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Control {
     accel: f64,
-    steer: f64,
+    steer: Steer,
+}
+
+/// How a step steers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Steer {
+    /// One angle held over the world's sub-steps (pure pursuit, raw controls).
+    Held(f64),
+    /// BARK's Stanley controller along the corridor's reference line, recomputed at each of
+    /// [`STANLEY_SUBSTEPS`] Euler sub-steps.
+    Stanley {
+        /// The corridor tracked.
+        corridor: CorridorIdx,
+        /// The cross-track gain.
+        gain: f64,
+    },
 }
 
 /// Why a step could not be taken.
@@ -189,6 +207,8 @@ pub struct World {
     prev_ego_corridor: CorridorIdx,
     controls: Vec<Control>,
     targets: Vec<(CorridorIdx, bool)>,
+    /// The step's Stanley-tracked vehicles (scratch, empty between steps).
+    runs: Vec<StanleyRun>,
     exited: u32,
     /// Per exit corridor, the vehicle that left through it last (ascending corridor).
     gone: Vec<Exited>,
@@ -255,6 +275,7 @@ impl World {
             prev_ego_corridor: CorridorIdx::default(),
             controls: Vec::new(),
             targets: Vec::new(),
+            runs: Vec::new(),
             exited: 0,
             gone: Vec::new(),
         };
@@ -291,6 +312,7 @@ impl World {
         reserve_total(&mut self.sorted_starts, nc + 1);
         reserve_total(&mut self.controls, most);
         reserve_total(&mut self.targets, most);
+        reserve_total(&mut self.runs, most);
         reserve_total(&mut self.gone, nc);
         self.vehicles.clone_from(&other.vehicles);
         self.pending.clone_from(&other.pending);
@@ -872,6 +894,30 @@ impl World {
         steer.clamp(-self.tracking.max_steer, self.tracking.max_steer)
     }
 
+    /// How vehicle `i` steers towards corridor `c` this step, by its tracking mode.
+    fn track(&self, i: usize, c: CorridorIdx) -> Steer {
+        match self.vehicles[i].params.tracking {
+            TrackingMode::Pursuit => Steer::Held(self.pursuit(i, c)),
+            TrackingMode::Stanley { gain } => Steer::Stanley { corridor: c, gain },
+        }
+    }
+
+    /// The steering vehicle `i` would apply now towards corridor `c`, by its tracking mode
+    /// (Stanley: the first sub-step's), for planners that send raw controls.
+    pub fn steering_now(&self, i: usize, c: CorridorIdx) -> f64 {
+        match self.vehicles[i].params.tracking {
+            TrackingMode::Pursuit => self.pursuit(i, c),
+            TrackingMode::Stanley { gain } => {
+                let v = &self.vehicles[i].state;
+                let line = &self.road.corridors[usize::from(c)].line;
+                let (sn, cs) = v.theta.sin_cos();
+                let front = Vec2::new(v.x + WHEELBASE * cs, v.y + WHEELBASE * sn);
+                let f = line.project_hint(front, self.frame(i, c).seg);
+                stanley_steer(line, f, v.theta, v.v, gain)
+            }
+        }
+    }
+
     /// The corridor the ego's current lane belongs to.
     pub fn ego_corridor(&self) -> CorridorIdx {
         self.road.corridor_of(self.lane_of(self.ego_index()))
@@ -897,7 +943,7 @@ impl World {
             (
                 Control {
                     accel,
-                    steer: self.pursuit(i, target),
+                    steer: self.track(i, target),
                 },
                 target,
             )
@@ -929,7 +975,7 @@ impl World {
                             (
                                 Control {
                                     accel: 0.0,
-                                    steer: self.pursuit(i, c),
+                                    steer: self.track(i, c),
                                 },
                                 c,
                             )
@@ -943,7 +989,7 @@ impl World {
                 MacroAction::GapKeeping => (
                     Control {
                         accel: self.idm_with(i, self.lead_on(i, current)),
-                        steer: self.pursuit(i, current),
+                        steer: self.track(i, current),
                     },
                     current,
                 ),
@@ -955,7 +1001,9 @@ impl World {
                 (
                     Control {
                         accel: accel.clamp(RAW_ACCEL_BOUNDS.0, RAW_ACCEL_BOUNDS.1),
-                        steer: steer.clamp(-self.tracking.max_steer, self.tracking.max_steer),
+                        steer: Steer::Held(
+                            steer.clamp(-self.tracking.max_steer, self.tracking.max_steer),
+                        ),
                     },
                     current,
                 )
@@ -1004,7 +1052,7 @@ impl World {
         } else {
             self.idm_with(i, self.lead_on(i, corridor))
         };
-        let steer = self.pursuit(i, corridor);
+        let steer = self.track(i, corridor);
         (Control { accel, steer }, corridor, changing)
     }
 
@@ -1026,7 +1074,9 @@ impl World {
                 self.targets.push((cor, ch));
             }
         }
-        let h = self.params.dt() / f64::from(self.params.substeps.max(1));
+        let dt = self.params.dt();
+        let substeps = self.params.substeps.max(1);
+        let nc = self.road.corridors.len();
         for i in 0..n {
             let mut ctl = self.controls[i];
             let (cor, ch) = self.targets[i];
@@ -1039,9 +1089,40 @@ impl World {
             v.corridor = cor;
             v.changing = ch;
             v.last_accel = ctl.accel;
-            v.last_steer = ctl.steer;
-            integrate(&mut v.state, ctl, h, self.params.substeps.max(1));
+            match ctl.steer {
+                Steer::Held(steer) => {
+                    integrate(&mut v.state, ctl.accel, steer, dt, substeps);
+                    v.last_steer = steer;
+                }
+                Steer::Stanley { corridor, gain } => {
+                    // the tick's projection of the vehicle's point starts the front axle's search
+                    let hint = self.frames[i * nc + usize::from(corridor)].seg;
+                    let run = StanleyRun::new(i, corridor, v.state, ctl.accel, gain, hint);
+                    self.runs.push(run);
+                }
+            }
         }
+        // BARK's tracking, a sub-step of every vehicle at a time
+        let line = |r: &StanleyRun| &self.road.corridors[usize::from(r.corridor)].line;
+        self.runs.retain_mut(|r| {
+            if r.stands() {
+                r.steer = r.steering(&self.road.corridors[usize::from(r.corridor)].line);
+                self.vehicles[r.i].last_steer = r.steer;
+            }
+            !r.stands()
+        });
+        let h = dt / f64::from(STANLEY_SUBSTEPS);
+        for _ in 0..STANLEY_SUBSTEPS {
+            for r in &mut self.runs {
+                r.sub_step(line(r), h);
+            }
+        }
+        for r in &self.runs {
+            let v = &mut self.vehicles[r.i];
+            v.state = r.s;
+            v.last_steer = r.steer;
+        }
+        self.runs.clear();
         self.tick += 1;
         self.refresh_frames();
         self.remove_exited();
@@ -1146,11 +1227,187 @@ fn reserve_total<T>(v: &mut Vec<T>, n: usize) {
     }
 }
 
-/// Integrates the kinematic single-track model over `n` sub-steps of `h` seconds.
-fn integrate(s: &mut VehicleState, ctl: Control, h: f64, n: u32) {
-    let tan_d = ctl.steer.tan();
+/// Below this squared speed ((m/s)², about 7.28 m/s) the lateral-acceleration bound
+/// `atan2(a_lat · L, v²)` is above [`STANLEY_MAX_STEER`] (`atan2(10.8, 53) = 0.2010`), so the
+/// bound is the steering limit without computing the arc tangent.
+const STANLEY_FREE_V2: f64 = 53.0;
+
+/// BARK's `CalculateSteeringAngle` (`single_track.hpp`) from the front axle's projection `f`
+/// on `line`: `δ = θ_e + atan2(−k e, v)`, `θ_e` the tangent's heading less the vehicle's
+/// `theta` (wrapped, BARK's `SignedAngleDiff`), `e` the signed lateral offset (left positive),
+/// bounded by `min(δ_max, |atan2(a_lat · L, v²)|)`.
+#[inline]
+fn stanley_steer(line: &Polyline, f: Frenet, theta: f64, v: f64, gain: f64) -> f64 {
+    let heading_err = wrap_angle(line.tangent_heading(&f) - theta);
+    let delta = heading_err + (-gain * f.d).atan2(v);
+    let v2 = v * v;
+    let max = if v2 < STANLEY_FREE_V2 {
+        STANLEY_MAX_STEER
+    } else {
+        STANLEY_MAX_STEER.min((STANLEY_LAT_ACC_MAX * WHEELBASE).atan2(v2))
+    };
+    delta.clamp(-max, max)
+}
+
+/// The largest angle (rad) [`small_sin_cos`] takes: its Taylor polynomials' remainders are
+/// below 1e-20 there, far under an ulp of the result.
+const SMALL_ANGLE: f64 = 0.25;
+// the steering, bounded by the limit, is always in the Taylor polynomials' range
+const _: () = assert!(STANLEY_MAX_STEER <= SMALL_ANGLE);
+
+/// `(sin x, cos x)` for `|x| <=` [`SMALL_ANGLE`] by their Taylor polynomials (degree 13 and
+/// 14, Horner in `x²`): plain arithmetic, the same bits on every platform, within a few ulps of
+/// the platform's `sin_cos` (tested), at a fraction of its cost.
+#[inline]
+fn small_sin_cos(x: f64) -> (f64, f64) {
+    debug_assert!(x.abs() <= SMALL_ANGLE, "{x}");
+    // (-1)^k / (2k+1)! and (-1)^k / (2k)!
+    const S: [f64; 6] = [
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    const C: [f64; 7] = [
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+    ];
+    let x2 = x * x;
+    let ps = S[0] + x2 * (S[1] + x2 * (S[2] + x2 * (S[3] + x2 * (S[4] + x2 * S[5]))));
+    let pc = C[0] + x2 * (C[1] + x2 * (C[2] + x2 * (C[3] + x2 * (C[4] + x2 * (C[5] + x2 * C[6])))));
+    (x + x * x2 * ps, 1.0 + x2 * pc)
+}
+
+/// One vehicle's BARK lane tracking over a world step ([`World::step`] advances all of them a
+/// sub-step at a time, so that the processor overlaps the vehicles' long dependency chains):
+/// [`STANLEY_SUBSTEPS`] explicit Euler steps of the single-track model (`euler_int`), the
+/// Stanley steering recomputed from the front axle at each, the acceleration held, the speed
+/// clamped at 0.
+///
+/// The heading's sine and cosine are those of the step's start, turned by each sub-step's
+/// small yaw increment ([`small_sin_cos`]; the platform's `sin_cos` for an increment above
+/// [`SMALL_ANGLE`]), and `tan δ` is the quotient of the steering's (`|δ| <= 0.2`): one libm
+/// call per sub-step (the cross-track `atan2`) instead of four, the same trajectory to
+/// rounding (tested against the plain form).
+#[derive(Debug, Clone, Copy)]
+struct StanleyRun {
+    /// The vehicle's index.
+    i: usize,
+    /// The corridor tracked.
+    corridor: CorridorIdx,
+    accel: f64,
+    gain: f64,
+    /// The front axle's last segment (a guess for the next projection).
+    hint: usize,
+    s: VehicleState,
+    sn: f64,
+    cs: f64,
+    /// The last sub-step's steering.
+    steer: f64,
+}
+
+impl StanleyRun {
+    /// Starts vehicle `i` at `s`; `hint` is a guess of the front axle's segment.
+    fn new(
+        i: usize,
+        corridor: CorridorIdx,
+        s: VehicleState,
+        accel: f64,
+        gain: f64,
+        hint: usize,
+    ) -> Self {
+        let (sn, cs) = s.theta.sin_cos();
+        Self {
+            i,
+            corridor,
+            accel,
+            gain,
+            hint,
+            s,
+            sn,
+            cs,
+            steer: 0.0,
+        }
+    }
+
+    /// Standing and not starting: every sub-step leaves the state as it is (the position moves
+    /// by 0 · h, the speed stays clamped at 0), so one sub-step's steering is every one's.
+    fn stands(&self) -> bool {
+        self.s.v == 0.0 && self.accel <= 0.0
+    }
+
+    fn front(&self) -> Vec2 {
+        Vec2::new(
+            self.s.x + WHEELBASE * self.cs,
+            self.s.y + WHEELBASE * self.sn,
+        )
+    }
+
+    /// The steering at the current state, from the front axle's projection on `line`.
+    #[inline]
+    fn steering(&mut self, line: &Polyline) -> f64 {
+        let f = line.project_hint(self.front(), self.hint);
+        self.hint = f.seg;
+        stanley_steer(line, f, self.s.theta, self.s.v, self.gain)
+    }
+
+    /// One Euler sub-step of `h` seconds along `line`.
+    #[inline]
+    fn sub_step(&mut self, line: &Polyline, h: f64) {
+        self.steer = self.steering(line);
+        let (sd, cd) = small_sin_cos(self.steer);
+        let s = &mut self.s;
+        let turn = s.v * (sd / cd) / WHEELBASE * h;
+        s.x += s.v * self.cs * h;
+        s.y += s.v * self.sn * h;
+        s.theta = wrap_angle(s.theta + turn);
+        s.v = (s.v + self.accel * h).max(0.0);
+        (self.sn, self.cs) = if turn.abs() <= SMALL_ANGLE {
+            let (st, ct) = small_sin_cos(turn);
+            (self.sn * ct + self.cs * st, self.cs * ct - self.sn * st)
+        } else {
+            s.theta.sin_cos()
+        };
+    }
+}
+
+/// [`StanleyRun`] of one vehicle over one world step of `dt` seconds; returns the last
+/// sub-step's steering.
+#[cfg(test)]
+fn integrate_stanley(
+    s: &mut VehicleState,
+    accel: f64,
+    line: &Polyline,
+    gain: f64,
+    hint: usize,
+    dt: f64,
+) -> f64 {
+    let mut run = StanleyRun::new(0, CorridorIdx::default(), *s, accel, gain, hint);
+    if run.stands() {
+        return run.steering(line);
+    }
+    let h = dt / f64::from(STANLEY_SUBSTEPS);
+    for _ in 0..STANLEY_SUBSTEPS {
+        run.sub_step(line, h);
+    }
+    *s = run.s;
+    run.steer
+}
+
+/// Integrates the kinematic single-track model over `n` sub-steps of a step of `dt` seconds,
+/// acceleration and steering held.
+fn integrate(s: &mut VehicleState, accel: f64, steer: f64, dt: f64, n: u32) {
+    let h = dt / f64::from(n);
+    let tan_d = steer.tan();
     for _ in 0..n {
-        let v_next = (s.v + ctl.accel * h).max(0.0);
+        let v_next = (s.v + accel * h).max(0.0);
         let v_avg = 0.5 * (s.v + v_next);
         let yaw_rate = v_avg * tan_d / WHEELBASE;
         let theta_mid = s.theta + yaw_rate * h * 0.5;
@@ -1347,5 +1604,138 @@ mod tests {
             b.step(&EgoAction::Macro(MacroAction::KeepAccel1)).unwrap();
             assert_eq!(a.digest(), b.digest());
         }
+    }
+
+    /// BARK's tracking written plainly (`euler_int` with the platform's `sin_cos` and `tan`
+    /// at every sub-step, the full projection, the bound by `atan2`): the oracle of
+    /// [`integrate_stanley`]'s shortcuts.
+    fn plain_stanley(s: &mut VehicleState, accel: f64, line: &Polyline, gain: f64, dt: f64) {
+        let h = dt / f64::from(STANLEY_SUBSTEPS);
+        for _ in 0..STANLEY_SUBSTEPS {
+            let (sn, cs) = s.theta.sin_cos();
+            let f = line.project(Vec2::new(s.x + WHEELBASE * cs, s.y + WHEELBASE * sn));
+            // BARK's `GetTangentAngleAtS`: the mean direction at a vertex, else the segment's
+            let pts = line.points();
+            let heading = |a: Vec2, b: Vec2| (b - a).y.atan2((b - a).x);
+            let at = |k: usize| (f.s - line.cumulative()[k]).abs() <= 1e-9;
+            let tangent = if f.seg > 0 && at(f.seg) {
+                let (h0, h1) = (
+                    heading(pts[f.seg - 1], pts[f.seg]),
+                    heading(pts[f.seg], pts[f.seg + 1]),
+                );
+                (0.5 * (h0.sin() + h1.sin())).atan2(0.5 * (h0.cos() + h1.cos()))
+            } else if f.seg + 2 < pts.len() && at(f.seg + 1) {
+                let (h0, h1) = (
+                    heading(pts[f.seg], pts[f.seg + 1]),
+                    heading(pts[f.seg + 1], pts[f.seg + 2]),
+                );
+                (0.5 * (h0.sin() + h1.sin())).atan2(0.5 * (h0.cos() + h1.cos()))
+            } else {
+                heading(pts[f.seg], pts[f.seg + 1])
+            };
+            let err = wrap_angle(tangent - s.theta);
+            let max =
+                STANLEY_MAX_STEER.min((STANLEY_LAT_ACC_MAX * WHEELBASE).atan2(s.v * s.v).abs());
+            let steer = (err + (-gain * f.d).atan2(s.v)).clamp(-max, max);
+            let v = s.v;
+            s.x += v * cs * h;
+            s.y += v * sn * h;
+            s.theta = wrap_angle(s.theta + v * steer.tan() / WHEELBASE * h);
+            s.v = (v + accel * h).max(0.0);
+        }
+    }
+
+    /// A bent lane of 12 segments (the projection's pruned path) and the states that track it.
+    fn bent_line() -> Polyline {
+        let pts = (0..=12)
+            .map(|k| {
+                let a = 0.08 * f64::from(k);
+                Vec2::new(60.0 * a.sin(), 60.0 - 60.0 * a.cos())
+                    + Vec2::new(2.0 * f64::from(k), 0.0)
+            })
+            .collect();
+        Polyline::new(pts).unwrap()
+    }
+
+    proptest::proptest! {
+        /// The Taylor sine and cosine are the platform's within 2 ulps on their range.
+        #[test]
+        fn small_sin_cos_is_the_platforms(x in -SMALL_ANGLE..=SMALL_ANGLE) {
+            let (s, c) = small_sin_cos(x);
+            let (ls, lc) = x.sin_cos();
+            proptest::prop_assert!((s - ls).abs() <= 2.0 * f64::EPSILON * ls.abs().max(f64::MIN_POSITIVE), "sin {x}: {s} vs {ls}");
+            proptest::prop_assert!((c - lc).abs() <= 2.0 * f64::EPSILON, "cos {x}: {c} vs {lc}");
+        }
+
+        /// Five seconds of Stanley tracking from any offset, heading error and speed: the fast
+        /// sub-steps stay within a micrometre of the plain ones.
+        #[test]
+        fn fast_stanley_is_the_plain_one(
+            along in 0.0f64..60.0, off in -3.0f64..3.0, dth in -0.3f64..0.3,
+            v in 0.0f64..20.0, accel in -3.0f64..2.0, gain in 0.5f64..3.0,
+        ) {
+            let line = bent_line();
+            let (p, dir) = line.point_at(along);
+            let theta = dir.y.atan2(dir.x) + dth;
+            let q = p + Vec2::new(-dir.y, dir.x) * off;
+            let start = VehicleState { x: q.x, y: q.y, theta, v };
+            let (mut a, mut b) = (start, start);
+            for _ in 0..25 {
+                let hint = line.project(a.pos()).seg;
+                integrate_stanley(&mut a, accel, &line, gain, hint, 0.2);
+                plain_stanley(&mut b, accel, &line, gain, 0.2);
+            }
+            proptest::prop_assert!((a.pos() - b.pos()).norm() < 1e-6, "{a:?} vs {b:?}");
+            proptest::prop_assert!(wrap_angle(a.theta - b.theta).abs() < 1e-9);
+            proptest::prop_assert!((a.v - b.v).abs() < 1e-9);
+        }
+    }
+
+    /// Off the centre line by 1.5 m at 10 m/s, BARK's tracking brings the front axle back
+    /// within 5 cm in 6 s without overshooting by more than 20 cm, the steering always within
+    /// its bound.
+    #[test]
+    fn stanley_returns_to_the_centre_line() {
+        let line = bent_line();
+        let (p, dir) = line.point_at(5.0);
+        let q = p + Vec2::new(-dir.y, dir.x) * 1.5;
+        let mut s = VehicleState {
+            x: q.x,
+            y: q.y,
+            theta: dir.y.atan2(dir.x),
+            v: 10.0,
+        };
+        let front = |s: &VehicleState| {
+            line.project(s.pos() + Vec2::new(s.theta.cos(), s.theta.sin()) * WHEELBASE)
+                .d
+        };
+        let mut lowest = f64::INFINITY;
+        for _ in 0..30 {
+            let hint = line.project(s.pos()).seg;
+            let steer =
+                integrate_stanley(&mut s, 0.0, &line, crate::behavior::STANLEY_GAIN, hint, 0.2);
+            let bound = STANLEY_MAX_STEER.min((STANLEY_LAT_ACC_MAX * WHEELBASE).atan2(100.0));
+            assert!(steer.abs() <= bound + 1e-15, "{steer} beyond {bound}");
+            lowest = lowest.min(front(&s));
+        }
+        assert!(front(&s).abs() < 0.05, "still {} m off", front(&s));
+        assert!(lowest > -0.2, "overshot to {lowest} m");
+    }
+
+    /// A standing vehicle that is not starting keeps its state bit for bit.
+    #[test]
+    fn a_standing_vehicle_stays_put() {
+        let line = bent_line();
+        let q = line.to_cartesian(10.0, 0.7);
+        let start = VehicleState {
+            x: q.x,
+            y: q.y,
+            theta: 0.1,
+            v: 0.0,
+        };
+        let mut s = start;
+        let steer = integrate_stanley(&mut s, -2.0, &line, 1.0, 0, 0.2);
+        assert_eq!(s, start);
+        assert!(steer < 0.0, "left of the line: steers right, got {steer}");
     }
 }

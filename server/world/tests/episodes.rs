@@ -87,7 +87,7 @@ fn the_seed_matters_only_where_drivers_are_noisy() {
 }
 
 /// rulesim's first traffic rules (the rulesim profile's `behavior`, `grids/paper-rulesim.toml`).
-const RULESIM_TRAFFIC: &str = "{ cut_in_check = true, lane_end = \"bumper\", idm_leader = \"overlap\", lane_change_targets = \"longer\" }";
+const RULESIM_TRAFFIC: &str = "{ cut_in_check = true, lane_end = \"bumper\", idm_leader = \"overlap\", lane_change_targets = \"longer\", tracking = \"pursuit\" }";
 
 fn build_with(text: &str, seed: u64, defaults: &str) -> Episode {
     let mut sc = ScenarioFile::parse(&SourceText::new("s.toml", text)).unwrap();
