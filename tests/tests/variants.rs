@@ -2,7 +2,8 @@
 //! rule set with `keep_lane = "G !lane_change"` (scenarios/examples/keep-lane-rules.toml) and a
 //! variants file adding `sa-lex-keep` (scenarios/examples/keep-lane-variants.toml), over IPC
 //! (the planner process gets the variants file too), and the refusals of bad variants files
-//! with their position, before any planner starts.
+//! with their position, before any planner starts; `rulesim variants`, which prints them for the
+//! Python environment after the same checks.
 
 use rulesim_e2e::{rulesim, scratch, stderr, stdout};
 
@@ -149,5 +150,177 @@ fn bad_variants_files_are_refused_with_their_position() {
         stderr(&o).contains("unknown variant 'sa-lex-kep', expected one of sa, sa-lex,"),
         "{}",
         stderr(&o)
+    );
+}
+
+/// `rulesim variants` (what the Python environment reads its reward elements from): the
+/// bundled six and an added file's, each element with its kind and threshold, and the rule
+/// set's rules with their weights; `--variant` prints one after the checks `rulesim run` makes,
+/// which refuse with the same messages.
+#[test]
+fn the_variants_subcommand_prints_the_variants_after_the_run_checks() {
+    let json = |args: &[&str]| -> serde_json::Value {
+        let o = rulesim(args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        serde_json::from_str(stdout(&o).trim()).unwrap()
+    };
+    let all = json(&["variants", "--json"]);
+    let names: Vec<&str> = all["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "sa",
+            "sa-lex",
+            "sa-lex-zip",
+            "sa-lex-sd",
+            "sa-lex-zip-sd",
+            "sa-lex-sd-zip"
+        ]
+    );
+    assert_eq!(
+        all["variants"][4],
+        serde_json::json!({
+            "name": "sa-lex-zip-sd",
+            "label": "SA-Lex (Zip > SD)",
+            "elements": [
+                {"name": "collision", "kind": "collision", "threshold": null},
+                {"name": "zipper", "kind": "rule", "threshold": null},
+                {"name": "safe_distance", "kind": "rule", "threshold": null},
+                {"name": "base", "kind": "base", "threshold": null},
+            ],
+            "file": "scenarios/mcts/variants.toml",
+            "bundled": true,
+        })
+    );
+    assert_eq!(
+        all["variants"][0]["elements"],
+        serde_json::json!([{"name": "collision+base", "kind": "collision+base", "threshold": null}])
+    );
+    // the bundled merge rules by default, in their order, with weights
+    assert_eq!(all["rule_set"]["name"], "merge");
+    let rules: Vec<(&str, f64)> = all["rule_set"]["rules"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["name"].as_str().unwrap(), r["weight"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(
+        rules,
+        [
+            ("zipper", -1.0),
+            ("safe_distance", -1.0),
+            ("collision", -1.0)
+        ]
+    );
+
+    // the worked example's file and rule set: one variant, the added one
+    let keep = json(&[
+        "variants",
+        "--variants",
+        VARIANTS,
+        "--rules",
+        RULES,
+        "--variant",
+        "sa-lex-keep",
+        "--json",
+    ]);
+    assert_eq!(keep["rule_set"]["name"], "merge-keep-lane");
+    assert_eq!(keep["rule_set"]["rules"][3]["name"], "keep_lane");
+    assert_eq!(keep["variants"].as_array().unwrap().len(), 1);
+    let v = &keep["variants"][0];
+    assert_eq!(v["label"], "SA-Lex (Keep)");
+    assert_eq!(v["file"], VARIANTS);
+    assert_eq!(v["bundled"], false);
+    let elements: Vec<(&str, &str)> = v["elements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| (e["name"].as_str().unwrap(), e["kind"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        elements,
+        [
+            ("collision", "collision"),
+            ("keep_lane", "rule"),
+            ("base", "base")
+        ]
+    );
+
+    // a threshold as the file gives it, and the text form
+    let dir = scratch("variants_subcommand");
+    let f = dir.join("t.toml");
+    std::fs::write(
+        &f,
+        "format = \"rulesim-variants\"\nversion = 1\n[[variants]]\nname = \"sa-lex-keep-t\"\nlabel = \"K\"\nelements = [\"collision\", \"keep_lane\", \"base\"]\nthresholds = { keep_lane = -0.5 }\n",
+    )
+    .unwrap();
+    let f = f.display().to_string();
+    let t = json(&["variants", "--variants", &f, "--rules", RULES, "--json"]);
+    assert_eq!(t["variants"].as_array().unwrap().len(), 7);
+    assert_eq!(t["variants"][6]["elements"][1]["threshold"], -0.5);
+    let o = rulesim(&["variants", "--variants", &f, "--rules", RULES]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.lines().any(|l| l
+            == format!("sa-lex-keep-t: K = collision > keep_lane (threshold -0.5) > base ({f})")),
+        "{text}"
+    );
+    assert!(
+        text.lines()
+            .any(|l| l == "sa: SA = collision+base (scenarios/mcts/variants.toml)"),
+        "{text}"
+    );
+
+    // the refusals of `rulesim run`, word for word
+    let refused = |args: &[&str], want: &str| {
+        let o = rulesim(args);
+        assert!(!o.status.success(), "{args:?}: {}", stdout(&o));
+        assert!(
+            stderr(&o).contains(want),
+            "{args:?}: want {want:?} in {}",
+            stderr(&o)
+        );
+    };
+    // an added variant naming a rule the (bundled) rule set lacks, with or without --variant
+    let missing = format!(
+        "{VARIANTS}:12:26: variant 'sa-lex-keep': element 'keep_lane' is neither \"collision\", \"base\" nor a rule of rule set 'merge'"
+    );
+    refused(&["variants", "--variants", VARIANTS], &missing);
+    refused(
+        &[
+            "variants",
+            "--variants",
+            VARIANTS,
+            "--variant",
+            "sa",
+            "--json",
+        ],
+        &missing,
+    );
+    refused(
+        &["variants", "--variant", "sa-lex-kep"],
+        "unknown variant 'sa-lex-kep', expected one of sa, sa-lex, sa-lex-zip, sa-lex-sd, sa-lex-zip-sd, sa-lex-sd-zip",
+    );
+    refused(
+        &["variants", "--no-rules", "--variant", "sa-lex-zip"],
+        "scenarios/mcts/variants.toml:25:26: variant 'sa-lex-zip': element 'zipper' is neither \"collision\", \"base\" nor a rule of rule set '(none)'",
+    );
+    // without rules, a variant without rule elements is fine
+    let none = json(&["variants", "--no-rules", "--variant", "sa-lex", "--json"]);
+    assert_eq!(none["rule_set"], serde_json::Value::Null);
+    assert_eq!(none["variants"][0]["name"], "sa-lex");
+    refused(
+        &["variants", "--rules", RULES, "--no-rules"],
+        "--rules and --no-rules exclude each other",
+    );
+    refused(
+        &["variants", "--variants", "/no/such/variants.toml"],
+        "cannot read variants file /no/such/variants.toml",
     );
 }

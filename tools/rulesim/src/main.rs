@@ -5,8 +5,9 @@
 //! instance), `plan` (a planner process attached to it, with the MCTS planner process itself),
 //! `episode` / `status` / `shutdown` (control requests to a running server), `run` (episodes of
 //! a scenario file or folder: over IPC with a spawned server and planner, or `--in-process`),
-//! `replay` (re-simulate a recording, optionally drawn), `rules check`, `batch` and
-//! `experiment` (grids of episodes), `report`, `scenarios record|build`, and `bench`. The binary
+//! `replay` (re-simulate a recording, optionally drawn), `rules check`, `variants` (the MCTS
+//! variants there are, for the Python environment), `batch` and `experiment` (grids of
+//! episodes), `report`, `scenarios record|build`, and `bench`. The binary
 //! re-executes itself (`std::env::current_exe`) for the server and planner roles.
 //!
 //! May depend on: every rulesim crate.
@@ -29,6 +30,7 @@ mod scenarios;
 mod serve;
 mod shutdown;
 mod status;
+mod variants;
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -78,6 +80,8 @@ enum Command {
     Bench(bench::Args),
     /// Lanelet2 (INTERACTION) maps: import to rulesim maps, export rulesim maps.
     Map(map::Args),
+    /// The MCTS variants (bundled and of --variants files), checked against a rule set.
+    Variants(variants::Args),
 }
 
 fn main() -> ExitCode {
@@ -115,6 +119,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Scenarios(a) => scenarios::command(a),
         Command::Bench(a) => bench::command(a),
         Command::Map(a) => map::command(a),
+        Command::Variants(a) => variants::command(a),
     }
 }
 

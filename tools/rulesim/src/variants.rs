@@ -1,0 +1,123 @@
+//! `rulesim variants`: the MCTS variants there are (the bundled six and those of `--variants`
+//! files), checked against a rule set as `rulesim run` checks them, printed as text or JSON.
+//! The Python environment (`rulesim_client.env.RulesimEnv`) reads its reward vector's
+//! elements from here, so that a variant is defined in its file only.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use rulesim_schemas::variant::Element;
+use rulesim_schemas::{VariantDef, VariantSet};
+use rulesim_world::RuleBook;
+use serde_json::{Value, json};
+
+use crate::out;
+
+/// `rulesim variants`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Add the MCTS variants of this file (TOML, format "rulesim-variants") to the bundled
+    /// six (repeatable; a name may not clash, a rule element must be a rule of the rule set).
+    #[arg(long = "variants", value_name = "FILE")]
+    variants: Vec<PathBuf>,
+    /// The rule set the variants' rule elements must name rules of (default: the bundled
+    /// merge rules).
+    #[arg(long)]
+    rules: Option<PathBuf>,
+    /// Check against no rule set: a variant with a rule element is refused.
+    #[arg(long)]
+    no_rules: bool,
+    /// Print only this variant, after checking that it exists and that the rule set has the
+    /// rules it names (what a planner of it would refuse).
+    #[arg(long)]
+    variant: Option<String>,
+    /// Print JSON: `{"rule_set": {"name", "rules": [{"name", "weight", "priority"}]} or null,
+    /// "variants": [{"name", "label", "elements": [{"name", "kind", "threshold"}], "file",
+    /// "bundled"}]}`.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn command(a: Args) -> Result<()> {
+    let set = VariantSet::load(&a.variants)?;
+    let book = crate::rules::choose(a.rules.as_deref(), a.no_rules)?;
+    let book = book.as_deref();
+    // what `rulesim run` and a planner process refuse: every added variant, and the one asked
+    // for, names only rules of the rule set
+    for v in set.added_variants() {
+        rulesim_mcts::drive::element_rules(v, book)?;
+    }
+    let shown: Vec<&VariantDef> = match &a.variant {
+        Some(name) => {
+            let v = set.get(name)?;
+            rulesim_mcts::drive::element_rules(v, book)?;
+            vec![v]
+        }
+        None => set.variants().iter().collect(),
+    };
+    let is_bundled = |v: &VariantDef| !set.added_variants().iter().any(|w| w.name == v.name);
+    if a.json {
+        let variants: Vec<Value> = shown
+            .iter()
+            .map(|v| variant_json(v, is_bundled(v)))
+            .collect();
+        return out(&serde_json::to_string(&json!({
+            "rule_set": book.map(rule_set_json),
+            "variants": variants,
+        }))?);
+    }
+    for v in shown {
+        let elements: Vec<String> = v
+            .elements
+            .iter()
+            .zip(&v.thresholds)
+            .map(|(e, t)| match t {
+                Some(t) => format!("{} (threshold {t})", e.name()),
+                None => e.name().to_string(),
+            })
+            .collect();
+        out(&format!(
+            "{}: {} = {} ({})",
+            v.name,
+            v.label,
+            elements.join(" > "),
+            v.file
+        ))?;
+    }
+    Ok(())
+}
+
+/// What an element is: the reward it stands for.
+fn kind(e: &Element) -> &'static str {
+    match e {
+        Element::CollisionAndBase => "collision+base",
+        Element::Collision => "collision",
+        Element::Rule(_) => "rule",
+        Element::Base => "base",
+    }
+}
+
+fn variant_json(v: &VariantDef, bundled: bool) -> Value {
+    let elements: Vec<Value> = v
+        .elements
+        .iter()
+        .zip(&v.thresholds)
+        .map(|(e, t)| json!({"name": e.name(), "kind": kind(e), "threshold": t}))
+        .collect();
+    json!({
+        "name": v.name,
+        "label": v.label,
+        "elements": elements,
+        "file": v.file,
+        "bundled": bundled,
+    })
+}
+
+fn rule_set_json(book: &RuleBook) -> Value {
+    let rules: Vec<Value> = book
+        .rules()
+        .iter()
+        .map(|r| json!({"name": r.name(), "weight": r.rule.weight(), "priority": r.priority}))
+        .collect();
+    json!({"name": book.name(), "rules": rules})
+}
