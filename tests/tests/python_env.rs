@@ -9,8 +9,10 @@ use std::time::Duration;
 use rulesim_e2e::{Ipc, root};
 
 /// The checker, seeded episodes against `rulesim run --in-process --planner script:`, a vector
-/// of four environments, a policy that raises, bad input, the version check, the registration:
-/// every test of the suite passes, and no shared-memory file of an environment is left.
+/// of four environments, a policy that raises, bad input, the version check, the registration,
+/// the reward vectors of the bundled variants and of a user's variant and rule set (issue 25's
+/// `sa-lex-keep` with `keep_lane`, read through `rulesim variants`): every test of the suite
+/// passes, and no shared-memory file of an environment is left.
 #[test]
 fn the_python_environment_suite_passes() {
     let ipc = Ipc::new("py_env");
@@ -40,7 +42,7 @@ fn the_python_environment_suite_passes() {
         .find_map(|l| l.strip_prefix("Ran ").and_then(|r| r.split(' ').next()))
         .and_then(|n| n.parse::<u32>().ok())
         .unwrap_or_else(|| panic!("no 'Ran N tests' line: {log}"));
-    assert!(ran >= 17, "only {ran} tests ran: {log}");
+    assert!(ran >= 19, "only {ran} tests ran: {log}");
     assert!(!log.contains("skipped"), "{log}");
     assert!(log.trim_end().ends_with("OK"), "{log}");
     // nothing of iceoryx2 outlived its files (iceoryx2 prints this when it does)

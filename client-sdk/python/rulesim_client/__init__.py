@@ -12,7 +12,8 @@ A planner:
 
     Attachment("demo").run(Keep())
 
-An environment (needs the `[gym]` extra): `from rulesim_client.env import RulesimEnv`.
+An environment (needs the `[gym]` extra): `from rulesim_client.env import RulesimEnv`. The MCTS
+variants as the `rulesim` binary defines them: `rulesim_client.variants`.
 """
 
 from .client import Attachment, ServerVanished
@@ -20,6 +21,6 @@ from .control import ControlClient, EpisodeRefused
 from . import wire
 
 #: the package version; the wire it speaks is `wire.WIRE_SCHEMA_VERSION`
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 __all__ = ["Attachment", "ControlClient", "EpisodeRefused", "ServerVanished", "wire", "__version__"]

@@ -41,10 +41,36 @@ Reward: the scalar SA reward of the MCTS planner for one edge of one world step 
 v_r| dt`, plus `sa_collision_weight * r_col` with `r_col = -1` when the ego collides or leaves the
 road, where `a` is the step's net speed change over `dt` (`accel_cost = "edge"`, the
 reference's and the planner's default) or the applied acceleration (`"step"`, the rulesim
-profile's). `info["reward_vector"]` is the vector reward of `reward_variant` in priority order
-(`info["reward_elements"]` names them): `collision` (r_col), `zipper` / `safe_distance` (-1 per
-violation of that rule the server's evaluators count in this step, the final transits included
-on the last step), `base` (r_base). Weights: `reward_params` (the keys of `DEFAULT_REWARD`).
+profile's). Weights: `reward_params` (the keys of `DEFAULT_REWARD`; the former `zipper_rule` and
+`safe_distance_rule` are refused: a variant's elements name its rules).
+
+Vector reward: `info["reward_vector"]` is the reward vector of the MCTS variant `reward_variant`
+(default `sa-lex-zip-sd`), one value per element in the variant's priority order, which
+`info["reward_elements"]` names as the variants file writes them. The variants are rulesim's
+own: the paper's six bundled with the `rulesim` binary (`scenarios/mcts/variants.toml`) and
+those of the files `variants=PATH` (or a list of paths; format `rulesim-variants`, see
+rulesim-schemas' `variant` module), read with `rulesim variants --json`
+(`rulesim_client.variants`; `env.variant` is the variant read). An element is `collision`
+(r_col), `base` (r_base), `collision+base` (SA's one scalar, `sa_collision_weight * r_col +
+r_base`) or the name of a rule of the episode's rule set: that rule's weight (-1 in the bundled
+rule sets) per violation the server's evaluators count in this step, the final transits
+included on the last step. The environment refuses, with the binary's message (file:line:col
+for a file), what `rulesim run` refuses: a bad variants file, an unknown variant name (listing
+the known ones), a variant naming a rule the rule set does not have (at construction for the
+constructor's rule set, as a refused episode for a `reset` option's; so `no_rules=True` needs a
+variant without rule elements, such as `sa-lex`). The binary asked is the one that starts the
+server (`server_binary`, else $RULESIM_BIN, else `rulesim` on the PATH; with `instance=` too),
+once per rule set file the environment meets (and again when the file changes). E.g. with the rule set
+`scenarios/examples/keep-lane-rules.toml` (the merge rules and `keep_lane = "G !lane_change"`):
+
+    env = RulesimEnv("scenarios/hand/hand_01_single_merge.toml",
+                     rules="scenarios/examples/keep-lane-rules.toml",
+                     variants="scenarios/examples/keep-lane-variants.toml",
+                     reward_variant="sa-lex-keep")
+    obs, info = env.reset(seed=0)
+    info["reward_elements"]                            # ['collision', 'keep_lane', 'base']
+
+`reward_vector[1]` is then -1 at the step where the ego's centre crosses into the other lane.
 
 `terminated`: goal, collision or off road; `truncated`: the time limit. `info`: `tick`,
 `sim_time_s`, `state_digest` (16 hex digits, as in recordings; the last step's is the
@@ -59,7 +85,7 @@ import gc
 import math
 import os
 import time
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -71,15 +97,11 @@ except ImportError as e:  # pragma: no cover - the [gym] extra is missing
         "rulesim_client.env needs gymnasium: pip install 'rulesim-client[gym]'"
     ) from e
 
-try:
-    import tomllib
-except ImportError:  # Python < 3.11
-    import tomli as tomllib  # type: ignore[no-redef]
-
 from . import wire
 from .client import Attachment, ServerVanished, iox_config
 from .control import ControlClient, EpisodeRefused, Pending
-from .server import ServerProcess
+from .server import ServerProcess, find_binary
+from .variants import PathLike, Resolved, Variant, VariantError, resolve_variant
 
 OBS_EGO = 10
 OBS_OTHER = 10
@@ -87,6 +109,8 @@ WHEELBASE = 2.7
 RAW_ACCEL = (-10.0, 10.0)
 RAW_STEER = (-0.6, 0.6)
 PLANNER_NAME = "gym"
+#: a request's rule set: (rules file, no_rules, the file's (mtime_ns, size))
+RulesKey = Tuple[Optional[str], bool, Optional[Tuple[int, int]]]
 
 #: the MCTS planner's reward weights (rulesim-mcts `MctsConfig` defaults)
 DEFAULT_REWARD = {
@@ -97,19 +121,13 @@ DEFAULT_REWARD = {
     "desired_speed": 14.0,
     "discount": 0.9,
     "sa_collision_weight": 400.0,
-    "zipper_rule": "zipper",
-    "safe_distance_rule": "safe_distance",
     "accel_cost": "edge",
 }
 
-#: the reward vector of each variant, in priority order (rulesim-mcts `config::elements`)
-VARIANT_ELEMENTS = {
-    "sa": ("collision_and_base",),
-    "sa-lex": ("collision", "base"),
-    "sa-lex-zip": ("collision", "zipper", "base"),
-    "sa-lex-sd": ("collision", "safe_distance", "base"),
-    "sa-lex-zip-sd": ("collision", "zipper", "safe_distance", "base"),
-    "sa-lex-sd-zip": ("collision", "safe_distance", "zipper", "base"),
+#: reward_params keys of earlier versions, and what replaced them
+REPLACED_REWARD_PARAMS = {
+    "zipper_rule": "a variant's elements name its rules",
+    "safe_distance_rule": "a variant's elements name its rules",
 }
 
 
@@ -124,13 +142,6 @@ def _copy(snap: wire.Snapshot) -> wire.Snapshot:
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def rule_names(rules_text: str) -> List[str]:
-    """The rule names of a rule set file's text, in its order."""
-    if not rules_text:
-        return []
-    return [r.get("name", "") for r in tomllib.loads(rules_text).get("rules", [])]
 
 
 def observe(snap: wire.Snapshot, n_others: int) -> np.ndarray:
@@ -194,6 +205,7 @@ class RulesimEnv(gym.Env):
         action_type: str = "discrete",
         n_others: int = 8,
         reward_variant: str = "sa-lex-zip-sd",
+        variants: Union[None, PathLike, Sequence[PathLike]] = None,
         reward_params: Optional[Dict[str, Any]] = None,
         instance: Optional[str] = None,
         prefix: Optional[str] = None,
@@ -210,13 +222,13 @@ class RulesimEnv(gym.Env):
             raise ValueError(
                 f"action_type must be 'discrete' or 'continuous', not {action_type!r}"
             )
-        if reward_variant not in VARIANT_ELEMENTS:
-            raise ValueError(
-                f"unknown reward_variant {reward_variant!r}: one of "
-                + ", ".join(VARIANT_ELEMENTS)
-            )
         if not isinstance(n_others, int) or not 0 <= n_others <= wire.MAX_AGENTS:
             raise ValueError(f"n_others must be an int in 0..={wire.MAX_AGENTS}, not {n_others!r}")
+        for k in sorted(set(reward_params or {}) & set(REPLACED_REWARD_PARAMS)):
+            raise ValueError(
+                f"reward_params {k!r} is gone: {REPLACED_REWARD_PARAMS[k]} (reward_variant=NAME, "
+                "variants=PATH, a 'rulesim-variants' file; see rulesim_client.env)"
+            )
         unknown = set(reward_params or {}) - set(DEFAULT_REWARD)
         if unknown:
             raise ValueError(
@@ -234,6 +246,22 @@ class RulesimEnv(gym.Env):
         self.n_others = n_others
         self.reward_variant = reward_variant
         self.reward = dict(DEFAULT_REWARD, **(reward_params or {}))
+        if variants is None:
+            variants = []
+        elif isinstance(variants, (str, os.PathLike)):
+            variants = [variants]
+        # absolute: a reset resolves them again, maybe from another working folder
+        self._variant_files = [os.path.abspath(os.fspath(f)) for f in variants]
+        self._binary = find_binary(server_binary)
+        #: the variant resolved per rule set of a request
+        self._resolved: Dict[RulesKey, Resolved] = {}
+        self._key = self._rules_key(rules, no_rules)
+        try:
+            self._resolved[self._key] = self._resolve(self._key)
+        except VariantError as e:
+            raise ValueError(f"reward_variant {reward_variant!r}: {e}") from None
+        #: the reward variant as rulesim defines it (`rulesim_client.variants.Variant`)
+        self.variant: Variant = self._resolved[self._key].variant
         self.step_timeout_ms = step_timeout_ms
         self.timeout_s = timeout_s
         if action_type == "discrete":
@@ -253,7 +281,7 @@ class RulesimEnv(gym.Env):
         if instance is None:
             spin = [] if server_spin_us is None else ["--event-spin-us", str(int(server_spin_us))]
             self.server = ServerProcess(
-                server_binary,
+                self._binary,
                 wait=wait,
                 extra_args=[*spin, *server_args],
                 data_dir=None if data_dir is None else os.path.abspath(data_dir),
@@ -286,6 +314,7 @@ class RulesimEnv(gym.Env):
         self._snap: Optional[wire.Snapshot] = None
         self._header: Dict[str, Any] = {}
         self._rules: List[str] = []
+        self._weights: Dict[str, float] = {}
         #: the last finished episode's result (the `rulesim run --json` dict)
         self.last_result: Optional[Dict[str, Any]] = None
 
@@ -310,10 +339,46 @@ class RulesimEnv(gym.Env):
                 f"{self.server.output()}"
             )
 
+    @staticmethod
+    def _rules_key(rules: Any, no_rules: Any) -> RulesKey:
+        """The rule set of a request as the server reads it: none, a file (with its
+        modification time and size, so that an edited file is read again), or the bundled."""
+        if no_rules:
+            return None, True, None
+        if rules is None:
+            return None, False, None
+        path = os.path.abspath(os.fspath(rules))
+        try:
+            st = os.stat(path)
+            return path, False, (st.st_mtime_ns, st.st_size)
+        except OSError:  # rulesim says what is wrong with it
+            return path, False, None
+
+    def _resolve(self, key: RulesKey) -> Resolved:
+        rules, no_rules, _ = key
+        return resolve_variant(
+            self.reward_variant,
+            variants=self._variant_files,
+            rules=rules,
+            no_rules=no_rules,
+            binary=self._binary,
+        )
+
     def _begin(self, header: bytes) -> str:
-        """Takes an episode's header (the Attachment checked its version)."""
+        """Takes an episode's header (the Attachment checked its version): the episode's rule
+        set has loaded, so the variant is checked against it here (a refusal refuses the
+        episode)."""
         self._header = wire.parse_header(header)
-        self._rules = rule_names(self._header["rules_text"])
+        got = self._resolved.get(self._key)
+        if got is None:
+            try:
+                got = self._resolve(self._key)
+            except VariantError as e:
+                return f"reward_variant {self.reward_variant!r}: {e}"
+            self._resolved[self._key] = got
+        self.variant = got.variant
+        self._rules = [r.name for r in got.rules]
+        self._weights = {r.name: r.weight for r in got.rules}
         return ""
 
     def _wait(self) -> Tuple[str, Any]:
@@ -399,6 +464,8 @@ class RulesimEnv(gym.Env):
         def path(p: Any) -> Optional[str]:
             return None if p is None else os.path.abspath(os.fspath(p))
 
+        # the rule set the variant is checked against when the episode's header comes
+        self._key = self._rules_key(opts["rules"], opts["no_rules"])
         self._pending = self._ctl.start_episode(
             scenario=path(opts["scenario"]),
             seed=int(seed),
@@ -520,17 +587,21 @@ class RulesimEnv(gym.Env):
             + (p["discount"] * phi(v1) - phi(v0))
         )
         col = -1.0 if outcome in ("collision", "off_road") else 0.0
+        sa = p["sa_collision_weight"] * col + base
         step = [c - b for c, b in zip(self._counts(cur), self._counts(prev))]
         by_name = dict(zip(self._rules, step))
-        values = {
-            "collision_and_base": p["sa_collision_weight"] * col + base,
-            "collision": col,
-            "zipper": -float(by_name.get(p["zipper_rule"], 0)),
-            "safe_distance": -float(by_name.get(p["safe_distance_rule"], 0)),
-            "base": base,
-        }
-        vec = [values[e] for e in VARIANT_ELEMENTS[self.reward_variant]]
-        return float(values["collision_and_base"]), vec
+        vec = []
+        for e in self.variant.elements:
+            if e.kind == "collision+base":
+                vec.append(sa)
+            elif e.kind == "collision":
+                vec.append(col)
+            elif e.kind == "base":
+                vec.append(base)
+            else:  # a rule: its weight per violation (rulesim checked it is one of the set)
+                n = by_name.get(e.name, 0)
+                vec.append(self._weights[e.name] * n if n else 0.0)
+        return float(sa), vec
 
     def _info(self, snap: wire.Snapshot, prev: wire.Snapshot, vec: List[float]) -> Dict[str, Any]:
         now, before = self._counts(snap), self._counts(prev)
@@ -547,9 +618,9 @@ class RulesimEnv(gym.Env):
                 "others_exited": int(snap.others_exited),
             },
             "reward_vector": [float(x) for x in vec] if vec else [0.0] * len(
-                VARIANT_ELEMENTS[self.reward_variant]
+                self.variant.elements
             ),
-            "reward_elements": list(VARIANT_ELEMENTS[self.reward_variant]),
+            "reward_elements": [e.name for e in self.variant.elements],
         }
 
     def close(self) -> None:

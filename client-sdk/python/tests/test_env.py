@@ -13,6 +13,7 @@ import glob
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -41,6 +42,9 @@ NOISY = str(ROOT / "scenarios" / "hand" / "hand_10_noisy_drivers.toml")
 WAITING = str(ROOT / "scenarios" / "scripted" / "zipper_waiting.toml")
 EXAMPLES = ROOT / "client-sdk" / "python" / "examples"
 CUT_OFF = ROOT / "scenarios" / "scripted" / "cut_off.txt"
+SINGLE_MERGE = str(ROOT / "scenarios" / "hand" / "hand_01_single_merge.toml")
+MERGE_RULES = ROOT / "scenarios" / "rules" / "merge.toml"
+VARIANTS_HEAD = 'format = "rulesim-variants"\nversion = 1\n'
 
 
 def shm_entries():
@@ -168,6 +172,87 @@ class EnvTest(unittest.TestCase):
         # no collision: SA = r_base, the last element
         np.testing.assert_array_equal(np.array(rewards), vecs[:, 3])
 
+    def test_a_variant_of_a_users_file_optimises_a_rule_of_a_users_rule_set(self):
+        # issue 25's example as a user writes it: merge.toml plus keep_lane, and a variants
+        # file with sa-lex-keep and nothing else
+        d = Path(tempfile.mkdtemp())
+        rules = d / "keep-rules.toml"
+        rules.write_text(
+            MERGE_RULES.read_text()
+            + '\n[[rules]]\nname = "keep_lane"\nformula = "G !lane_change"\nweight = -1.0\n'
+        )
+        variants = d / "keep-variants.toml"
+        variants.write_text(
+            VARIANTS_HEAD
+            + '[[variants]]\nname = "sa-lex-keep"\nlabel = "SA-Lex (Keep)"\n'
+            'elements = ["collision", "keep_lane", "base"]\n'
+        )
+        env = self.make(scenario=SINGLE_MERGE, rules=str(rules), variants=str(variants),
+                        reward_variant="sa-lex-keep")
+        self.assertEqual(env.variant.label, "SA-Lex (Keep)")
+        self.assertEqual(env.variant.file, str(variants))
+        self.assertFalse(env.variant.bundled)
+        self.assertEqual([e.kind for e in env.variant.elements], ["collision", "rule", "base"])
+        # the ego on the ending right lane: slow down behind the car on the left, change left,
+        # then keep the lane to the goal
+        seq = [wire.KEEP_MINUS_2] * 5 + [wire.CHANGE_LEFT] * 30
+        it = iter(seq)
+        _, infos, rewards, term, _ = play(env, 0, lambda o, i: next(it, wire.GAP_KEEPING))
+        res = env.last_result
+        self.assertEqual(res["violations"]["keep_lane"], 1, res)
+        self.assertTrue(term, res)
+        for i in infos:
+            self.assertEqual(i["reward_elements"], ["collision", "keep_lane", "base"])
+            self.assertEqual(len(i["reward_vector"]), 3)
+        vecs = np.array([i["reward_vector"] for i in infos[1:]])
+        # keep_lane pays the rule's weight (-1) at the step the ego's centre crosses the lane
+        # boundary, and nothing at any other
+        changed = [k + 1 for k, v in enumerate(vecs[:, 1]) if v]
+        self.assertEqual(changed, [res["violation_first_tick"]["keep_lane"]])
+        self.assertEqual(vecs[:, 1].sum(), -1.0)
+        self.assertEqual(infos[changed[0]]["violations_step"]["keep_lane"], 1)
+        self.assertTrue(5 < changed[0] <= len(seq), f"the crossing comes during the change: {changed}")
+        self.assertTrue(np.all(vecs[:, 0] == 0.0), res)
+        np.testing.assert_array_equal(np.array(rewards), vecs[:, 2])
+        # the same episode's zipper and safe-distance counts are still counted, not rewarded
+        self.assertEqual(set(infos[-1]["violations"]), {"zipper", "safe_distance", "collision", "keep_lane"})
+        # a rule element pays the rule's weight per violation, as the planner's; an edited rule
+        # set is read again at the next reset
+        rules.write_text(rules.read_text().replace("weight = -1.0\n", "weight = -2.25\n"))
+        it = iter(seq)
+        _, again, _, _, _ = play(env, 0, lambda o, i: next(it, wire.GAP_KEEPING))
+        self.assertEqual(sum(i["reward_vector"][1] for i in again[1:]), -2.25)
+        self.assertEqual([i["state_digest"] for i in again], [i["state_digest"] for i in infos])
+        # a reset with the bundled rules (no keep_lane) is refused with the binary's message
+        with self.assertRaisesRegex(
+            EpisodeRefused,
+            re.escape(f"{variants}:6:26: variant 'sa-lex-keep': element 'keep_lane' is neither "
+                      "\"collision\", \"base\" nor a rule of rule set 'merge'"),
+        ):
+            env.reset(seed=0, options={"rules": str(MERGE_RULES)})
+        # and the constructor's rule set is checked when the environment is made
+        with self.assertRaisesRegex(ValueError, r"keep-variants.toml:6:26: variant 'sa-lex-keep'"):
+            RulesimEnv(SINGLE_MERGE, variants=str(variants), reward_variant="sa-lex-keep",
+                       server_binary=BIN)
+
+    def test_the_bundled_variants_give_their_elements_from_rulesim(self):
+        out = subprocess.run([BIN, "variants", "--json"], check=True, capture_output=True,
+                             text=True, cwd=ROOT)
+        bundled = json.loads(out.stdout)["variants"]
+        self.assertEqual(len(bundled), 6)
+        for v in bundled:
+            env = self.make(reward_variant=v["name"])
+            env.reset(seed=3)
+            info = env.step(wire.GAP_KEEPING)[4]
+            self.assertEqual(info["reward_elements"], [e["name"] for e in v["elements"]])
+            self.assertEqual(len(info["reward_vector"]), len(v["elements"]))
+            env.close()
+        sa = self.make(reward_variant="sa")
+        sa.reset(seed=3)
+        _, r, _, _, info = sa.step(wire.GAP_KEEPING)
+        self.assertEqual(info["reward_elements"], ["collision+base"])
+        self.assertEqual(info["reward_vector"], [r])
+
     def test_reward_formula_by_hand(self):
         env = self.make()
         env.reset(seed=0)
@@ -288,8 +373,22 @@ class EnvTest(unittest.TestCase):
                 cont.step(bad)
         with self.assertRaisesRegex(ValueError, "action_type"):
             RulesimEnv(ZIPPER, action_type="steering", server_binary=BIN)
-        with self.assertRaisesRegex(ValueError, "reward_variant"):
+        with self.assertRaisesRegex(
+            ValueError,
+            "reward_variant 'sa-zip': unknown variant 'sa-zip', expected one of sa, sa-lex, "
+            "sa-lex-zip, sa-lex-sd, sa-lex-zip-sd, sa-lex-sd-zip$",
+        ):
             RulesimEnv(ZIPPER, reward_variant="sa-zip", server_binary=BIN)
+        with self.assertRaisesRegex(ValueError, "reward_params 'zipper_rule' is gone: a variant's elements name its rules"):
+            RulesimEnv(ZIPPER, reward_params={"zipper_rule": "zip"}, server_binary=BIN)
+        bad_variants = Path(tempfile.mkdtemp()) / "v.toml"
+        bad_variants.write_text(VARIANTS_HEAD + '[[variants]]\nname = "sa-lex"\nlabel = "X"\nelements = ["base"]\n')
+        with self.assertRaisesRegex(ValueError, re.escape(
+            f"{bad_variants}:4:8: variant 'sa-lex' is already defined in scenarios/mcts/variants.toml"
+        )):
+            RulesimEnv(ZIPPER, variants=bad_variants, server_binary=BIN)
+        with self.assertRaisesRegex(ValueError, "nor a rule of rule set '\\(none\\)'"):
+            RulesimEnv(ZIPPER, no_rules=True, server_binary=BIN)
         with self.assertRaisesRegex(FileNotFoundError, "not an executable"):
             RulesimEnv(ZIPPER, server_binary="/no/such/rulesim")
 
