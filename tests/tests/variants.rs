@@ -171,17 +171,12 @@ fn the_variants_subcommand_prints_the_variants_after_the_run_checks() {
         .iter()
         .map(|v| v["name"].as_str().unwrap())
         .collect();
-    assert_eq!(
-        names,
-        [
-            "sa",
-            "sa-lex",
-            "sa-lex-zip",
-            "sa-lex-sd",
-            "sa-lex-zip-sd",
-            "sa-lex-sd-zip"
-        ]
-    );
+    let bundled: Vec<&str> = rulesim_schemas::VariantSet::bundled()
+        .variants()
+        .iter()
+        .map(|v| v.name.as_str())
+        .collect();
+    assert_eq!(names, bundled);
     assert_eq!(
         all["variants"][4],
         serde_json::json!({
