@@ -39,28 +39,26 @@ fn keep_lane(r: &serde_json::Value) -> u64 {
 }
 
 /// The done-when: SA-Lex changes lanes, SA-Lex (Keep) does not, neither collides or leaves the
-/// road. It holds with the planner's monitors stepped at every world step (`monitor = tick`):
-/// `lane_change` is true on the one world step where the ego's centre crosses into the other
-/// lane, and the default `monitor = edge` (the reference's) reads the labels at the last world
-/// step of each 3-step edge only, so the planner sees a lane change in a third of the cases and
-/// SA-Lex (Keep) changes lanes like SA-Lex (pinned below, so a change of that is noticed).
+/// road, with the reference's monitors per edge (the default) as with rulesim's per world step
+/// (`monitor = tick`). `lane_change` holds on the one world step where the ego's centre crosses
+/// into the other lane; monitors per edge read it at the edge's end against the edge's start
+/// (`LabelFrame::compute_since`, as BARK's label compares with the previous history entry, one
+/// per edge), so they see every change, wherever in its edge it falls.
 #[test]
 fn a_variant_from_a_file_optimises_a_rule_from_a_file() {
-    let tick = ["--set", "monitor=tick"];
-    let lex = run("sa-lex", &tick);
-    let keep = run("sa-lex-keep", &tick);
+    let lex = run("sa-lex", &[]);
+    let keep = run("sa-lex-keep", &[]);
+    let keep_tick = run("sa-lex-keep", &["--set", "monitor=tick"]);
     assert_eq!(lex["planner"], "mcts:sa-lex:300");
     assert_eq!(keep["planner"], "mcts:sa-lex-keep:300");
     assert!(keep_lane(&lex) >= 1, "SA-Lex changes lanes: {lex}");
     assert_eq!(keep_lane(&keep), 0, "SA-Lex (Keep) keeps its lane: {keep}");
-    for r in [&lex, &keep] {
+    assert_eq!(keep_lane(&keep_tick), 0, "per tick too: {keep_tick}");
+    for r in [&lex, &keep, &keep_tick] {
         assert_eq!(r["violations"]["collision"], 0, "{r}");
         assert_ne!(r["outcome"], "collision", "{r}");
         assert_ne!(r["outcome"], "off_road", "{r}");
     }
-    // the edge monitor misses the one-step event (see above)
-    let keep_edge = run("sa-lex-keep", &[]);
-    assert_eq!(keep_lane(&keep_edge), 1, "{keep_edge}");
 }
 
 /// A bundled variant named by a file's rule set gives the same episode with or without the

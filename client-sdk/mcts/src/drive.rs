@@ -29,7 +29,7 @@ use std::sync::Arc;
 use rulesim_rules::{MonitorState, RuleInstances};
 use rulesim_schemas::{EgoAction, MacroAction};
 use rulesim_world::episode::PlanError;
-use rulesim_world::map::Polygon;
+use rulesim_world::map::{CorridorIdx, Polygon};
 use rulesim_world::mechanics::WHEELBASE;
 use rulesim_world::mechanics::collide;
 use rulesim_world::observation::{LabelFrame, LabelNeeds};
@@ -280,16 +280,22 @@ impl DriveModel {
         self.ego_parts.resize(self.rules_used.len(), 0);
     }
 
-    /// Steps every instance's monitor on the labels of `w`'s current state; returns nothing,
-    /// adds the penalties to `r`.
-    fn step_monitors(&mut self, w: &World, monitors: &mut [MonitorState], r: &mut Rewards) {
+    /// Steps every instance's monitor on the labels of `w`'s current state, `since` the ego's
+    /// corridor at the monitors' previous step; returns nothing, adds the penalties to `r`.
+    fn step_monitors(
+        &mut self,
+        w: &World,
+        since: CorridorIdx,
+        monitors: &mut [MonitorState],
+        r: &mut Rewards,
+    ) {
         let Some(book) = &self.book else {
             return;
         };
         if self.instances.is_empty() {
             return;
         }
-        self.frame.compute(w, self.needs);
+        self.frame.compute_since(w, self.needs, since);
         self.label_steps += 1;
         for (u, &rule) in self.rules_used.iter().enumerate() {
             self.ego_parts[u] = book.letter_parts(rule, &self.frame, &mut self.parts[u]);
@@ -462,6 +468,10 @@ impl Model for DriveModel {
         let mut crashed = false;
         let mut goal = false;
         let every_tick = self.cfg.monitor == MonitorSteps::Tick;
+        // the ego's corridor at the monitors' last step (the edge's start): with monitors per
+        // edge, `lane_change` compares the edge's end with its start, as the reference's
+        // label compares with the previous history entry, one per edge
+        let mut since = s.world.ego_corridor();
         for tick in 1..=edge_steps {
             // macro actions never fail
             if s.world.step(&action).is_err() {
@@ -482,7 +492,8 @@ impl Model for DriveModel {
             lat += (v * ego.last_steer.tan() / WHEELBASE).abs() * v * v;
             if every_tick || tick == edge_steps || crashed || goal {
                 let (world, monitors) = (&s.world, &mut s.monitors);
-                self.step_monitors(world, monitors, r);
+                self.step_monitors(world, since, monitors, r);
+                since = world.ego_corridor();
             }
             if crashed || goal {
                 break;

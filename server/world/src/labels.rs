@@ -20,7 +20,7 @@
 //! | `at_lane_end#k` | `\|L - (s + length/2)\|` is below `lane_end_distance_m` (the zipper rule: 55 m), `L` the length of k's corridor (its lane's end, or the map edge at an exit) | `near_lane_end#k` (`AgentAtLaneEndLabelFunction`: `LengthUntilEnd` minus the front distance) | none |
 //! | `sd_front` | the ego keeps a safe distance (below) to the vehicle directly in front (`in_direct_front`'s); true without one, and true when the gap is negative (the boxes overlap longitudinally, e.g. a vehicle cutting in beside the ego) | `sd_front` (`SafeDistanceLabelFunction`, `to_rear` false) | each `d_i` is clamped at 0 (DESIGN.md §4; the paper's BARK did not clamp, which changes no verdict for gaps >= 0 except exactly 0) |
 //! | `collide` | the ego's box intersects another vehicle's (parry2d) | `collision_ego` | BARK tests the 4 nearest agents only |
-//! | `lane_change` | the ego's corridor differs from the one before the last step (its centre crossed into a neighbour lane) | `lane_change` (the segment from the previous position crosses a lane boundary) | measured on centres, not the path |
+//! | `lane_change` | the ego's corridor differs from the one at the monitor's previous state (its centre crossed into a neighbour lane): the last tick's, or with a planner's monitors per edge the edge's start ([`LabelFrame::compute_since`]) | `lane_change` (the segment from the previous history entry, one per world step or MCTS edge, crosses a boundary of the ego's lane corridor) | measured on centres, not the path |
 //!
 //! Safe distance (`sd_front`), with gap `d` (bumper to bumper), reaction time `δ`,
 //! decelerations `a_r` (ego) and `a_f` (front), speeds `v_r`, `v_f`: `t_f = -v_f/a_f`;
@@ -38,8 +38,8 @@
 
 use rulesim_schemas::LabelParams;
 
-use crate::road::CorridorIdx;
 use crate::collision::{collide, distance_within};
+use crate::road::CorridorIdx;
 use crate::world::{AgentId, World};
 
 /// A label name the rules may use.
