@@ -430,12 +430,14 @@ fn a_running_episode_answers_status_and_can_be_cancelled() {
         "{}",
         o.stderr
     );
-    // a slow planner: MCTS with a large budget takes long per step
+    // a slow planner: MCTS with a large budget takes long per step (1000 iterations: a few
+    // tenths of a second per step, so the status sees tick 2 soon also on a busy machine, and
+    // the episode's 150 steps outlast the cancel)
     let _p = plan(
         &ipc,
         "plan-slow",
         inst,
-        &["--planner", "mcts", "--iterations", "3000"],
+        &["--planner", "mcts", "--iterations", "1000"],
     );
     let rec = ipc.dir.join("cancelled.rec");
     let mut ep = ipc.spawn(
@@ -453,7 +455,7 @@ fn a_running_episode_answers_status_and_can_be_cancelled() {
     );
     // status reports the running episode and its tick
     let mut seen = None;
-    for _ in 0..600 {
+    for _ in 0..1200 {
         let st = ipc
             .run("status", &["status", "--instance", inst, "--json"], T)
             .json();
