@@ -33,10 +33,10 @@ pub use map::{LaneSpec, MapFile};
 pub use planner::{MctsSpec, PlannerSpec, PlannerSpecError};
 pub use recording::{Recording, RecordingError, RecordingHeader, TickRecord};
 pub use result::{EpisodeResult, Outcome, ViolationEvent};
-pub use ruleset::{LabelParams, RuleSetFile, RuleSpec};
+pub use ruleset::{LabelOverrides, RuleSetFile, RuleSpec};
 pub use scenario::{
-    AgentSpec, BehaviorSpec, EgoLaneChange, GoalSpec, IdmLeader, LaneChangeGaps, LaneChangeTargets, Tracking,
-    LaneEndRule, ScenarioFile, StartSpec,
+    AgentSpec, BehaviorSpec, EgoLaneChange, GoalSpec, IdmLeader, LaneChangeGaps, LaneChangeTargets,
+    LaneEndRule, ScenarioFile, StartSpec, Tracking,
 };
 pub use script::ActionScript;
 pub use source::{FormatError, LineCol, SourceText};

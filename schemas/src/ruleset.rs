@@ -5,12 +5,8 @@
 //! version = 1
 //! name = "merge"
 //!
-//! [labels]                      # label parameters for every rule (all optional)
+//! [labels]                      # label parameters for every rule (all optional), e.g.
 //! sd_reaction_time_s = 1.0      # sd_front: reaction time δ (s, >= 0)
-//! sd_decel_ego = -7.84          # sd_front: the ego's (rear) braking deceleration (m/s², < 0)
-//! sd_decel_front = -7.84        # sd_front: the front vehicle's braking deceleration (m/s², < 0)
-//! near_distance_m = 2.0         # near#k: polygon distance below this (m, >= 0)
-//! lane_end_distance_m = 10.0    # at_lane_end#k: front bumper this close to its lane end (m, >= 0)
 //!
 //! [[rules]]
 //! name = "zipper"               # unique, [a-z0-9_-]+
@@ -22,10 +18,13 @@
 //!                               # exit, reading them as beyond it (see rulesim-world's labels)
 //! ```
 //!
-//! The formula syntax is Spot's (see `rulesim-rules`); which labels exist and what they mean is
-//! defined by `rulesim-world`'s `labels` module. This module checks the file's shape and value
-//! ranges and keeps spans, so that later errors (a bad formula, an unknown label) can name the
+//! The formula syntax is Spot's (see `rulesim-rules`); which labels exist, what they mean and
+//! which parameters they take (names, defaults, ranges) is defined by `rulesim-world`'s
+//! `labels` module, one definition per label (`rulesim rules check` applies them). This module
+//! checks the file's shape and value ranges and keeps spans, so that later errors (a bad formula, an unknown label) can name the
 //! file position of the offending rule.
+
+use std::collections::BTreeMap;
 
 use serde::Deserialize;
 use serde_spanned::Spanned;
@@ -37,105 +36,21 @@ pub const RULESET_FORMAT: &str = "rulesim-rules";
 /// The rule set format version this build reads.
 pub const RULESET_VERSION: u32 = 1;
 
-/// Label parameters (DESIGN.md §4). Every field has the reference default.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, Deserialize)]
-pub struct LabelParams {
-    /// `sd_front`: reaction time δ in s.
-    pub sd_reaction_time_s: f64,
-    /// `sd_front`: braking deceleration of the ego (the rear vehicle), m/s², negative.
-    pub sd_decel_ego: f64,
-    /// `sd_front`: braking deceleration of the front vehicle, m/s², negative.
-    pub sd_decel_front: f64,
-    /// `near#k`: distance between the two vehicle boxes below which they are near, m.
-    pub near_distance_m: f64,
-    /// `at_lane_end#k`: distance from the front bumper to its lane's end below which the
-    /// vehicle is at the lane end, m.
-    pub lane_end_distance_m: f64,
-}
-
-impl Default for LabelParams {
-    fn default() -> Self {
-        Self {
-            sd_reaction_time_s: 1.0,
-            sd_decel_ego: -7.84,
-            sd_decel_front: -7.84,
-            near_distance_m: 2.0,
-            lane_end_distance_m: 10.0,
-        }
-    }
-}
-
-/// Optional overrides of [`LabelParams`], as written in a file.
+/// Label parameter overrides as written in a file (`[labels]` or a rule's `labels = {...}`):
+/// parameter name to value, each with its span. Which names exist, their defaults and ranges
+/// are the labels' (`rulesim-world`'s `labels` module, each label's definition); this format
+/// only keeps the numbers and where they were written, so that the rule book can check them
+/// against the label table and name the file position of a bad one.
 #[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LabelOverrides {
-    /// See [`LabelParams::sd_reaction_time_s`].
-    pub sd_reaction_time_s: Option<Spanned<f64>>,
-    /// See [`LabelParams::sd_decel_ego`].
-    pub sd_decel_ego: Option<Spanned<f64>>,
-    /// See [`LabelParams::sd_decel_front`].
-    pub sd_decel_front: Option<Spanned<f64>>,
-    /// See [`LabelParams::near_distance_m`].
-    pub near_distance_m: Option<Spanned<f64>>,
-    /// See [`LabelParams::lane_end_distance_m`].
-    pub lane_end_distance_m: Option<Spanned<f64>>,
-}
+#[serde(transparent)]
+pub struct LabelOverrides(pub BTreeMap<String, Spanned<f64>>);
 
 impl LabelOverrides {
-    /// `base` with these overrides applied, each checked for its range.
-    pub fn apply(&self, src: &SourceText, base: LabelParams) -> Result<LabelParams, FormatError> {
-        let mut p = base;
-        let check = |v: &Option<Spanned<f64>>,
-                     ok: fn(f64) -> bool,
-                     what: &str,
-                     out: &mut f64|
-         -> Result<(), FormatError> {
-            if let Some(v) = v {
-                let x = *v.get_ref();
-                if !ok(x) {
-                    return Err(FormatError::at_span(
-                        src,
-                        Some(v.span()),
-                        format!("{what}, found {x}"),
-                    ));
-                }
-                *out = x;
-            }
-            Ok(())
-        };
-        let nonneg = |x: f64| x.is_finite() && x >= 0.0;
-        let neg = |x: f64| x.is_finite() && x < 0.0;
-        check(
-            &self.sd_reaction_time_s,
-            nonneg,
-            "sd_reaction_time_s must be a finite number of seconds >= 0",
-            &mut p.sd_reaction_time_s,
-        )?;
-        check(
-            &self.sd_decel_ego,
-            neg,
-            "sd_decel_ego must be a finite negative deceleration (m/s²)",
-            &mut p.sd_decel_ego,
-        )?;
-        check(
-            &self.sd_decel_front,
-            neg,
-            "sd_decel_front must be a finite negative deceleration (m/s²)",
-            &mut p.sd_decel_front,
-        )?;
-        check(
-            &self.near_distance_m,
-            nonneg,
-            "near_distance_m must be a finite distance >= 0",
-            &mut p.near_distance_m,
-        )?;
-        check(
-            &self.lane_end_distance_m,
-            nonneg,
-            "lane_end_distance_m must be a finite distance >= 0",
-            &mut p.lane_end_distance_m,
-        )?;
-        Ok(p)
+    /// The overrides in name order: name, value and the value's byte span in the file.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, f64, std::ops::Range<usize>)> + '_ {
+        self.0
+            .iter()
+            .map(|(k, v)| (k.as_str(), *v.get_ref(), v.span()))
     }
 }
 
@@ -184,8 +99,8 @@ pub struct RuleSpec {
     pub weight: f64,
     /// Rank for planners, 1 = most important.
     pub priority: Option<u32>,
-    /// Label parameters for this rule (the set's, with the rule's overrides).
-    pub labels: LabelParams,
+    /// This rule's label parameter overrides (applied over the set's).
+    pub labels: LabelOverrides,
     /// Keep the instances of agents that left through an exit (they read as beyond it)
     /// instead of dropping them (the reference's behaviour, the default).
     pub keep_exited_agents: bool,
@@ -198,8 +113,8 @@ pub struct RuleSetFile {
     pub name: String,
     /// Free text.
     pub description: Option<String>,
-    /// The set-wide label parameters.
-    pub labels: LabelParams,
+    /// The set-wide label parameter overrides.
+    pub labels: LabelOverrides,
     /// The rules, in file order.
     pub rules: Vec<RuleSpec>,
 }
@@ -222,7 +137,6 @@ impl RuleSetFile {
             RULESET_FORMAT,
             RULESET_VERSION,
         )?;
-        let labels = raw.labels.apply(src, LabelParams::default())?;
         let mut rules: Vec<RuleSpec> = Vec::with_capacity(raw.rules.len());
         for r in &raw.rules {
             let span = r.span();
@@ -282,7 +196,7 @@ impl RuleSetFile {
                 span,
                 weight,
                 priority,
-                labels: r.labels.apply(src, labels)?,
+                labels: r.labels.clone(),
                 keep_exited_agents: r.keep_exited_agents,
             });
         }
@@ -296,7 +210,7 @@ impl RuleSetFile {
         Ok(RuleSetFile {
             name: raw.name,
             description: raw.description,
-            labels,
+            labels: raw.labels,
             rules,
         })
     }
@@ -330,11 +244,13 @@ labels = { sd_reaction_time_s = 2.0 }
     fn parses_defaults_overrides_and_offsets() {
         let r = parse(OK).unwrap();
         assert_eq!(r.rules.len(), 2);
-        assert_eq!(r.labels.sd_reaction_time_s, 0.5);
+        let set: Vec<_> = r.labels.iter().collect();
+        let at = OK.find("0.5").unwrap();
+        assert_eq!(set, [("sd_reaction_time_s", 0.5, at..at + 3)]);
         assert_eq!(r.rules[0].weight, -1.0);
-        assert_eq!(r.rules[0].labels.sd_reaction_time_s, 0.5);
-        assert_eq!(r.rules[0].labels.sd_decel_ego, -7.84);
-        assert_eq!(r.rules[1].labels.sd_reaction_time_s, 2.0);
+        assert_eq!(r.rules[0].labels.iter().count(), 0);
+        let rule: Vec<_> = r.rules[1].labels.iter().map(|(n, v, _)| (n, v)).collect();
+        assert_eq!(rule, [("sd_reaction_time_s", 2.0)]);
         assert_eq!(r.rules[1].priority, Some(1));
         let off = r.rules[0].formula_offset.unwrap();
         assert_eq!(&OK[off..off + 10], "G sd_front");
@@ -352,12 +268,10 @@ labels = { sd_reaction_time_s = 2.0 }
             e.to_string().starts_with("r.toml:10:8: a rule named 'sd'"),
             "{e}"
         );
-        let e = parse(&OK.replace("sd_reaction_time_s = 0.5", "sd_reaction_time_s = -1.0"))
+        // the parameters' names and ranges are the labels' (rulesim-world); the shape is ours
+        let e = parse(&OK.replace("sd_reaction_time_s = 0.5", "sd_reaction_time_s = \"x\""))
             .unwrap_err();
-        assert!(
-            e.to_string().starts_with("r.toml:5:22: sd_reaction_time_s"),
-            "{e}"
-        );
+        assert!(e.to_string().starts_with("r.toml:5:22: "), "{e}");
         let e = parse(&OK.replace("priority = 1", "priority = 0")).unwrap_err();
         assert!(e.to_string().contains("priority counts from 1"), "{e}");
         let e = parse(&OK.replace("formula = \"G !collide\"", "formla = \"x\"")).unwrap_err();

@@ -21,6 +21,7 @@
 //! | `sd_front` | the ego keeps a safe distance (below) to the vehicle directly in front (`in_direct_front`'s); true without one, and true when the gap is negative (the boxes overlap longitudinally, e.g. a vehicle cutting in beside the ego) | `sd_front` (`SafeDistanceLabelFunction`, `to_rear` false) | each `d_i` is clamped at 0 (DESIGN.md §4; the paper's BARK did not clamp, which changes no verdict for gaps >= 0 except exactly 0) |
 //! | `collide` | the ego's box intersects another vehicle's (parry2d) | `collision_ego` | BARK tests the 4 nearest agents only |
 //! | `lane_change` | the ego's corridor differs from the one before the last step (its centre crossed into a neighbour lane) | `lane_change` (the segment from the previous position crosses a lane boundary) | measured on centres, not the path |
+//! | `sd_rear` | the ego's follower keeps a safe distance to the ego: the formula below with the follower as the rear vehicle (reaction time `sd_reaction_time_s`, deceleration `sd_decel_rear`) and the ego as the front one (`sd_decel_ego`); the follower is the nearest vehicle behind the ego's centre among the occupants of the ego's corridor ([`World::follower_on`]); true without one and when the gap is negative | `sd_rear` (`SafeDistanceLabelFunction`, `to_rear` true: `GetAgentFrontRearForId`'s rear agent on the ego's nearest lane corridor, `a_o` for the rear vehicle, `a_e` for the ego) | the follower is any vehicle overlapping the lane (BARK: inside the lane corridor); `d_i` clamped at 0 as for `sd_front` |
 //!
 //! Safe distance (`sd_front`), with gap `d` (bumper to bumper), reaction time `δ`,
 //! decelerations `a_r` (ego) and `a_f` (front), speeds `v_r`, `v_f`: `t_f = -v_f/a_f`;
@@ -31,18 +32,30 @@
 //! `δ <= t_f`, `a_f > a_r`, `v_f* < v_r` and `t_r < t_f*`, safe iff `d > d2`; else safe iff
 //! `d > d1`.
 //!
+//! One place per label: each is a variant of [`Label`] (its key) and one [`LabelDef`] in
+//! [`LABELS`]: its name, its parameters with their defaults and ranges ([`Param`]), what it
+//! needs of the road and the frame ([`Requires`]) and its function ([`Eval`], whose kind gives
+//! the arity). Everything else is derived from that table: the names formulas may use and the
+//! placeholder checks (`ltl.rs`), the parameters a rule set may override and their range checks
+//! ([`LabelParams`]), the road check (labels that need a merge point) and which expensive
+//! quantities a rule set's frames compute ([`LabelNeeds`]). The table above lists every label
+//! (a unit test keeps it in step with [`LABELS`]); docs/ARCHITECTURE.md's "Adding a label" is
+//! the worked example.
+//!
 //! [`LabelFrame::compute`] evaluates everything once per world state, for all rule instances,
-//! into reused buffers (no allocation in the steady state); parameterised labels (`sd_front`,
-//! `near`, `at_lane_end`) are compared against each rule's own parameters when letters are
-//! built.
+//! into reused buffers (no allocation in the steady state): the parameter-free agent labels
+//! ([`Eval::AgentBit`]) into bits per agent, the quantities of the parameterised ones; those
+//! (`sd_front`, `sd_rear`, `near`, `at_lane_end`) are compared against each rule's own
+//! parameters when letters are built. The table's functions are plain `fn` pointers in a
+//! `const` table: the per-agent loop over it is unrolled and inlined by the compiler.
 
-use rulesim_schemas::LabelParams;
+use rulesim_schemas::{FormatError, LabelOverrides, SourceText};
 
-use crate::road::CorridorIdx;
 use crate::collision::{collide, distance_within};
+use crate::road::{CorridorIdx, LaneIdx};
 use crate::world::{AgentId, World};
 
-/// A label name the rules may use.
+/// A label the rules may use: the key of its definition in [`LABELS`] (same order).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Label {
     /// `in_direct_front#k`.
@@ -69,74 +82,456 @@ pub enum Label {
     Collide,
     /// `lane_change`.
     LaneChange,
+    /// `sd_rear`.
+    SdRear,
 }
 
+/// The most parameters one label takes.
+pub const MAX_PARAMS: usize = 3;
+
+/// One label's parameter values, in the order of its [`LabelDef::params`].
+pub type ParamValues = [f64; MAX_PARAMS];
+
+/// The values a parameter may take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamRange {
+    /// Finite and `>= 0`.
+    NonNegative,
+    /// Finite and `< 0`.
+    Negative,
+}
+
+impl ParamRange {
+    /// Whether `x` lies in the range.
+    pub fn contains(self, x: f64) -> bool {
+        match self {
+            ParamRange::NonNegative => x.is_finite() && x >= 0.0,
+            ParamRange::Negative => x.is_finite() && x < 0.0,
+        }
+    }
+}
+
+/// A label parameter: what a rule set may set in `[labels]` or a rule's `labels = {...}`.
+/// Several labels may declare the same parameter (the same constant): one override sets it for
+/// all of them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Param {
+    /// The name in rule set files.
+    pub name: &'static str,
+    /// The reference default.
+    pub default: f64,
+    /// The values allowed.
+    pub range: ParamRange,
+    /// What a value must be, for the error message ("`name` must be ..., found x").
+    pub expected: &'static str,
+}
+
+/// What a label needs of the road and of the frame's expensive quantities: the rule book
+/// derives its road check ([`crate::ltl::RuleBook::check_road`]) and [`LabelNeeds`] from it.
+#[derive(Debug, Clone, Copy)]
+pub struct Requires {
+    /// The map must have a merge point: without one the label has no value, and a rule set
+    /// using it is refused for the road.
+    pub merge_point: bool,
+    /// Exact box distances ([`AgentLabels::distance`]) below the bound this function reads
+    /// from the label's parameters (beyond it a cheap lower bound is kept).
+    pub box_distance: Option<fn(&ParamValues) -> f64>,
+    /// The ego's box intersected with every other box (the frame's collision flag).
+    pub box_intersection: bool,
+    /// The ego's follower in its lane ([`LabelFrame::rear`]).
+    pub follower: bool,
+}
+
+impl Requires {
+    /// Nothing beyond what every frame computes.
+    pub const NOTHING: Requires = Requires {
+        merge_point: false,
+        box_distance: None,
+        box_intersection: false,
+        follower: false,
+    };
+}
+
+/// How a label's value is computed: the function of its definition.
+#[derive(Debug, Clone, Copy)]
+pub enum Eval {
+    /// A parameter-free label about another agent: computed once per frame and agent into a
+    /// bit, from the pair's geometry.
+    AgentBit(fn(&AgentGeometry) -> bool),
+    /// A parameterised label about another agent: from the agent's stored quantities and the
+    /// rule's parameters, when a letter is built.
+    Agent(fn(&AgentLabels, &ParamValues) -> bool),
+    /// A label about the ego, from the frame and the rule's parameters; `None`: no value on
+    /// this frame (e.g. `merged_ego` on a map without merge point).
+    Ego(fn(&LabelFrame, &ParamValues) -> Option<bool>),
+}
+
+/// One label: everything the rule book, the rule set files and the frame know about it.
+#[derive(Debug, Clone, Copy)]
+pub struct LabelDef {
+    /// Its key.
+    pub label: Label,
+    /// The name in formulas (`name#k` for labels about another agent).
+    pub name: &'static str,
+    /// Its parameters with their defaults, in the order the function reads them.
+    pub params: &'static [Param],
+    /// What it needs of the road and the frame.
+    pub requires: Requires,
+    /// The function; its kind gives the arity (about the ego, or about another agent).
+    pub eval: Eval,
+}
+
+impl LabelDef {
+    /// True for labels about another agent (written `name#k`).
+    pub const fn per_agent(&self) -> bool {
+        !matches!(self.eval, Eval::Ego(_))
+    }
+}
+
+/// `sd_front`, `sd_rear`: reaction time δ of the rear vehicle.
+const SD_REACTION_TIME: Param = Param {
+    name: "sd_reaction_time_s",
+    default: 1.0,
+    range: ParamRange::NonNegative,
+    expected: "a finite number of seconds >= 0",
+};
+/// `sd_front`, `sd_rear`: the ego's braking deceleration (the rear vehicle of `sd_front`,
+/// the front one of `sd_rear`).
+const SD_DECEL_EGO: Param = Param {
+    name: "sd_decel_ego",
+    default: -7.84,
+    range: ParamRange::Negative,
+    expected: "a finite negative deceleration (m/s²)",
+};
+/// `sd_front`: the front vehicle's braking deceleration.
+const SD_DECEL_FRONT: Param = Param {
+    name: "sd_decel_front",
+    default: -7.84,
+    range: ParamRange::Negative,
+    expected: "a finite negative deceleration (m/s²)",
+};
+/// `sd_rear`: the rear vehicle's (the ego's follower's) braking deceleration.
+const SD_DECEL_REAR: Param = Param {
+    name: "sd_decel_rear",
+    default: -7.84,
+    range: ParamRange::Negative,
+    expected: "a finite negative deceleration (m/s²)",
+};
+
+/// Every label, in [`Label`]'s order (checked at compile time). A new label is a variant of
+/// [`Label`] and its entry here (docs/ARCHITECTURE.md, "Adding a label"); names, arities,
+/// parameters, road checks and [`LabelNeeds`] all derive from this table.
+pub const LABELS: [LabelDef; 13] = [
+    LabelDef {
+        label: Label::InDirectFront,
+        name: "in_direct_front",
+        params: &[],
+        requires: Requires::NOTHING,
+        eval: Eval::AgentBit(|g| g.leader),
+    },
+    LabelDef {
+        label: Label::Merged,
+        name: "merged",
+        params: &[],
+        requires: Requires {
+            merge_point: true,
+            ..Requires::NOTHING
+        },
+        eval: Eval::AgentBit(|g| g.merged),
+    },
+    LabelDef {
+        label: Label::Behind,
+        name: "behind",
+        params: &[],
+        requires: Requires::NOTHING,
+        eval: Eval::AgentBit(|g| g.exited || g.ego_s + g.ego_length / 2.0 <= g.s - g.length / 2.0),
+    },
+    LabelDef {
+        label: Label::Front,
+        name: "front",
+        params: &[],
+        requires: Requires::NOTHING,
+        eval: Eval::AgentBit(|g| !g.exited && g.ego_s - g.ego_length / 2.0 >= g.s + g.length / 2.0),
+    },
+    LabelDef {
+        label: Label::Left,
+        name: "left",
+        params: &[],
+        requires: Requires::NOTHING,
+        eval: Eval::AgentBit(|g| g.lane.is_some_and(|l| g.ego_left == Some(l))),
+    },
+    LabelDef {
+        label: Label::Right,
+        name: "right",
+        params: &[],
+        requires: Requires::NOTHING,
+        eval: Eval::AgentBit(|g| g.lane.is_some_and(|l| g.ego_right == Some(l))),
+    },
+    LabelDef {
+        label: Label::Near,
+        name: "near",
+        params: &[Param {
+            name: "near_distance_m",
+            default: 2.0,
+            range: ParamRange::NonNegative,
+            expected: "a finite distance >= 0",
+        }],
+        requires: Requires {
+            box_distance: Some(|p| p[0]),
+            ..Requires::NOTHING
+        },
+        eval: Eval::Agent(|a, p| a.distance < p[0]),
+    },
+    LabelDef {
+        label: Label::AtLaneEnd,
+        name: "at_lane_end",
+        params: &[Param {
+            name: "lane_end_distance_m",
+            default: 10.0,
+            range: ParamRange::NonNegative,
+            expected: "a finite distance >= 0",
+        }],
+        requires: Requires::NOTHING,
+        eval: Eval::Agent(|a, p| a.to_lane_end.abs() < p[0]),
+    },
+    LabelDef {
+        label: Label::MergedEgo,
+        name: "merged_ego",
+        params: &[],
+        requires: Requires {
+            merge_point: true,
+            ..Requires::NOTHING
+        },
+        eval: Eval::Ego(|f, _| f.merged_ego),
+    },
+    LabelDef {
+        label: Label::SdFront,
+        name: "sd_front",
+        params: &[SD_REACTION_TIME, SD_DECEL_EGO, SD_DECEL_FRONT],
+        // no vehicle in front, or one overlapping the ego longitudinally (cutting in beside
+        // it), is safe, as in BARK
+        eval: Eval::Ego(|f, p| {
+            Some(f.front.is_none_or(|v| {
+                v.gap < 0.0 || safe_distance(v.gap, f.ego_v, v.v, p[0], p[1], p[2])
+            }))
+        }),
+        requires: Requires::NOTHING,
+    },
+    LabelDef {
+        label: Label::Collide,
+        name: "collide",
+        params: &[],
+        requires: Requires {
+            box_intersection: true,
+            ..Requires::NOTHING
+        },
+        eval: Eval::Ego(|f, _| Some(f.collide)),
+    },
+    LabelDef {
+        label: Label::LaneChange,
+        name: "lane_change",
+        params: &[],
+        requires: Requires::NOTHING,
+        eval: Eval::Ego(|f, _| Some(f.lane_change)),
+    },
+    LabelDef {
+        label: Label::SdRear,
+        name: "sd_rear",
+        params: &[SD_REACTION_TIME, SD_DECEL_EGO, SD_DECEL_REAR],
+        requires: Requires {
+            follower: true,
+            ..Requires::NOTHING
+        },
+        // the follower is the rear vehicle (reaction time δ, deceleration `sd_decel_rear`),
+        // the ego the front one; none, or an overlap, is safe, as for `sd_front`
+        eval: Eval::Ego(|f, p| {
+            Some(f.rear.is_none_or(|v| {
+                v.gap < 0.0 || safe_distance(v.gap, v.v, f.ego_v, p[0], p[2], p[1])
+            }))
+        }),
+    },
+];
+
+const _: () = {
+    let mut i = 0;
+    while i < LABELS.len() {
+        assert!(
+            LABELS[i].label as usize == i,
+            "LABELS must list the labels in Label's order"
+        );
+        assert!(
+            LABELS[i].params.len() <= MAX_PARAMS,
+            "a label takes at most MAX_PARAMS parameters"
+        );
+        i += 1;
+    }
+};
+
 impl Label {
-    /// Every label, agent-relative ones first.
-    pub const ALL: [Label; 12] = [
-        Label::InDirectFront,
-        Label::Merged,
-        Label::Behind,
-        Label::Front,
-        Label::Left,
-        Label::Right,
-        Label::Near,
-        Label::AtLaneEnd,
-        Label::MergedEgo,
-        Label::SdFront,
-        Label::Collide,
-        Label::LaneChange,
-    ];
+    /// Every label, in table order.
+    pub fn all() -> impl Iterator<Item = Label> {
+        LABELS.iter().map(|d| d.label)
+    }
+
+    /// Its definition.
+    #[inline]
+    pub fn def(self) -> &'static LabelDef {
+        &LABELS[self as usize]
+    }
 
     /// The name used in formulas.
     pub fn name(self) -> &'static str {
-        match self {
-            Label::InDirectFront => "in_direct_front",
-            Label::Merged => "merged",
-            Label::Behind => "behind",
-            Label::Front => "front",
-            Label::Left => "left",
-            Label::Right => "right",
-            Label::Near => "near",
-            Label::AtLaneEnd => "at_lane_end",
-            Label::MergedEgo => "merged_ego",
-            Label::SdFront => "sd_front",
-            Label::Collide => "collide",
-            Label::LaneChange => "lane_change",
-        }
+        self.def().name
     }
 
     /// True for labels about another agent (written `name#k`).
     pub fn per_agent(self) -> bool {
-        (self as u8) < (Label::MergedEgo as u8)
+        self.def().per_agent()
     }
 
     /// The label of a name.
     pub fn from_name(name: &str) -> Option<Label> {
-        Label::ALL.iter().copied().find(|l| l.name() == name)
+        LABELS.iter().find(|d| d.name == name).map(|d| d.label)
     }
 
     /// Every label as written in formulas, for error messages.
     pub fn known_list() -> String {
-        Label::ALL
+        LABELS
             .iter()
-            .map(|l| {
-                if l.per_agent() {
-                    format!("{}#k", l.name())
+            .map(|d| {
+                if d.per_agent() {
+                    format!("{}#k", d.name)
                 } else {
-                    l.name().to_string()
+                    d.name.to_string()
                 }
             })
             .collect::<Vec<_>>()
             .join(", ")
     }
 
-    fn bit(self) -> u16 {
-        1 << (self as u8)
+    fn bit(self) -> u32 {
+        1 << (self as u32)
     }
 }
 
-/// Which expensive quantities a rule set needs (the others are always computed).
+/// Every label's parameter values (one rule's): the defaults of [`LABELS`], with a rule set's
+/// overrides applied ([`LabelParams::overridden`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabelParams {
+    values: [ParamValues; LABELS.len()],
+}
+
+impl Default for LabelParams {
+    fn default() -> Self {
+        let mut values = [[0.0; MAX_PARAMS]; LABELS.len()];
+        for (v, d) in values.iter_mut().zip(&LABELS) {
+            for (x, p) in v.iter_mut().zip(d.params) {
+                *x = p.default;
+            }
+        }
+        Self { values }
+    }
+}
+
+/// Why a label parameter override was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// No label takes a parameter of that name.
+    #[error("unknown label parameter '{name}'; known parameters: {known}")]
+    Unknown {
+        /// The name written.
+        name: String,
+        /// Every parameter name, for the message.
+        known: String,
+    },
+    /// The value is outside the parameter's range.
+    #[error("{name} must be {expected}, found {value}")]
+    OutOfRange {
+        /// The parameter.
+        name: &'static str,
+        /// What it must be.
+        expected: &'static str,
+        /// The value written.
+        value: f64,
+    },
+}
+
+impl LabelParams {
+    /// One label's values, in the order of its [`LabelDef::params`].
+    #[inline]
+    pub fn of(&self, label: Label) -> &ParamValues {
+        &self.values[label as usize]
+    }
+
+    /// The value of a parameter by name (the same for every label declaring it).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        LABELS.iter().find_map(|d| {
+            let i = d.params.iter().position(|p| p.name == name)?;
+            Some(self.values[d.label as usize][i])
+        })
+    }
+
+    /// Sets a parameter for every label declaring it, after checking its range.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), ParamError> {
+        let mut found = false;
+        for d in &LABELS {
+            if let Some(i) = d.params.iter().position(|p| p.name == name) {
+                let p = &d.params[i];
+                if !p.range.contains(value) {
+                    return Err(ParamError::OutOfRange {
+                        name: p.name,
+                        expected: p.expected,
+                        value,
+                    });
+                }
+                self.values[d.label as usize][i] = value;
+                found = true;
+            }
+        }
+        if found {
+            Ok(())
+        } else {
+            Err(ParamError::Unknown {
+                name: name.to_string(),
+                known: Self::known_list(),
+            })
+        }
+    }
+
+    /// These values with a parameter set ([`LabelParams::set`]).
+    pub fn with(mut self, name: &str, value: f64) -> Result<Self, ParamError> {
+        self.set(name, value)?;
+        Ok(self)
+    }
+
+    /// These values with a rule set file's overrides applied; an unknown name or a value out
+    /// of range is refused at the value's position in `src`.
+    pub fn overridden(
+        mut self,
+        src: &SourceText,
+        overrides: &LabelOverrides,
+    ) -> Result<Self, FormatError> {
+        for (name, value, span) in overrides.iter() {
+            self.set(name, value)
+                .map_err(|e| FormatError::at_span(src, Some(span), e.to_string()))?;
+        }
+        Ok(self)
+    }
+
+    /// Every parameter name, in table order, each once.
+    pub fn known_list() -> String {
+        let mut names: Vec<&str> = Vec::new();
+        for p in LABELS.iter().flat_map(|d| d.params) {
+            if !names.contains(&p.name) {
+                names.push(p.name);
+            }
+        }
+        names.join(", ")
+    }
+}
+
+/// Which expensive quantities a rule set needs (the others are always computed): derived from
+/// the [`Requires`] of the labels its rules read ([`crate::ltl::RuleBook::needs_of`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LabelNeeds {
     /// Box distances for `near#k`.
@@ -147,6 +542,8 @@ pub struct LabelNeeds {
     /// rules): beyond it a cheap lower bound (centre distance minus both half diagonals) is
     /// kept, which gives every `near` label the same value. Infinity: every distance exact.
     pub near_limit: f64,
+    /// The ego's follower for `sd_rear`.
+    pub follower: bool,
 }
 
 impl Default for LabelNeeds {
@@ -155,8 +552,56 @@ impl Default for LabelNeeds {
             distance: false,
             collide: false,
             near_limit: f64::INFINITY,
+            follower: false,
         }
     }
+}
+
+impl LabelNeeds {
+    /// These needs with those of `label` read with parameters `p` added.
+    pub fn add(&mut self, label: Label, p: &LabelParams) {
+        let r = label.def().requires;
+        self.collide |= r.box_intersection;
+        self.follower |= r.follower;
+        if let Some(bound) = r.box_distance {
+            self.distance = true;
+            let limit = bound(p.of(label));
+            self.near_limit = if self.near_limit.is_finite() {
+                self.near_limit.max(limit)
+            } else {
+                limit
+            };
+        }
+    }
+}
+
+/// The geometry of the ego and one other agent k on a frame, what the parameter-free agent
+/// labels ([`Eval::AgentBit`]) are computed from. For an agent that left through an exit
+/// ([`AgentLabels::exited`]) only `exited`, `leader` and `merged` are meaningful.
+#[derive(Debug, Clone, Copy)]
+pub struct AgentGeometry {
+    /// k left the map through an exit.
+    pub exited: bool,
+    /// k is the vehicle directly in front of the ego ([`World::front_in_lane`]); an exited k
+    /// when it left through the ego's corridor and no vehicle on the map is directly in front.
+    pub leader: bool,
+    /// k's centre has passed the merge point along the continuing corridor (an exited k: the
+    /// map has a merge point).
+    pub merged: bool,
+    /// The ego's centre arc length on k's corridor.
+    pub ego_s: f64,
+    /// k's centre arc length on its corridor.
+    pub s: f64,
+    /// The ego's length (m).
+    pub ego_length: f64,
+    /// k's length (m).
+    pub length: f64,
+    /// k's lane (`None` for an exited k).
+    pub lane: Option<LaneIdx>,
+    /// The left neighbour of the ego's lane.
+    pub ego_left: Option<LaneIdx>,
+    /// The right neighbour of the ego's lane.
+    pub ego_right: Option<LaneIdx>,
 }
 
 /// The labels of one other agent.
@@ -164,7 +609,7 @@ impl Default for LabelNeeds {
 pub struct AgentLabels {
     /// The agent's id.
     pub id: AgentId,
-    bits: u16,
+    bits: u32,
     /// Distance between the boxes (m); infinite when not computed.
     pub distance: f64,
     /// Distance from the front bumper to the end of its corridor (m); infinite for an agent
@@ -180,16 +625,18 @@ pub struct AgentLabels {
 
 impl AgentLabels {
     /// The value of an agent label with a rule's parameters (`false` for ego labels).
+    #[inline]
     pub fn get(&self, label: Label, p: &LabelParams) -> bool {
-        match label {
-            Label::Near => self.distance < p.near_distance_m,
-            Label::AtLaneEnd => self.to_lane_end.abs() < p.lane_end_distance_m,
-            l => self.bits & l.bit() != 0,
+        match label.def().eval {
+            Eval::AgentBit(_) => self.bits & label.bit() != 0,
+            Eval::Agent(f) => f(self, p.of(label)),
+            Eval::Ego(_) => false,
         }
     }
 }
 
-/// The ego's leader as the safe-distance check sees it.
+/// A neighbour of the ego in its lane as the safe-distance checks see it (the vehicle
+/// directly in front, or the follower).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrontVehicle {
     /// Its id.
@@ -210,7 +657,20 @@ pub struct LabelFrame {
     lane_change: bool,
     ego_v: f64,
     front: Option<FrontVehicle>,
+    rear: Option<FrontVehicle>,
     agents: Vec<AgentLabels>,
+}
+
+/// The parameter-free agent labels of a pair, as bits.
+#[inline]
+fn agent_bits(g: &AgentGeometry) -> u32 {
+    let mut bits = 0u32;
+    for d in &LABELS {
+        if let Eval::AgentBit(f) = d.eval {
+            bits |= u32::from(f(g)) << (d.label as u32);
+        }
+    }
+    bits
 }
 
 /// The safe-distance check of DESIGN.md §4 (`a_r`, `a_f` negative).
@@ -272,35 +732,41 @@ impl LabelFrame {
         self.merged_ego = merged(ei);
         self.lane_change = ec != since;
         self.ego_v = ego.state.v;
-        // BARK's `GetAgentInFront`: centre inside the ego's lane, ahead of the ego's centre
-        let leader = w.front_in_lane(ei, ec);
-        self.front = leader.map(|(j, gap)| FrontVehicle {
+        let neighbour = |(j, gap): (usize, f64)| FrontVehicle {
             id: w.vehicles()[j].id,
             gap,
             v: w.vehicles()[j].state.v,
-        });
+        };
+        // BARK's `GetAgentInFront`: centre inside the ego's lane, ahead of the ego's centre
+        let leader = w.front_in_lane(ei, ec);
+        self.front = leader.map(neighbour);
+        self.rear = if needs.follower {
+            w.follower_on(ei, ec).map(neighbour)
+        } else {
+            None
+        };
         self.collide = false;
         self.agents.clear();
         for (j, o) in w.vehicles().iter().enumerate() {
             if j == ei {
                 continue;
             }
-            let mut bits = 0u16;
-            let mut set = |l: Label, on: bool| {
-                if on {
-                    bits |= l.bit();
-                }
-            };
-            set(Label::InDirectFront, leader.is_some_and(|(l, _)| l == j));
-            set(Label::Merged, merged(j).unwrap_or(false));
             // behind/front: both vehicles projected onto k's own corridor, as BARK does
             let ol = w.lane_of(j);
             let oc = road.corridor_of(ol);
             let (es, os) = (w.frame(ei, oc).s, w.frame(j, oc).s);
-            set(Label::Behind, es + ego.length / 2.0 <= os - o.length / 2.0);
-            set(Label::Front, es - ego.length / 2.0 >= os + o.length / 2.0);
-            set(Label::Left, ego_lane.left == Some(ol));
-            set(Label::Right, ego_lane.right == Some(ol));
+            let bits = agent_bits(&AgentGeometry {
+                exited: false,
+                leader: leader.is_some_and(|(l, _)| l == j),
+                merged: merged(j).unwrap_or(false),
+                ego_s: es,
+                s: os,
+                ego_length: ego.length,
+                length: o.length,
+                lane: Some(ol),
+                ego_left: ego_lane.left,
+                ego_right: ego_lane.right,
+            });
             // BARK's `LengthUntilEnd` of k's corridor from its front bumper (an exit counts)
             let to_lane_end = road.corridors[usize::from(oc)].length() - (os + o.length / 2.0);
             let dist = if needs.distance {
@@ -320,13 +786,18 @@ impl LabelFrame {
             });
         }
         for g in w.gone() {
-            let mut bits = Label::Behind.bit();
-            if merge.is_some() {
-                bits |= Label::Merged.bit();
-            }
-            if leader.is_none() && g.corridor == ec {
-                bits |= Label::InDirectFront.bit();
-            }
+            let bits = agent_bits(&AgentGeometry {
+                exited: true,
+                leader: leader.is_none() && g.corridor == ec,
+                merged: merge.is_some(),
+                ego_s: f64::NAN,
+                s: f64::NAN,
+                ego_length: ego.length,
+                length: f64::NAN,
+                lane: None,
+                ego_left: ego_lane.left,
+                ego_right: ego_lane.right,
+            });
             let at = self.agents.partition_point(|a| a.id < g.id);
             self.agents.insert(
                 at,
@@ -365,6 +836,12 @@ impl LabelFrame {
         self.front
     }
 
+    /// The ego's follower in its lane ([`World::follower_on`] on the ego's corridor), if any
+    /// and if the frame was computed with [`LabelNeeds::follower`].
+    pub fn rear(&self) -> Option<FrontVehicle> {
+        self.rear
+    }
+
     /// Whether the map has a merge point (`merged` labels exist).
     pub fn has_merge(&self) -> bool {
         self.merged_ego.is_some()
@@ -372,40 +849,24 @@ impl LabelFrame {
 
     /// The value of an ego label with a rule's parameters; `None` when it has no value
     /// (`merged_ego` on a map without merge point) or `label` is an agent label.
+    #[inline]
     pub fn ego(&self, label: Label, p: &LabelParams) -> Option<bool> {
-        match label {
-            Label::MergedEgo => self.merged_ego,
-            // no vehicle in front, or one overlapping the ego longitudinally (cutting in
-            // beside it), is safe, as in BARK
-            Label::SdFront => Some(self.front.is_none_or(|f| {
-                f.gap < 0.0
-                    || safe_distance(
-                        f.gap,
-                        self.ego_v,
-                        f.v,
-                        p.sd_reaction_time_s,
-                        p.sd_decel_ego,
-                        p.sd_decel_front,
-                    )
-            })),
-            Label::Collide => Some(self.collide),
-            Label::LaneChange => Some(self.lane_change),
+        match label.def().eval {
+            Eval::Ego(f) => f(self, p.of(label)),
             _ => None,
         }
     }
 
     /// The value of any label (`agent` for `#k` labels) with a rule's parameters; `None` when
-    /// missing (an unknown agent, an ego label asked per agent, or `merged` without a merge
-    /// point).
+    /// missing (an unknown agent, an ego label asked per agent, or a label that needs a merge
+    /// point on a map without one).
     pub fn value(&self, label: Label, agent: Option<AgentId>, p: &LabelParams) -> Option<bool> {
+        if label.def().requires.merge_point && !self.has_merge() {
+            return None;
+        }
         match (label.per_agent(), agent) {
             (false, None) => self.ego(label, p),
-            (true, Some(id)) => {
-                if label == Label::Merged && !self.has_merge() {
-                    return None;
-                }
-                self.agent(id).map(|a| a.get(label, p))
-            }
+            (true, Some(id)) => self.agent(id).map(|a| a.get(label, p)),
             _ => None,
         }
     }
@@ -474,13 +935,88 @@ mod tests {
         }
     }
 
+    /// The module's table (its docs) lists exactly the labels of [`LABELS`], in order.
+    #[test]
+    fn the_doc_table_lists_every_label() {
+        let mut doc: Vec<String> = include_str!("labels.rs")
+            .lines()
+            .take_while(|l| l.starts_with("//!"))
+            .filter_map(|l| l.strip_prefix("//! | `"))
+            .map(|l| l.split('`').next().unwrap_or("").to_string())
+            .collect();
+        let mut want = Vec::new();
+        for d in &LABELS {
+            let name = if d.per_agent() {
+                format!("{}#k", d.name)
+            } else {
+                d.name.to_string()
+            };
+            // `merged_ego` and `merged#k` share a row
+            if d.label != Label::Merged {
+                want.push(name);
+            }
+        }
+        doc.sort();
+        want.sort();
+        assert_eq!(doc, want);
+    }
+
+    #[test]
+    fn a_shared_parameter_is_the_same_everywhere() {
+        for a in LABELS.iter().flat_map(|d| d.params) {
+            for b in LABELS.iter().flat_map(|d| d.params) {
+                assert!(
+                    a.name != b.name || a == b,
+                    "{} declared twice differently",
+                    a.name
+                );
+            }
+        }
+    }
+
+    /// The defaults are the reference's (DESIGN.md §4), as before the table existed.
+    #[test]
+    fn default_parameters_are_the_references() {
+        let p = LabelParams::default();
+        assert_eq!(p.of(Label::SdFront)[..3], [1.0, -7.84, -7.84]);
+        assert_eq!(p.of(Label::SdRear)[..3], [1.0, -7.84, -7.84]);
+        assert_eq!(p.of(Label::Near)[0], 2.0);
+        assert_eq!(p.of(Label::AtLaneEnd)[0], 10.0);
+        assert_eq!(
+            LabelParams::known_list(),
+            "near_distance_m, lane_end_distance_m, sd_reaction_time_s, sd_decel_ego, sd_decel_front, sd_decel_rear"
+        );
+    }
+
+    #[test]
+    fn overrides_set_every_label_declaring_the_parameter_and_check_ranges() {
+        let p = LabelParams::default().with("sd_decel_ego", -4.0).unwrap();
+        assert_eq!(p.of(Label::SdFront)[1], -4.0);
+        assert_eq!(p.of(Label::SdRear)[1], -4.0);
+        assert_eq!(p.get("sd_decel_ego"), Some(-4.0));
+        let e = LabelParams::default()
+            .with("sd_decel_ego", 1.0)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "sd_decel_ego must be a finite negative deceleration (m/s²), found 1"
+        );
+        let e = LabelParams::default().with("near_m", 1.0).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("unknown label parameter 'near_m'; known parameters: near_distance_m"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn names_round_trip_and_kinds() {
-        for l in Label::ALL {
+        for l in Label::all() {
             assert_eq!(Label::from_name(l.name()), Some(l));
         }
         assert!(Label::InDirectFront.per_agent() && Label::AtLaneEnd.per_agent());
         assert!(!Label::MergedEgo.per_agent() && !Label::LaneChange.per_agent());
+        assert!(!Label::SdRear.per_agent());
         assert_eq!(Label::from_name("merged_x"), None);
         assert!(Label::known_list().starts_with("in_direct_front#k, merged#k"));
     }

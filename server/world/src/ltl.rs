@@ -15,9 +15,9 @@
 use std::sync::Arc;
 
 use rulesim_rules::{CompileOptions, Formula, Rule, RuleInstances};
-use rulesim_schemas::{FormatError, LabelParams, RuleSetFile, SourceText, ViolationEvent};
+use rulesim_schemas::{FormatError, RuleSetFile, SourceText, ViolationEvent};
 
-use crate::labels::{Label, LabelFrame, LabelNeeds};
+use crate::labels::{Label, LabelFrame, LabelNeeds, LabelParams};
 use crate::road::Road;
 use crate::world::AgentId;
 
@@ -146,6 +146,7 @@ impl RuleBook {
     /// Compiles a parsed rule set file (`src` is its text, for positions).
     pub fn from_file(file: &RuleSetFile, src: &SourceText) -> Result<RuleBook, RuleSetError> {
         let options = CompileOptions::default();
+        let set_params = LabelParams::default().overridden(src, &file.labels)?;
         let mut rules = Vec::with_capacity(file.rules.len());
         for spec in &file.rules {
             let rule_err = |col0: usize, message: String| RuleSetError::Rule {
@@ -206,7 +207,7 @@ impl RuleBook {
             rules.push(BoundRule {
                 rule: Arc::new(rule),
                 priority: spec.priority,
-                params: spec.labels,
+                params: set_params.overridden(src, &spec.labels)?,
                 keep_exited: spec.keep_exited_agents,
                 atoms,
             });
@@ -229,16 +230,7 @@ impl RuleBook {
         for r in rules {
             let rule = &self.rules[r];
             for &(label, _) in &rule.atoms {
-                needs.distance |= label == Label::Near;
-                needs.collide |= label == Label::Collide;
-                if label == Label::Near {
-                    let limit = rule.params.near_distance_m;
-                    needs.near_limit = if needs.near_limit.is_finite() {
-                        needs.near_limit.max(limit)
-                    } else {
-                        limit
-                    };
-                }
+                needs.add(label, &rule.params);
             }
         }
         needs
@@ -264,18 +256,14 @@ impl RuleBook {
         self.needs
     }
 
-    /// Checks that the road provides every label the rules read (`merged` needs a merge
-    /// point).
+    /// Checks that the road provides every label the rules read (those whose definition
+    /// requires a merge point, e.g. `merged`).
     pub fn check_road(&self, road: &Road) -> Result<(), RoadMismatch> {
         if road.merge_corridor().is_some() {
             return Ok(());
         }
         for r in &self.rules {
-            if let Some((l, _)) = r
-                .atoms
-                .iter()
-                .find(|(l, _)| matches!(l, Label::Merged | Label::MergedEgo))
-            {
+            if let Some((l, _)) = r.atoms.iter().find(|(l, _)| l.def().requires.merge_point) {
                 return Err(RoadMismatch {
                     rule: r.name().to_string(),
                     label: l.name().to_string(),
@@ -541,6 +529,38 @@ mod tests {
         assert!(some.distance && !some.collide && some.near_limit == 4.0);
         let none = b.needs_of([]);
         assert!(!none.distance && !none.collide && none.near_limit.is_infinite());
+    }
+
+    /// Parameter overrides are checked against the label table, at the value's position.
+    #[test]
+    fn parameter_overrides_are_checked_with_positions() {
+        let t = set(
+            "[labels]\nsd_reaction_time_s = -1.0\n[[rules]]\nname = \"a\"\nformula = \"G sd_front\"\n",
+        );
+        let e = RuleBook::load(&src(&t)).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "r.toml:5:22: sd_reaction_time_s must be a finite number of seconds >= 0, found -1"
+        );
+        let t =
+            set("[[rules]]\nname = \"a\"\nformula = \"G sd_front\"\nlabels = { near_m = 4.0 }\n");
+        let e = RuleBook::load(&src(&t)).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "r.toml:7:21: unknown label parameter 'near_m'; known parameters: near_distance_m, "
+            ),
+            "{e}"
+        );
+        // the set's value, then the rule's
+        let t = set(
+            "[labels]\nsd_decel_ego = -5.0\n[[rules]]\nname = \"a\"\nformula = \"G sd_front\"\n\
+             [[rules]]\nname = \"b\"\nformula = \"G sd_rear\"\nlabels = { sd_decel_ego = -6.0 }\n",
+        );
+        let b = RuleBook::load(&src(&t)).unwrap();
+        assert_eq!(b.rules()[0].params.get("sd_decel_ego"), Some(-5.0));
+        assert_eq!(b.rules()[1].params.of(Label::SdRear)[1], -6.0);
+        assert_eq!(b.rules()[1].params.of(Label::SdFront)[1], -6.0);
+        assert!(b.needs().follower && !b.needs_of([0]).follower);
     }
 
     #[test]

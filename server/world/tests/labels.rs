@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
-use rulesim_schemas::{EgoAction, LabelParams, MacroAction, ScenarioFile, SourceText};
-use rulesim_world::observation::{LabelFrame, LabelNeeds};
+use rulesim_schemas::{EgoAction, MacroAction, ScenarioFile, SourceText};
+use rulesim_world::observation::{LabelFrame, LabelNeeds, LabelParams};
 use rulesim_world::{AgentId, Episode, Label, build_episode};
 
 fn root() -> PathBuf {
@@ -54,6 +54,7 @@ fn frame(e: &Episode) -> LabelFrame {
             distance: true,
             collide: true,
             near_limit: f64::INFINITY,
+            follower: true,
         },
     );
     f
@@ -104,9 +105,10 @@ fn ego_in_the_ending_lane() {
     assert!(!ego(&f, Label::MergedEgo));
     // at_lane_end measures from the front bumper to the end of k's corridor (BARK's
     // LengthUntilEnd): the ending lane's corridor is 70 m long
-    let within = |m: f64| LabelParams {
-        lane_end_distance_m: m,
-        ..LabelParams::default()
+    let within = |m: f64| {
+        LabelParams::default()
+            .with("lane_end_distance_m", m)
+            .unwrap()
     };
     let at_end = |id: u32, m: f64| {
         f.value(Label::AtLaneEnd, Some(AgentId(id)), &within(m))
@@ -155,10 +157,9 @@ fn ego_in_the_continuing_lane() {
     // gap 21 m at 9 m/s both: d0 = 9 + 81/15.68 = 14.2 m -> safe
     assert!(ego(&f, Label::SdFront));
     // a longer reaction time makes the same gap unsafe
-    let slow = LabelParams {
-        sd_reaction_time_s: 2.5,
-        ..LabelParams::default()
-    };
+    let slow = LabelParams::default()
+        .with("sd_reaction_time_s", 2.5)
+        .unwrap();
     assert!(!f.ego(Label::SdFront, &slow).unwrap());
 }
 
@@ -279,4 +280,31 @@ fn an_unsafe_start_is_a_safe_distance_violation_at_tick_0() {
         .find(|(n, _)| *n == "safe_distance")
         .unwrap();
     assert_eq!((sd.count, sd.first_tick), (1, Some(0)));
+}
+
+/// `sd_rear` (docs/ARCHITECTURE.md, "Adding a label"): the ego's follower in its lane keeps a
+/// safe distance to the ego, the follower braking with `sd_decel_rear`.
+#[test]
+fn sd_rear_is_the_followers_safe_distance() {
+    // ego left lane x=50 at 8 m/s; 2 right behind it at x=44 and 12 m/s: gap 2 m, unsafe
+    let f = frame(&world_of(&[(1, 50.0, 0.0, 8.0), (2, 44.0, 0.0, 12.0)]));
+    assert_eq!(f.rear().map(|v| (v.id.get(), v.gap)), Some((2, 2.0)));
+    assert!(!ego(&f, Label::SdRear));
+    assert!(ego(&f, Label::SdFront), "nobody in front");
+    // 2 at x=10: gap 36 m, d0 = 12 + 144/15.68 = 21.2 m, safe
+    let f = frame(&world_of(&[(1, 50.0, 0.0, 8.0), (2, 10.0, 0.0, 12.0)]));
+    assert!(ego(&f, Label::SdRear));
+    // with a follower that brakes at 2 m/s² only, 36 m at 12 m/s is not enough
+    let weak = LabelParams::default().with("sd_decel_rear", -2.0).unwrap();
+    assert!(!f.ego(Label::SdRear, &weak).unwrap());
+    // no follower in the ego's lane (2 in the other lane): safe
+    let f = frame(&world_of(&[(1, 50.0, 0.0, 8.0), (2, 44.0, RIGHT_Y, 12.0)]));
+    assert!(f.rear().is_none() && ego(&f, Label::SdRear));
+    // a frame computed without the follower need has none
+    let mut g = LabelFrame::new();
+    g.compute(
+        world_of(&[(1, 50.0, 0.0, 8.0), (2, 44.0, 0.0, 12.0)]).world(),
+        LabelNeeds::default(),
+    );
+    assert!(g.rear().is_none());
 }

@@ -244,9 +244,8 @@ fn rules_need_a_merge_point_on_the_road() {
 
 #[test]
 fn label_invariants_hold_along_every_bundled_episode() {
-    use rulesim_schemas::LabelParams;
     use rulesim_world::Label;
-    use rulesim_world::observation::{LabelFrame, LabelNeeds};
+    use rulesim_world::observation::{LabelFrame, LabelNeeds, LabelParams};
     let mut dir: Vec<_> = std::fs::read_dir(root().join("scenarios/hand"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -258,6 +257,7 @@ fn label_invariants_hold_along_every_bundled_episode() {
         distance: true,
         collide: true,
         near_limit: f64::INFINITY,
+        follower: true,
     };
     let mut steps = 0;
     for path in dir {
