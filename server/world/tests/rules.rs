@@ -34,7 +34,16 @@ fn episode(scenario: &str, book: Arc<RuleBook>) -> Episode {
 
 /// Runs a scripted scenario; returns the episode and the per-rule counts.
 fn scripted(scenario: &str, script: &str) -> (Episode, Vec<(String, u32)>) {
-    let mut e = episode(&format!("scenarios/scripted/{scenario}"), merge_rules());
+    scripted_with(scenario, script, merge_rules())
+}
+
+/// [`scripted`] with another rule book.
+fn scripted_with(
+    scenario: &str,
+    script: &str,
+    book: Arc<RuleBook>,
+) -> (Episode, Vec<(String, u32)>) {
+    let mut e = episode(&format!("scenarios/scripted/{scenario}"), book);
     let s = ActionScript::parse(&read(&format!("scenarios/scripted/{script}"))).unwrap();
     let mut p = ScriptPlanner::new(script, s.actions);
     e.run(&mut p, &mut |_, _, _, _| {});
@@ -118,6 +127,106 @@ fn cutting_off_a_waiting_vehicle_violates_the_zipper_rule_and_letting_it_in_does
         waiting.is_none_or(|v| v.state.x > ego_x),
         "vehicle 3 is behind the ego"
     );
+}
+
+const EXTENDED: &str = "scenarios/rules/merge-extended.toml";
+
+fn extended_rules() -> Arc<RuleBook> {
+    Arc::new(RuleBook::load(&read(EXTENDED)).unwrap())
+}
+
+/// The extended rule set is the bundled merge rules (the same rules, formulas, weights and
+/// parameters) plus `no_right_overtake` and `safe_lane_change`.
+#[test]
+fn the_extended_rules_are_the_merge_rules_plus_two() {
+    let (m, x) = (merge_rules(), extended_rules());
+    let names: Vec<_> = x.rules().iter().map(|r| r.name()).collect();
+    assert_eq!(
+        names,
+        [
+            "zipper",
+            "safe_distance",
+            "collision",
+            "no_right_overtake",
+            "safe_lane_change"
+        ]
+    );
+    for (a, b) in m.rules().iter().zip(x.rules()) {
+        assert_eq!(a.rule.formula().to_string(), b.rule.formula().to_string());
+        assert_eq!(
+            (a.priority, a.params, a.keep_exited),
+            (b.priority, b.params, b.keep_exited)
+        );
+    }
+}
+
+#[test]
+fn passing_a_vehicle_on_its_right_violates_no_right_overtake_and_on_its_left_does_not() {
+    let (e, c) = scripted_with("overtake_right.toml", "pass.txt", extended_rules());
+    assert_eq!(count(&c, "no_right_overtake"), 1, "{c:?}");
+    let v = events(&e, "no_right_overtake");
+    assert_eq!(v[0].agents, vec![2]);
+    // the ego's rear passes 2's front: 5 + 10 t - 2.1 >= 20 + 4 t + 2.1 at t = 3.2 s
+    assert_eq!(v[0].tick, 16, "{v:?}");
+    assert_eq!(count(&c, "collision"), 0);
+    let (e, c) = scripted_with("overtake_left.toml", "pass.txt", extended_rules());
+    assert_eq!(
+        count(&c, "no_right_overtake"),
+        0,
+        "{:?}",
+        e.ltl().unwrap().events()
+    );
+    assert_eq!(count(&c, "collision"), 0);
+    // the ego did pass vehicle 2
+    let w = e.world();
+    let other = w.vehicles().iter().find(|v| v.id.get() == 2);
+    assert!(other.is_none_or(|v| v.state.x < w.ego().state.x));
+}
+
+#[test]
+fn changing_lanes_in_front_of_a_close_follower_violates_safe_lane_change_and_behind_it_does_not() {
+    let (e, c) = scripted_with(
+        "lane_change_follower.toml",
+        "change_left_now.txt",
+        extended_rules(),
+    );
+    assert_eq!(count(&c, "safe_lane_change"), 1, "{c:?}");
+    assert_eq!(count(&c, "collision"), 0);
+    let (e2, c) = scripted_with(
+        "lane_change_follower.toml",
+        "change_left_behind.txt",
+        extended_rules(),
+    );
+    assert_eq!(
+        count(&c, "safe_lane_change"),
+        0,
+        "{:?}",
+        e2.ltl().unwrap().events()
+    );
+    assert_eq!(count(&c, "collision"), 0);
+    // both changed lanes: the ego ends off the ending lane ("right")
+    for e in [&e, &e2] {
+        let w = e.world();
+        let lane = &w.road().lanes[usize::from(w.lane_of(w.ego_index()))];
+        assert_ne!(lane.id, "right", "the ego stayed on the ending lane");
+    }
+}
+
+/// The example variants file names the extended rules only, one variant each.
+#[test]
+fn the_extended_variants_name_the_extended_rules() {
+    let src = read("scenarios/examples/extended-variants.toml");
+    let vs = rulesim_schemas::variant::parse_file(&src).unwrap();
+    let book = extended_rules();
+    let rules: Vec<&str> = book.rules().iter().map(|r| r.name()).collect();
+    let named: Vec<Vec<&str>> = vs
+        .iter()
+        .map(|v| v.rules().map(|(_, r)| r).collect())
+        .collect();
+    assert_eq!(named, [["no_right_overtake"], ["safe_lane_change"]]);
+    for v in &vs {
+        v.check_rules(book.name(), &rules).unwrap();
+    }
 }
 
 #[test]
