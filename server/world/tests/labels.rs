@@ -298,7 +298,7 @@ fn sd_rear_is_the_followers_safe_distance() {
     let weak = LabelParams::default().with("sd_decel_rear", -2.0).unwrap();
     assert!(!f.ego(Label::SdRear, &weak).unwrap());
     // no follower in the ego's lane (2 in the other lane): safe
-    let f = frame(&world_of(&[(1, 50.0, 0.0, 8.0), (2, 44.0, RIGHT_Y, 12.0)]));
+    let f = frame(&world_of(&[(1, 50.0, 0.0, 8.0), (2, 30.0, RIGHT_Y, 12.0)]));
     assert!(f.rear().is_none() && ego(&f, Label::SdRear));
     // a frame computed without the follower need has none
     let mut g = LabelFrame::new();
