@@ -33,7 +33,7 @@ pub use map::{LaneSpec, MapFile};
 pub use planner::{MctsSpec, PlannerSpec, PlannerSpecError};
 pub use recording::{Recording, RecordingError, RecordingHeader, TickRecord};
 pub use result::{EpisodeResult, Outcome, ViolationEvent};
-pub use ruleset::{LabelParams, RuleSetFile, RuleSpec};
+pub use ruleset::{LabelOverrides, RuleSetFile, RuleSpec};
 pub use scenario::{
     AgentSpec, BehaviorSpec, EgoLaneChange, GoalSpec, IdmLeader, LaneChangeGaps, LaneChangeTargets,
     LaneEndRule, ScenarioFile, StartSpec, Tracking,
