@@ -181,7 +181,6 @@ fn changing_lanes_in_front_of_a_close_follower_violates_safe_lane_change() {
 }
 
 #[test]
-#[ignore = "unfinished: with change_left_behind.txt the scripted ego never reaches the continuing lane, so the case would pass vacuously"]
 fn changing_lanes_in_behind_the_vehicle_satisfies_safe_lane_change() {
     let (e, c) = scripted_with(
         "lane_change_follower.toml",
