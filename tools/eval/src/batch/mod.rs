@@ -5,6 +5,11 @@
 //! - Every finished episode is appended to `results*.csv` at once (flushed), so an interrupted
 //!   batch loses nothing; a rerun skips the keys already there and appends the rest. The
 //!   Parquet twin is rewritten from the CSV at the end of every run.
+//! - The rows' columns are those of the grid's rule set ([`RowLayout`]: every rule its own
+//!   `violations_<rule>` and `first_violation_tick_<rule>`, in the rule set's order). A rerun
+//!   resumes a file with the same rules (in its own column order); a file of result-row
+//!   version 1 is rewritten in today's version first; other rules are refused
+//!   ([`BatchError::RulesDiffer`]).
 //! - A failed episode (a scenario that does not load, a planner that crashed or stalled: the
 //!   server reports it as aborted, or the pair itself died) is a row with `status = failed`
 //!   and the reason; the worker starts a fresh server/planner pair and goes on.
@@ -25,13 +30,15 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use rulesim_schemas::batch::{BatchRow, GridFile};
+use rulesim_schemas::batch::{
+    BatchRow, GridFile, LayoutError, ROW_VERSION, RowLayout, RuleViolations,
+};
 use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{EpisodeResult, FormatError, Outcome, PlannerSpecError, SourceText};
 use rulesim_server::RulesLoadError;
 
 use crate::grid::{GridError, Job, Shard, grid_variants, jobs, shard_jobs};
-use crate::rows::{CsvAppender, RowsError, read_csv, write_parquet};
+use crate::rows::{CsvAppender, RowsError, read_csv_file, rewrite_csv, write_parquet};
 use pair::{Pair, PairError, RequestError, request_episode};
 
 /// How long one episode may take over IPC before its row says so.
@@ -170,6 +177,33 @@ pub enum BatchError {
         /// This run's.
         requested: String,
     },
+    /// The results to resume were made with another rule set.
+    #[error(
+        "{csv} holds results of the rules [{recorded}], this grid's rule set has [{requested}]: resume them with their rule set, or choose another --out"
+    )]
+    RulesDiffer {
+        /// The results file.
+        csv: String,
+        /// Its rows' rules, comma-separated.
+        recorded: String,
+        /// The grid's.
+        requested: String,
+    },
+    /// The grid's rule set names a rule twice (a rule set file refuses that itself).
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
+    /// The results to resume were made with other variants files.
+    #[error(
+        "{csv} holds results made with the variants files [{recorded}], this run has [{requested}]: rerun with the same grid variants_file and --variants to resume them, or choose another --out"
+    )]
+    VariantsDiffer {
+        /// The results file.
+        csv: String,
+        /// Its rows' variants files, comma-separated.
+        recorded: String,
+        /// This run's.
+        requested: String,
+    },
     /// The settings file beside the results does not parse.
     #[error("{path}: {message}: delete it only together with the results it describes")]
     Settings {
@@ -189,6 +223,10 @@ struct BatchSettings {
     /// MCTS parameter overrides (absent in files from before the option: none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     planner_sets: Vec<String>,
+    /// The variants files added to the bundled variants (the grid's `variants_file`, then the
+    /// command line's `--variants`), absolute; absent: none, or a file from before the record.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    variants_files: Vec<String>,
 }
 
 /// The planner settings recorded beside a results file (`results*.csv` or `.parquet`), as a
@@ -199,22 +237,28 @@ pub(crate) fn settings_sentence(results: &Path) -> Option<String> {
     Some(
         match read_settings(&results.with_extension("settings.json")) {
             Ok(None) => return None,
-            Ok(Some(s)) => format!(
-                "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}.",
-                s.planner_threads,
-                if s.planner_sets.is_empty() {
-                    "the MCTS defaults".to_string()
-                } else {
-                    format!(
-                        "MCTS overrides {}",
-                        s.planner_sets
-                            .iter()
-                            .map(|x| format!("`{x}`"))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
-                }
-            ),
+            Ok(Some(s)) => {
+                let listed = |v: &[String]| {
+                    v.iter()
+                        .map(|x| format!("`{x}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                format!(
+                    "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}{}.",
+                    s.planner_threads,
+                    if s.planner_sets.is_empty() {
+                        "the MCTS defaults".to_string()
+                    } else {
+                        format!("MCTS overrides {}", listed(&s.planner_sets))
+                    },
+                    if s.variants_files.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; variants files {}", listed(&s.variants_files))
+                    }
+                )
+            }
             Err(e) => format!("Planner settings of `{name}`: unreadable ({e})."),
         },
     )
@@ -237,14 +281,10 @@ fn read_settings(path: &Path) -> Result<Option<BatchSettings>, BatchError> {
 }
 
 /// Checks the settings of the results to resume against this run's (a results file without a
-/// settings file has 1 thread and no overrides: it predates the options), then writes this
-/// run's.
-fn check_settings(
-    csv: &Path,
-    resuming: bool,
-    threads: u32,
-    sets: &[String],
-) -> Result<(), BatchError> {
+/// settings file has 1 thread and no overrides: it predates the options; one without variants
+/// files resumes with any: it may predate their record), then writes this run's.
+fn check_settings(csv: &Path, resuming: bool, now: &BatchSettings) -> Result<(), BatchError> {
+    let (threads, sets) = (now.planner_threads, &now.planner_sets[..]);
     let path = csv.with_extension("settings.json");
     let shown = path.display().to_string();
     let recorded = read_settings(&path)?;
@@ -252,6 +292,7 @@ fn check_settings(
         let recorded = recorded.unwrap_or(BatchSettings {
             planner_threads: 1,
             planner_sets: Vec::new(),
+            variants_files: Vec::new(),
         });
         if recorded.planner_threads != threads.max(1) {
             return Err(BatchError::ThreadsDiffer {
@@ -267,10 +308,17 @@ fn check_settings(
                 requested: sets.join(", "),
             });
         }
+        if !recorded.variants_files.is_empty() && recorded.variants_files != now.variants_files {
+            return Err(BatchError::VariantsDiffer {
+                csv: csv.display().to_string(),
+                recorded: recorded.variants_files.join(", "),
+                requested: now.variants_files.join(", "),
+            });
+        }
     }
     let text = serde_json::to_string(&BatchSettings {
         planner_threads: threads.max(1),
-        planner_sets: sets.to_vec(),
+        ..now.clone()
     })
     .map_err(|e| BatchError::Settings {
         path: shown.clone(),
@@ -320,6 +368,40 @@ fn io(what: String) -> impl FnOnce(std::io::Error) -> BatchError {
     move |cause| BatchError::Io { what, cause }
 }
 
+/// The keys done in an existing results file and the layout to append in: the file's own if
+/// its rows have the grid's rules (`layout`'s, in any order); a file of an older result-row
+/// version is rewritten in `layout` first, a header without rows replaced by it.
+fn resume(csv: &Path, layout: RowLayout) -> Result<(BTreeSet<String>, RowLayout), BatchError> {
+    let file = read_csv_file(csv)?;
+    let sorted = |l: &RowLayout| l.rules().iter().cloned().collect::<BTreeSet<String>>();
+    // version-1 rows name their rules only when they ran: a file of failures has none
+    let known = file.version == ROW_VERSION || file.rows.iter().any(|r| !r.violations.is_empty());
+    if !file.rows.is_empty() && known && sorted(&file.layout) != sorted(&layout) {
+        return Err(BatchError::RulesDiffer {
+            csv: csv.display().to_string(),
+            recorded: file.layout.rules().join(", "),
+            requested: layout.rules().join(", "),
+        });
+    }
+    let done = file.rows.iter().map(|r| r.key.clone()).collect();
+    if file.version == ROW_VERSION && !file.rows.is_empty() {
+        return Ok((done, file.layout));
+    }
+    if file.version != ROW_VERSION || file.layout != layout {
+        rewrite_csv(csv, &layout, &file.rows)?;
+    }
+    if file.version != ROW_VERSION {
+        tracing::warn!(
+            "{}: upgraded from result-row version {} to {ROW_VERSION} ({} rows; every rule its own columns, the first-violation ticks of these rows empty: version {} did not record them)",
+            csv.display(),
+            file.version,
+            file.rows.len(),
+            file.version
+        );
+    }
+    Ok((done, layout))
+}
+
 /// Runs (or resumes) the batch of a grid file (paths in it relative to its folder).
 pub fn run_grid_file(
     grid: &Path,
@@ -360,32 +442,48 @@ pub fn run_grid(
         planner_sets: planner_sets(grid, &opts.planner_sets),
         ..opts.clone()
     };
-    let (rules, rule_set) = match &grid.rules {
+    let (rules, book) = match &grid.rules {
         Some(r) => {
             let p = base.join(r);
             let book = rulesim_server::load_rules(&p)?;
             let abs =
                 std::path::absolute(&p).map_err(io(format!("cannot resolve {}", p.display())))?;
-            (Some(abs.display().to_string()), book.name().to_string())
+            (Some(abs.display().to_string()), book)
         }
-        None => (None, rulesim_server::bundled_rules()?.name().to_string()),
+        None => (None, rulesim_server::bundled_rules()?),
     };
+    let rule_set = book.name().to_string();
+    let layout = RowLayout::new(book.rules().iter().map(|r| r.name()))?;
     let variants = grid_variants(grid, base, &opts.variants)?;
     let all = shard_jobs(jobs(grid, base, &variants)?, opts.shard);
     std::fs::create_dir_all(&opts.out)
         .map_err(io(format!("cannot create {}", opts.out.display())))?;
     let csv = opts.out.join(format!("results{}.csv", opts.shard.suffix()));
     let parquet = csv.with_extension("parquet");
-    let done: BTreeSet<String> = if csv.exists() {
-        read_csv(&csv)?.into_iter().map(|r| r.key).collect()
+    let (done, layout) = if csv.exists() {
+        resume(&csv, layout)?
     } else {
-        BTreeSet::new()
+        (BTreeSet::new(), layout)
     };
+    let variants_files = grid
+        .variants_file
+        .iter()
+        .map(|f| base.join(f))
+        .chain(opts.variants.iter().cloned())
+        .map(|p| {
+            std::path::absolute(&p)
+                .map(|a| a.display().to_string())
+                .map_err(io(format!("cannot resolve {}", p.display())))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     check_settings(
         &csv,
         !done.is_empty(),
-        opts.planner_threads,
-        &opts.planner_sets,
+        &BatchSettings {
+            planner_threads: opts.planner_threads,
+            planner_sets: opts.planner_sets.clone(),
+            variants_files,
+        },
     )?;
     let mut todo: Vec<Job> = all
         .iter()
@@ -395,7 +493,7 @@ pub fn run_grid(
     run_order(&mut todo);
     let skipped = all.len() - todo.len();
     tracing::info!(jobs = all.len(), skipped, "batch starts");
-    let mut appender = CsvAppender::open(&csv)?;
+    let mut appender = CsvAppender::open(&csv, &layout)?;
     progress.start(todo.len() as u64, todo.iter().map(job_work).sum());
     let pool = Pool {
         jobs: &todo,
@@ -408,8 +506,8 @@ pub fn run_grid(
     };
     let (ran, failed) = pool.run(&mut appender, progress)?;
     progress.finish();
-    let rows = read_csv(&csv)?;
-    write_parquet(&parquet, &rows)?;
+    let file = read_csv_file(&csv)?;
+    write_parquet(&parquet, &file.layout, &file.rows)?;
     Ok(BatchSummary {
         jobs: all.len(),
         skipped,
@@ -600,7 +698,8 @@ impl<'a> Worker<'a> {
     }
 }
 
-/// The result row of a job: the episode's result, or a failure with its reason.
+/// The result row of a job: the episode's result, or a failure with its reason (no rules'
+/// violations: 0 and no tick in every rule's columns).
 pub fn row_of(job: &Job, r: Result<EpisodeResult, RequestError>, rule_set: &str) -> BatchRow {
     let base = |status: &str, reason: String| BatchRow {
         key: job.key.clone(),
@@ -611,28 +710,14 @@ pub fn row_of(job: &Job, r: Result<EpisodeResult, RequestError>, rule_set: &str)
             .unwrap_or_default()
             .to_string_lossy()
             .into_owned(),
-        ego: 0,
         variant: job.variant.clone(),
         iterations: job.iterations,
         seed: job.seed,
         status: status.into(),
-        outcome: String::new(),
         reason,
-        collided: false,
-        reached_goal: false,
-        steps: 0,
-        sim_time_s: 0.0,
-        violations_zipper: 0,
-        violations_safe_distance: 0,
-        violations_collision: 0,
-        violations_json: "{}".into(),
-        planning_ms_mean: 0.0,
-        planning_ms_max: 0.0,
-        iterations_per_s: 0.0,
-        final_digest: String::new(),
-        recording: String::new(),
         rule_set: rule_set.into(),
         tool_version: env!("CARGO_PKG_VERSION").into(),
+        ..BatchRow::default()
     };
     match r {
         Err(e) => base("failed", e.to_string()),
@@ -642,18 +727,24 @@ pub fn row_of(job: &Job, r: Result<EpisodeResult, RequestError>, rule_set: &str)
                 if aborted { "failed" } else { "ok" },
                 r.reason.clone().unwrap_or_default(),
             );
-            let count = |k: &str| r.violations.get(k).copied().unwrap_or(0);
             row.ego = r.ego;
             row.outcome = r.outcome.to_string();
             row.collided = r.collided;
             row.reached_goal = r.reached_goal;
             row.steps = r.steps;
             row.sim_time_s = r.sim_time_s;
-            row.violations_zipper = count("zipper");
-            row.violations_safe_distance = count("safe_distance");
-            row.violations_collision = count("collision");
-            row.violations_json =
-                serde_json::to_string(&r.violations).unwrap_or_else(|_| "{}".into());
+            row.violations = r
+                .violations
+                .keys()
+                .chain(r.violation_first_tick.keys())
+                .map(|rule| {
+                    let v = RuleViolations {
+                        count: r.violations.get(rule).copied().unwrap_or(0),
+                        first_tick: r.violation_first_tick.get(rule).copied().flatten(),
+                    };
+                    (rule.clone(), v)
+                })
+                .collect();
             row.planning_ms_mean = r.planning_ms_mean.unwrap_or(0.0);
             row.planning_ms_max = r.planning_ms_max.unwrap_or(0.0);
             row.iterations_per_s = r.iterations_per_s.unwrap_or(0.0);
@@ -732,6 +823,14 @@ mod tests {
         assert_eq!(recording_name("hand/h1/sa/5/0"), "hand__h1__sa__5__0");
     }
 
+    fn ours(threads: u32, sets: &[String]) -> BatchSettings {
+        BatchSettings {
+            planner_threads: threads,
+            planner_sets: sets.to_vec(),
+            variants_files: Vec::new(),
+        }
+    }
+
     #[test]
     fn resuming_with_another_thread_count_is_refused() {
         let dir = std::env::temp_dir().join(format!("rulesim-settings-{}", std::process::id()));
@@ -740,9 +839,9 @@ mod tests {
         let settings = dir.join("results.settings.json");
         let _ = std::fs::remove_file(&settings);
         // results from before the settings file count as one thread
-        assert!(check_settings(&csv, true, 1, &[]).is_ok());
+        assert!(check_settings(&csv, true, &ours(1, &[])).is_ok());
         assert!(matches!(
-            check_settings(&csv, true, 2, &[]),
+            check_settings(&csv, true, &ours(2, &[])),
             Err(BatchError::ThreadsDiffer {
                 recorded: 1,
                 requested: 2,
@@ -750,22 +849,24 @@ mod tests {
             })
         ));
         // a fresh batch writes its number, a resumed one must match it
-        check_settings(&csv, false, 2, &[]).unwrap();
+        check_settings(&csv, false, &ours(2, &[])).unwrap();
         assert_eq!(
             std::fs::read_to_string(&settings).unwrap(),
             "{\"planner_threads\":2}\n"
         );
-        assert!(check_settings(&csv, true, 2, &[]).is_ok());
-        let e = check_settings(&csv, true, 1, &[]).unwrap_err().to_string();
+        assert!(check_settings(&csv, true, &ours(2, &[])).is_ok());
+        let e = check_settings(&csv, true, &ours(1, &[]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("made with 2 search thread(s) per planner, this run asks for 1: rerun with --threads 2"), "{e}");
         // the MCTS overrides are recorded and must match as well
         let edge = ["monitor=\"edge\"".to_string()];
-        check_settings(&csv, false, 2, &edge).unwrap();
+        check_settings(&csv, false, &ours(2, &edge)).unwrap();
         assert_eq!(
             std::fs::read_to_string(&settings).unwrap(),
             "{\"planner_threads\":2,\"planner_sets\":[\"monitor=\\\"edge\\\"\"]}\n"
         );
-        assert!(check_settings(&csv, true, 2, &edge).is_ok());
+        assert!(check_settings(&csv, true, &ours(2, &edge)).is_ok());
         // the report names them
         assert_eq!(
             settings_sentence(&csv.with_extension("parquet")).unwrap(),
@@ -775,13 +876,43 @@ mod tests {
             )
         );
         assert_eq!(settings_sentence(&dir.join("other.csv")), None);
-        let e = check_settings(&csv, true, 2, &[]).unwrap_err().to_string();
+        let e = check_settings(&csv, true, &ours(2, &[]))
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("made with the MCTS settings [monitor=\"edge\"], this run asks for []"),
             "{e}"
         );
+        // the variants files are recorded and named; results that name none resume with any
+        // (they may predate the record), others must match
+        let with = |files: &[&str]| BatchSettings {
+            variants_files: files.iter().map(|f| f.to_string()).collect(),
+            ..ours(2, &[])
+        };
+        check_settings(&csv, false, &with(&["/g/v.toml"])).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&settings).unwrap(),
+            "{\"planner_threads\":2,\"variants_files\":[\"/g/v.toml\"]}\n"
+        );
+        assert!(
+            settings_sentence(&csv)
+                .unwrap()
+                .ends_with("the MCTS defaults; variants files `/g/v.toml`."),
+            "{:?}",
+            settings_sentence(&csv)
+        );
+        assert!(check_settings(&csv, true, &with(&["/g/v.toml"])).is_ok());
+        let e = check_settings(&csv, true, &with(&[]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("made with the variants files [/g/v.toml], this run has []: rerun with the same grid variants_file and --variants"),
+            "{e}"
+        );
         std::fs::write(&settings, "{\"planner_threads\": \"x\"}").unwrap();
-        let e = check_settings(&csv, true, 2, &[]).unwrap_err().to_string();
+        let e = check_settings(&csv, true, &ours(2, &[]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("results.settings.json: line 1 column"), "{e}");
         assert!(
             settings_sentence(&csv).unwrap().contains(": unreadable ("),

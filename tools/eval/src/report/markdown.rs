@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use super::{GroupStats, Link, label, metrics};
+use super::{GroupStats, Link, SAFE_DISTANCE_RULE, label, metrics, rule_title};
 
 /// Escapes a table cell (pipes, newlines).
 fn cell(s: &str) -> String {
@@ -45,27 +45,40 @@ pub fn markdown_with(
          (status `ok`), as `p % [lo–hi]` with the 95 % Wilson score interval. Success = reached the \
          goal; a violation = at least one violation of that rule in the episode.\n"
     );
-    s.push_str("| Variant | Iterations | Episodes (ok/failed) | Collision | Success | Zipper violation | Safe-distance violation | Planning ms (mean) |\n");
-    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    // every group has the same shares (the report's rules)
+    let titles: Vec<String> = stats.first().map_or_else(
+        || vec!["Collision".into(), "Success".into()],
+        |g| metrics(g).into_iter().map(|(t, _)| cell(&t)).collect(),
+    );
+    let numbers = "---:|".repeat(titles.len());
+    let _ = writeln!(
+        s,
+        "| Variant | Iterations | Episodes (ok/failed) | {} | Planning ms (mean) |",
+        titles.join(" | ")
+    );
+    let _ = writeln!(s, "|---|---:|---:|{numbers}---:|");
     for g in stats {
-        let _ = writeln!(
+        let _ = write!(
             s,
-            "| {} | {} | {} ({}/{}) | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} ({}/{}) |",
             cell(&label(&g.variant)),
             g.iterations,
             g.n,
             g.ok,
             g.failed,
-            g.collision.display(),
-            g.success.display(),
-            g.zipper.display(),
-            g.safe_distance.display(),
-            g.planning_ms_mean.map_or("–".into(), |m| format!("{m:.1}")),
+        );
+        for (_, m) in metrics(g) {
+            let _ = write!(s, " {} |", m.display());
+        }
+        let _ = writeln!(
+            s,
+            " {} |",
+            g.planning_ms_mean.map_or("–".into(), |m| format!("{m:.1}"))
         );
     }
     s.push_str("\nCounts (episodes with the property / episodes that ran):\n\n");
-    s.push_str("| Variant | Iterations | Collision | Success | Zipper violation | Safe-distance violation |\n");
-    s.push_str("|---|---:|---:|---:|---:|---:|\n");
+    let _ = writeln!(s, "| Variant | Iterations | {} |", titles.join(" | "));
+    let _ = writeln!(s, "|---|---:|{numbers}");
     for g in stats {
         let _ = write!(s, "| {} | {} |", cell(&label(&g.variant)), g.iterations);
         for (_, m) in metrics(g) {
@@ -73,10 +86,10 @@ pub fn markdown_with(
         }
         s.push('\n');
     }
-    if stats
-        .iter()
-        .any(|g| g.safe_distance_initial.is_some() || g.safe_distance_later.is_some())
-    {
+    if stats.iter().any(|g| {
+        g.rule(SAFE_DISTANCE_RULE).is_some()
+            && (g.safe_distance_initial.is_some() || g.safe_distance_later.is_some())
+    }) {
         s.push_str(
             "\n## Safe distance and the initial state\n\n\
              The initial state (tick 0) is evaluated like every other. *Initial*: episodes whose \
@@ -84,7 +97,11 @@ pub fn markdown_with(
              every planner); *later*: episodes with a safe-distance violation that began after \
              tick 0 (the planner's doing). Read from the recordings.\n\n",
         );
-        s.push_str("| Variant | Iterations | Safe-distance violation | Initial | Later |\n");
+        let _ = writeln!(
+            s,
+            "| Variant | Iterations | {} | Initial | Later |",
+            rule_title(SAFE_DISTANCE_RULE)
+        );
         s.push_str("|---|---:|---:|---:|---:|\n");
         let show = |m: Option<super::Share>| {
             m.map_or("–".into(), |m| {
@@ -92,13 +109,16 @@ pub fn markdown_with(
             })
         };
         for g in stats {
+            let sd = g
+                .rule(SAFE_DISTANCE_RULE)
+                .unwrap_or(super::Share::wilson(0, 0));
             let _ = writeln!(
                 s,
                 "| {} | {} | {}/{} | {} | {} |",
                 cell(&label(&g.variant)),
                 g.iterations,
-                g.safe_distance.k,
-                g.safe_distance.n,
+                sd.k,
+                sd.n,
                 show(g.safe_distance_initial),
                 show(g.safe_distance_later),
             );

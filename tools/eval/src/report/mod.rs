@@ -1,8 +1,10 @@
-//! The report of a batch: merges result-row files (CSV or Parquet shards of one batch) by key
-//! and writes `report.md` (tables with 95 % Wilson intervals; [`markdown`]) and `report.svg`
-//! (the paper's benchmark figure: collision, success, zipper and safe-distance violation
-//! shares per variant and iteration budget; [`svg`]). Both take their numbers from
-//! [`summarize`]. Variants are labelled and ordered as the bundled `rulesim_schemas::VariantSet` says
+//! The report of a batch: merges result-row files (CSV or Parquet shards of one batch, of any
+//! result-row version the `rows` module reads) by key and writes `report.md` (tables with 95 %
+//! Wilson intervals; [`markdown`]) and `report.svg` (the paper's benchmark figure: one panel
+//! per share, [`svg`]). The shares ([`metrics`]) are collision and success, then one per rule
+//! of the results' rule set, in its column order (rules of several files: in the order they
+//! first appear): the episodes with at least one violation of it. Both take their numbers
+//! from [`summarize`]. Variants are labelled and ordered as the bundled `rulesim_schemas::VariantSet` says
 //! (an added variant is shown by its name, after the bundled ones).
 
 pub mod markdown;
@@ -16,7 +18,7 @@ use std::path::{Component, Path, PathBuf};
 use rulesim_schemas::VariantSet;
 use rulesim_schemas::batch::BatchRow;
 
-use crate::rows::{RowsError, read_rows};
+use crate::rows::{RowsError, read_results};
 
 pub use markdown::{markdown, markdown_with};
 pub use svg::svg;
@@ -148,10 +150,9 @@ pub struct GroupStats {
     pub collision: Share,
     /// The ego reached its goal.
     pub success: Share,
-    /// At least one zipper violation.
-    pub zipper: Share,
-    /// At least one safe-distance violation.
-    pub safe_distance: Share,
+    /// Per rule of the report, in its order: episodes with at least one violation of it (over
+    /// the ok episodes whose rows have the rule).
+    pub rules: Vec<(String, Share)>,
     /// Episodes whose initial state (tick 0) already violates the safe distance: the paper's
     /// explanation of the violations that remain. `None` unless the recording of every ok
     /// episode was read (recordings of rulesim before version 3 evaluated no initial state).
@@ -165,14 +166,27 @@ pub struct GroupStats {
     pub failures: Vec<(String, String)>,
 }
 
-/// The four shares of the figure, in panel order, with their titles.
-pub fn metrics(g: &GroupStats) -> [(&'static str, Share); 4] {
-    [
-        ("Collision", g.collision),
-        ("Success", g.success),
-        ("Zipper violation", g.zipper),
-        ("Safe-distance violation", g.safe_distance),
-    ]
+impl GroupStats {
+    /// The share of episodes that violated `rule`, if the report has the rule.
+    pub fn rule(&self, rule: &str) -> Option<Share> {
+        self.rules.iter().find(|(r, _)| r == rule).map(|(_, s)| *s)
+    }
+}
+
+/// The title of a rule's share: `<rule> violation`.
+pub fn rule_title(rule: &str) -> String {
+    format!("{rule} violation")
+}
+
+/// The shares of the tables and the figure, in column and panel order, with their titles:
+/// collision, success, then every rule's.
+pub fn metrics(g: &GroupStats) -> Vec<(String, Share)> {
+    let mut m = vec![
+        ("Collision".to_string(), g.collision),
+        ("Success".to_string(), g.success),
+    ];
+    m.extend(g.rules.iter().map(|(r, s)| (rule_title(r), *s)));
+    m
 }
 
 /// Sort key of a group: variant rank, variant, iterations.
@@ -198,17 +212,23 @@ impl Start {
     }
 }
 
-/// The rule name behind the `violations_safe_distance` column.
+/// The rule whose violations the report splits into those of the initial state and later ones
+/// (the paper's explanation of the safe-distance violations that remain).
 pub const SAFE_DISTANCE_RULE: &str = "safe_distance";
 
-/// Groups rows by (variant, iterations), in the paper's variant order then ascending budget.
-pub fn summarize(rows: &[BatchRow]) -> Vec<GroupStats> {
-    summarize_with(rows, &BTreeMap::new())
+/// Groups rows by (variant, iterations), in the paper's variant order then ascending budget,
+/// with a share per rule of `rules` (in that order).
+pub fn summarize(rows: &[BatchRow], rules: &[String]) -> Vec<GroupStats> {
+    summarize_with(rows, rules, &BTreeMap::new())
 }
 
 /// [`summarize`] with what the recordings say (by row key): fills the initial-state shares of
 /// the groups whose every ok episode has an entry.
-pub fn summarize_with(rows: &[BatchRow], starts: &BTreeMap<String, Start>) -> Vec<GroupStats> {
+pub fn summarize_with(
+    rows: &[BatchRow],
+    rules: &[String],
+    starts: &BTreeMap<String, Start>,
+) -> Vec<GroupStats> {
     let mut groups: BTreeMap<GroupKey, Vec<&BatchRow>> = BTreeMap::new();
     for r in rows {
         groups
@@ -243,8 +263,15 @@ pub fn summarize_with(rows: &[BatchRow], starts: &BTreeMap<String, Start>) -> Ve
                 failed: rs.len() - n_ok,
                 collision: Share::wilson(count(&|r| r.collided), n_ok),
                 success: Share::wilson(count(&|r| r.reached_goal), n_ok),
-                zipper: Share::wilson(count(&|r| r.violations_zipper > 0), n_ok),
-                safe_distance: Share::wilson(count(&|r| r.violations_safe_distance > 0), n_ok),
+                rules: rules
+                    .iter()
+                    .map(|rule| {
+                        let with = ok.iter().filter(|r| r.violations.contains_key(rule));
+                        let n = with.clone().count();
+                        let k = with.filter(|r| r.count(rule) > 0).count();
+                        (rule.clone(), Share::wilson(k, n))
+                    })
+                    .collect(),
                 safe_distance_initial: start_share(&|s| s.safe_distance_initial),
                 safe_distance_later: start_share(&|s| s.safe_distance_later),
                 planning_ms_mean,
@@ -266,15 +293,30 @@ pub struct Sourced {
     pub file: PathBuf,
 }
 
+/// The rows of several results files, merged.
+pub struct Merged {
+    /// The rows, one per key, in the order their keys first appear.
+    pub rows: Vec<Sourced>,
+    /// The files' rules, in column order (those of a later file that an earlier one lacks
+    /// after the earlier one's).
+    pub rules: Vec<String>,
+}
+
 /// Reads every file and merges by `key`: exact duplicates are dropped; a key with different
 /// contents warns and keeps the `ok` one, else the first.
-pub fn merge(files: &[PathBuf]) -> Result<Vec<Sourced>, RowsError> {
+pub fn merge(files: &[PathBuf]) -> Result<Merged, RowsError> {
     let mut out: Vec<Sourced> = Vec::new();
+    let mut rules: Vec<String> = Vec::new();
     let mut index: BTreeMap<String, usize> = BTreeMap::new();
     for f in files {
-        let rows = read_rows(f)?;
-        tracing::info!(file = %f.display(), rows = rows.len(), "read");
-        for row in rows {
+        let file = read_results(f)?;
+        tracing::info!(file = %f.display(), rows = file.rows.len(), version = file.version, "read");
+        for r in file.layout.rules() {
+            if !rules.contains(r) {
+                rules.push(r.clone());
+            }
+        }
+        for row in file.rows {
             match index.get(&row.key) {
                 None => {
                     index.insert(row.key.clone(), out.len());
@@ -303,7 +345,7 @@ pub fn merge(files: &[PathBuf]) -> Result<Vec<Sourced>, RowsError> {
             }
         }
     }
-    Ok(out)
+    Ok(Merged { rows: out, rules })
 }
 
 /// `rulesim report`.
@@ -314,7 +356,10 @@ pub fn write(files: &[PathBuf], out: Option<&Path>) -> Result<Written, ReportErr
     if files.is_empty() {
         return Err(ReportError::NoFiles);
     }
-    let merged = merge(files)?;
+    let Merged {
+        rows: merged,
+        rules,
+    } = merge(files)?;
     let out_dir = match out {
         Some(d) => d.to_path_buf(),
         None => files[0]
@@ -330,8 +375,8 @@ pub fn write(files: &[PathBuf], out: Option<&Path>) -> Result<Written, ReportErr
     std::fs::create_dir_all(&out_dir).map_err(io(format!("creating {}", out_dir.display())))?;
     let rows: Vec<BatchRow> = merged.iter().map(|s| s.row.clone()).collect();
     let starts = read_starts(&merged);
-    let stats = summarize_with(&rows, &starts);
-    let links = violation_links(&merged, &out_dir);
+    let stats = summarize_with(&rows, &rules, &starts);
+    let links = violation_links(&merged, &rules, &out_dir);
     let settings: Vec<String> = files
         .iter()
         .filter_map(|f| crate::batch::settings_sentence(f))
@@ -358,7 +403,7 @@ pub struct Link {
     pub variant: String,
     /// Iterations.
     pub iterations: u32,
-    /// What happened: e.g. "zipper 1, safe distance 3".
+    /// What happened: e.g. "collision, zipper 1, safe_distance 3".
     pub what: String,
     /// The viewer page, relative to the report folder.
     pub href: String,
@@ -417,14 +462,11 @@ pub fn read_starts(rows: &[Sourced]) -> BTreeMap<String, Start> {
     starts
 }
 
-fn violation_links(rows: &[Sourced], out_dir: &Path) -> Vec<Link> {
+fn violation_links(rows: &[Sourced], rules: &[String], out_dir: &Path) -> Vec<Link> {
     let mut links = Vec::new();
     for s in rows {
         let r = &s.row;
-        if r.status != "ok"
-            || r.recording.is_empty()
-            || !(r.collided || r.violations_zipper > 0 || r.violations_safe_distance > 0)
-        {
+        if r.status != "ok" || r.recording.is_empty() || !(r.collided || r.any_violation()) {
             continue;
         }
         let Some(html) = recording_candidates(s)
@@ -438,11 +480,11 @@ fn violation_links(rows: &[Sourced], out_dir: &Path) -> Vec<Link> {
         if r.collided {
             what.push("collision".to_string());
         }
-        if r.violations_zipper > 0 {
-            what.push(format!("zipper {}", r.violations_zipper));
-        }
-        if r.violations_safe_distance > 0 {
-            what.push(format!("safe distance {}", r.violations_safe_distance));
+        for rule in rules {
+            let n = r.count(rule);
+            if n > 0 {
+                what.push(format!("{rule} {n}"));
+            }
         }
         links.push(Link {
             key: r.key.clone(),

@@ -1,4 +1,5 @@
-//! `report.svg`: the paper's benchmark figure, four panels of grouped bars with whiskers.
+//! `report.svg`: the paper's benchmark figure, one panel of grouped bars with whiskers per
+//! share of [`metrics`] (collision, success, each rule's violations).
 
 use std::fmt::Write as _;
 
@@ -23,8 +24,9 @@ fn shade(i: usize, n: usize) -> &'static str {
     }
 }
 
-/// The benchmark figure: four panels (2 x 2), grouped bars per variant, one bar per budget,
-/// 95 % CI whiskers. Every bar is a `<rect class="bar">`, every whisker a `<g class="whisker">`.
+/// The benchmark figure: one panel per share of [`metrics`] (`<g class="panel">`, row by row,
+/// two a row up to four panels, else three), grouped bars per variant, one bar per budget, 95 %
+/// CI whiskers. Every bar is a `<rect class="bar">`, every whisker a `<g class="whisker">`.
 pub fn svg(stats: &[GroupStats]) -> String {
     let mut variants: Vec<String> = Vec::new();
     let mut budgets: Vec<u32> = Vec::new();
@@ -42,8 +44,15 @@ pub fn svg(stats: &[GroupStats]) -> String {
     let (pw, ph) = (600.0, 330.0); // panel size
     let (ml, mr, mt, mb) = (56.0, 12.0, 34.0, 78.0); // plot margins inside a panel
     let (top, gap) = (56.0, 16.0);
-    let width = 2.0 * pw + 3.0 * gap;
-    let height = top + 2.0 * ph + 2.0 * gap + 14.0;
+    // every group has the same shares (the report's rules)
+    let panels: Vec<String> = stats.first().map_or_else(
+        || vec!["Collision".into(), "Success".into()],
+        |g| metrics(g).into_iter().map(|(t, _)| t).collect(),
+    );
+    let cols = if panels.len() <= 4 { 2 } else { 3 };
+    let rows = panels.len().div_ceil(cols);
+    let width = cols as f64 * pw + (cols + 1) as f64 * gap;
+    let height = top + rows as f64 * ph + rows as f64 * gap + 14.0;
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -76,15 +85,9 @@ pub fn svg(stats: &[GroupStats]) -> String {
             height / 2.0
         );
     }
-    let panels = [
-        "Collision",
-        "Success",
-        "Zipper violation",
-        "Safe-distance violation",
-    ];
     for (pi, title) in panels.iter().enumerate() {
-        let ox = gap + (pi % 2) as f64 * (pw + gap);
-        let oy = top + (pi / 2) as f64 * (ph + gap);
+        let ox = gap + (pi % cols) as f64 * (pw + gap);
+        let oy = top + (pi / cols) as f64 * (ph + gap);
         let (x0, y0) = (ox + ml, oy + mt);
         let (w, h) = (pw - ml - mr, ph - mt - mb);
         let _ = writeln!(s, r##"<g class="panel">"##);
@@ -128,7 +131,9 @@ pub fn svg(stats: &[GroupStats]) -> String {
                 let Some(g) = stats.iter().find(|g| &g.variant == v && g.iterations == *b) else {
                     continue;
                 };
-                let m = metrics(g)[pi].1;
+                let Some(&(_, m)) = metrics(g).get(pi) else {
+                    continue;
+                };
                 if m.n == 0 {
                     continue;
                 }

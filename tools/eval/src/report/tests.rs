@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use rulesim_schemas::batch::BatchRow;
 
 use super::*;
-use crate::rows::read_rows;
+use crate::rows::{read_results, read_rows};
 
 #[test]
 fn wilson_matches_a_hand_computation() {
@@ -61,7 +61,12 @@ fn body(md: &str) -> String {
 #[test]
 fn golden_numbers_from_the_fixture_shards() {
     let files = vec![fixture("shard_a.csv"), fixture("shard_b.csv")];
-    let merged = merge(&files).unwrap();
+    let Merged {
+        rows: merged,
+        rules,
+    } = merge(&files).unwrap();
+    // version-1 files: the rules of their rows, those with columns of their own first
+    assert_eq!(rules, ["zipper", "safe_distance", "collision"]);
     // 21 + 22 rows, one identical duplicate, one key failed in a and ok in b
     assert_eq!(merged.len(), 41);
     let rows: Vec<BatchRow> = merged.iter().map(|s| s.row.clone()).collect();
@@ -70,38 +75,58 @@ fn golden_numbers_from_the_fixture_shards() {
         .find(|r| r.key == "merge/s03/sa-lex-zip-sd/200/0")
         .unwrap();
     assert_eq!(kept.status, "ok");
-    let stats = summarize(&rows);
-    let got: Vec<(String, u32, usize, usize, [usize; 4])> = stats
+    let stats = summarize(&rows, &rules);
+    let got: Vec<(String, u32, usize, usize, Vec<usize>)> = stats
         .iter()
         .map(|g| {
-            let k = metrics(g).map(|(_, m)| m.k);
+            let k = metrics(g).iter().map(|(_, m)| m.k).collect();
             (g.variant.clone(), g.iterations, g.ok, g.failed, k)
         })
         .collect();
+    // collision, success, zipper, safe_distance, collision rule
     assert_eq!(
         got,
         vec![
-            ("sa".into(), 200, 10, 0, [1, 8, 3, 6]),
-            ("sa".into(), 500, 10, 0, [0, 9, 2, 5]),
-            ("sa-lex-zip-sd".into(), 200, 10, 0, [0, 10, 0, 1]),
-            ("sa-lex-zip-sd".into(), 500, 10, 1, [1, 9, 0, 2]),
+            ("sa".into(), 200, 10, 0, vec![1, 8, 3, 6, 1]),
+            ("sa".into(), 500, 10, 0, vec![0, 9, 2, 5, 0]),
+            ("sa-lex-zip-sd".into(), 200, 10, 0, vec![0, 10, 0, 1, 0]),
+            ("sa-lex-zip-sd".into(), 500, 10, 1, vec![1, 9, 0, 2, 1]),
+        ]
+    );
+    let titles: Vec<String> = metrics(&stats[0]).into_iter().map(|(t, _)| t).collect();
+    assert_eq!(
+        titles,
+        [
+            "Collision",
+            "Success",
+            "zipper violation",
+            "safe_distance violation",
+            "collision violation"
         ]
     );
     assert_eq!(stats[3].planning_ms_mean, Some(30.5));
     let md = markdown(&stats, &files, &[]);
     for line in [
-        "| SA | 200 | 10 (10/0) | 10.0 % [1.8–40.4] | 80.0 % [49.0–94.3] | 30.0 % [10.8–60.3] | 60.0 % [31.3–83.2] | 10.0 |",
-        "| SA | 500 | 10 (10/0) | 0.0 % [0.0–27.8] | 90.0 % [59.6–98.2] | 20.0 % [5.7–51.0] | 50.0 % [23.7–76.3] | 25.0 |",
-        "| SA-Lex (Zip > SD) | 200 | 10 (10/0) | 0.0 % [0.0–27.8] | 100.0 % [72.2–100.0] | 0.0 % [0.0–27.8] | 10.0 % [1.8–40.4] | 12.0 |",
-        "| SA-Lex (Zip > SD) | 500 | 11 (10/1) | 10.0 % [1.8–40.4] | 90.0 % [59.6–98.2] | 0.0 % [0.0–27.8] | 20.0 % [5.7–51.0] | 30.5 |",
+        "| Variant | Iterations | Episodes (ok/failed) | Collision | Success | zipper violation | safe_distance violation | collision violation | Planning ms (mean) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| SA | 200 | 10 (10/0) | 10.0 % [1.8–40.4] | 80.0 % [49.0–94.3] | 30.0 % [10.8–60.3] | 60.0 % [31.3–83.2] | 10.0 % [1.8–40.4] | 10.0 |",
+        "| SA | 500 | 10 (10/0) | 0.0 % [0.0–27.8] | 90.0 % [59.6–98.2] | 20.0 % [5.7–51.0] | 50.0 % [23.7–76.3] | 0.0 % [0.0–27.8] | 25.0 |",
+        "| SA-Lex (Zip > SD) | 200 | 10 (10/0) | 0.0 % [0.0–27.8] | 100.0 % [72.2–100.0] | 0.0 % [0.0–27.8] | 10.0 % [1.8–40.4] | 0.0 % [0.0–27.8] | 12.0 |",
+        "| SA-Lex (Zip > SD) | 500 | 11 (10/1) | 10.0 % [1.8–40.4] | 90.0 % [59.6–98.2] | 0.0 % [0.0–27.8] | 20.0 % [5.7–51.0] | 10.0 % [1.8–40.4] | 30.5 |",
+        "| Variant | Iterations | Collision | Success | zipper violation | safe_distance violation | collision violation |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+        "| SA | 200 | 1/10 | 8/10 | 3/10 | 6/10 | 1/10 |",
         "- `merge/s11/sa-lex-zip-sd/500/0`: scenario merge/s11.toml: 3:1: unknown field `egoo`",
     ] {
         assert!(md.contains(line), "missing {line}\n{md}");
     }
     let svg = svg(&stats);
-    // 4 panels x 4 groups, every group has ok episodes
-    assert_eq!(svg.matches(r#"class="bar""#).count(), 16);
-    assert_eq!(svg.matches(r#"class="whisker""#).count(), 16);
+    // 5 panels (3 x 2) x 4 groups, every group has ok episodes
+    assert_eq!(svg.matches(r#"class="panel""#).count(), 5);
+    assert!(svg.contains(">zipper violation</text>"), "{svg}");
+    assert!(svg.contains(r#"width="1864" height="762""#), "{svg}");
+    assert_eq!(svg.matches(r#"class="bar""#).count(), 20);
+    assert_eq!(svg.matches(r#"class="whisker""#).count(), 20);
     assert_eq!(svg.matches(r#"class="legend""#).count(), 2);
 
     // the same rows as Parquet shards give the same report
@@ -112,26 +137,76 @@ fn golden_numbers_from_the_fixture_shards() {
         .enumerate()
         .map(|(i, f)| {
             let p = d.join(format!("shard{i}.parquet"));
-            crate::rows::write_parquet(&p, &read_rows(f).unwrap()).unwrap();
+            let file = read_results(f).unwrap();
+            crate::rows::write_parquet(&p, &file.layout, &file.rows).unwrap();
             p
         })
         .collect();
-    let rows_pq: Vec<BatchRow> = merge(&pq).unwrap().into_iter().map(|s| s.row).collect();
-    assert_eq!(rows_pq, rows);
-    let stats_pq = summarize(&rows_pq);
+    let merged_pq = merge(&pq).unwrap();
+    assert_eq!(merged_pq.rules, rules);
+    let rows_pq: Vec<BatchRow> = merged_pq.rows.into_iter().map(|s| s.row).collect();
+    // today's version has every rule's columns: a failed row reads back with 0 and no tick
+    let mut filled = rows.clone();
+    for r in filled.iter_mut() {
+        for rule in &rules {
+            r.violations.entry(rule.clone()).or_default();
+        }
+    }
+    assert_eq!(rows_pq, filled);
+    let stats_pq = summarize(&rows_pq, &rules);
     assert_eq!(body(&markdown(&stats_pq, &pq, &[])), body(&md));
     assert_eq!(crate::report::svg(&stats_pq), svg);
 }
 
 #[test]
 fn committed_parquet_fixture_matches_its_csv() {
-    // shard_b.parquet is shard_b.csv written by write_parquet (used by the e2e test);
-    // regenerate with RULESIM_WRITE_FIXTURES=1
+    // shard_b.parquet is shard_b.csv written by write_parquet of result-row version 1 (used
+    // by the e2e test; kept as it was: a file of that version)
     let csv_rows = read_rows(&fixture("shard_b.csv")).unwrap();
-    if std::env::var_os("RULESIM_WRITE_FIXTURES").is_some() {
-        crate::rows::write_parquet(&fixture("shard_b.parquet"), &csv_rows).unwrap();
-    }
     assert_eq!(read_rows(&fixture("shard_b.parquet")).unwrap(), csv_rows);
+}
+
+#[test]
+fn a_rule_beyond_the_papers_gets_its_column_panel_and_link() {
+    let mut rows = read_rows(&fixture("shard_a.csv")).unwrap();
+    rows.retain(|r| r.status == "ok" && r.variant == "sa" && r.iterations == 200);
+    let n = rows.len();
+    for (i, r) in rows.iter_mut().enumerate() {
+        r.violations.insert(
+            "keep_lane".into(),
+            rulesim_schemas::batch::RuleViolations {
+                count: u32::from(i < 2),
+                first_tick: (i < 2).then_some(12),
+            },
+        );
+    }
+    let rules: Vec<String> = ["zipper", "safe_distance", "collision", "keep_lane"]
+        .map(String::from)
+        .into();
+    let stats = summarize(&rows, &rules);
+    assert_eq!(stats[0].rule("keep_lane"), Some(Share::wilson(2, n)));
+    let md = markdown(&stats, &[], &[]);
+    assert!(
+        md.contains("| collision violation | keep_lane violation | Planning ms (mean) |"),
+        "{md}"
+    );
+    assert!(md.contains(&format!(" 2/{n} |\n")), "{md}");
+    let svg = svg(&stats);
+    assert_eq!(svg.matches(r#"class="panel""#).count(), 6);
+    assert!(svg.contains(">keep_lane violation</text>"), "{svg}");
+    // a violation of it links the episode's viewer page
+    let d = std::env::temp_dir().join(format!("rulesim-keep-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let file = d.join("results.csv");
+    let mut row = rows[0].clone();
+    row.violations.retain(|r, _| r == "keep_lane");
+    row.collided = false;
+    row.recording = "r0.rsrec".into();
+    std::fs::write(d.join("r0.html"), "<html></html>").unwrap();
+    let links = violation_links(&[Sourced { row, file }], &rules, &d);
+    assert_eq!(links.len(), 1);
+    assert_eq!(links[0].what, "keep_lane 1");
+    std::fs::remove_dir_all(&d).unwrap();
 }
 
 fn event(rule: &str, tick: u64, at_end: bool) -> rulesim_schemas::ViolationEvent {
@@ -222,7 +297,8 @@ fn initial_state_shares_come_from_the_recordings_and_only_when_all_were_read() {
     let plain: Vec<BatchRow> = rows.iter().map(|s| s.row.clone()).collect();
     let starts = read_starts(&rows);
     assert_eq!(starts.len(), rows.len());
-    let g = &summarize_with(&plain, &starts)[0];
+    let rules = ["zipper".to_string(), SAFE_DISTANCE_RULE.to_string()];
+    let g = &summarize_with(&plain, &rules, &starts)[0];
     let n = rows.len();
     assert_eq!(g.safe_distance_initial, Some(Share::wilson(1, n)));
     assert_eq!(g.safe_distance_later, Some(Share::wilson(1, n)));
@@ -244,13 +320,16 @@ fn initial_state_shares_come_from_the_recordings_and_only_when_all_were_read() {
     std::fs::write(d.join("r2.rsrec"), b"RSIMREC\0\x02\0\0\0").unwrap();
     let starts = read_starts(&rows);
     assert_eq!(starts.len(), rows.len() - 1);
-    let g = &summarize_with(&plain, &starts)[0];
+    let g = &summarize_with(&plain, &rules, &starts)[0];
     assert_eq!(
         (g.safe_distance_initial, g.safe_distance_later),
         (None, None)
     );
     assert!(!markdown(std::slice::from_ref(g), &[file], &[]).contains("initial state"));
     // without recordings, summarize leaves them out too
-    assert!(summarize(&plain)[0].safe_distance_initial.is_none());
+    assert!(summarize(&plain, &rules)[0].safe_distance_initial.is_none());
+    // nor without the rule
+    let g = &summarize_with(&plain, &rules[..1], &starts)[0];
+    assert!(!markdown(std::slice::from_ref(g), &[], &[]).contains("initial state"));
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -5,36 +5,48 @@ use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use rulesim_schemas::batch::BatchRow;
+use rulesim_schemas::batch::{
+    BatchRow, Cell, ColumnDef, ROW_VERSION, RowError, RowLayout, VERSION_COLUMN,
+};
 
-use super::{CSV_COLUMNS, RowsError, io_error};
+use super::{ResultsFile, RowsError, io_error, v1};
 
-/// The header line of a CSV results file (with its newline).
-pub(crate) fn header_line() -> String {
-    format!("{}\n", CSV_COLUMNS.join(","))
-}
-
-/// One row as CSV bytes, with its newline.
-pub(crate) fn row_bytes(row: &BatchRow) -> Result<Vec<u8>, String> {
+/// One CSV record of texts, with its newline.
+fn record_bytes<I: AsRef<[u8]>>(fields: impl IntoIterator<Item = I>) -> Result<Vec<u8>, String> {
     let mut w = csv::WriterBuilder::new()
         .has_headers(false)
         .terminator(csv::Terminator::Any(b'\n'))
         .from_writer(Vec::new());
-    w.serialize(row).map_err(|e| e.to_string())?;
+    w.write_record(fields).map_err(|e| e.to_string())?;
     w.into_inner().map_err(|e| e.error().to_string())
 }
 
-/// Appends rows to a CSV results file, one flushed write per row.
+/// The header line of a CSV results file of `layout` (with its newline).
+pub(crate) fn header_line(layout: &RowLayout) -> String {
+    let names: Vec<String> = layout.columns().into_iter().map(|c| c.name).collect();
+    String::from_utf8(record_bytes(&names).unwrap_or_default()).unwrap_or_default()
+}
+
+/// One row as CSV bytes in `layout`, with its newline.
+pub(crate) fn row_bytes(layout: &RowLayout, row: &BatchRow) -> Result<Vec<u8>, String> {
+    let cells = layout.cells(row).map_err(|e| e.to_string())?;
+    record_bytes(cells.iter().map(Cell::to_text))
+}
+
+/// Appends rows to a CSV results file, one flushed write per row, in one layout.
 pub struct CsvAppender {
     file: File,
     path: PathBuf,
+    layout: RowLayout,
 }
 
 impl CsvAppender {
-    /// Opens for appending: creates the file with the header if missing; if it exists, checks
-    /// the header (error naming file and expected columns) and, if the file ends inside a line
-    /// (a crash mid-write), truncates that partial line so appends stay well-formed.
-    pub fn open(path: &Path) -> Result<CsvAppender, RowsError> {
+    /// Opens for appending rows of `layout`: creates the file with the header if missing; if
+    /// it exists, checks that its header is the layout's (error naming file and expected
+    /// columns; a file of another version or rule set is [`rewrite_csv`]'s or the caller's to
+    /// handle) and, if the file ends inside a line (a crash mid-write), truncates that partial
+    /// line so appends stay well-formed.
+    pub fn open(path: &Path, layout: &RowLayout) -> Result<CsvAppender, RowsError> {
         let _span = tracing::info_span!("csv_open", path = %path.display()).entered();
         let mut file = OpenOptions::new()
             .read(true)
@@ -46,7 +58,7 @@ impl CsvAppender {
         let mut data = Vec::new();
         file.read_to_end(&mut data)
             .map_err(io_error("reading", path))?;
-        let header = header_line();
+        let header = header_line(layout);
         let keep = if data.is_empty()
             || header.as_bytes().starts_with(&data) && data.len() < header.len()
         {
@@ -58,13 +70,21 @@ impl CsvAppender {
             header.len() as u64
         } else {
             let scan = scan_csv(path, &data)?;
+            if format!("{}\n", scan.header.join(",")) != header {
+                return Err(RowsError::Csv(format!(
+                    "{}:1: the header must be the columns {}, found {}",
+                    path.display(),
+                    header.trim_end(),
+                    scan.header.join(",")
+                )));
+            }
             if let Some(partial) = &scan.partial {
                 tracing::warn!(
                     "{}:{}: cutting off an incomplete last line ({} of {} fields)",
                     path.display(),
                     partial.line,
                     partial.fields,
-                    CSV_COLUMNS.len()
+                    scan.header.len()
                 );
             }
             scan.complete_len
@@ -76,12 +96,15 @@ impl CsvAppender {
         Ok(CsvAppender {
             file,
             path: path.to_path_buf(),
+            layout: layout.clone(),
         })
     }
 
     /// Appends one row and flushes it to the OS (nothing is lost if the process dies after).
     pub fn append(&mut self, row: &BatchRow) -> Result<(), RowsError> {
-        let bytes = row_bytes(row).map_err(|e| RowsError::Csv(format!("row {}: {e}", row.key)))?;
+        let bytes = row_bytes(&self.layout, row).map_err(|e| {
+            RowsError::Csv(format!("{}: row {}: {e}", self.path.display(), row.key))
+        })?;
         self.file
             .write_all(&bytes)
             .and_then(|()| self.file.flush())
@@ -95,13 +118,15 @@ struct Partial {
 }
 
 struct Scan {
+    /// The header's column names.
+    header: Vec<String>,
     records: Vec<(u64, csv::StringRecord)>,
     /// Byte length of the header and every complete row.
     complete_len: u64,
     partial: Option<Partial>,
 }
 
-/// Parses a CSV results file's records: checks the header; finds a partial last line.
+/// Parses a CSV results file's records and header; finds a partial last line.
 fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan, RowsError> {
     let located =
         |line: u64, what: String| RowsError::Csv(format!("{}:{line}: {what}", path.display()));
@@ -113,6 +138,7 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan, RowsError> {
     let mut records: Vec<(u64, csv::ByteRecord)> = Vec::new();
     let mut ends = Vec::new();
     let mut first = true;
+    let mut header = Vec::new();
     loop {
         let start_line = rdr.position().line();
         let more = rdr
@@ -124,15 +150,11 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan, RowsError> {
         let line = rec.position().map_or(start_line, csv::Position::line);
         if first {
             first = false;
-            if rec.iter().ne(CSV_COLUMNS.iter().map(|c| c.as_bytes())) {
-                return Err(located(
-                    1,
-                    format!(
-                        "not a rulesim results file: the header must be the columns {}",
-                        CSV_COLUMNS.join(",")
-                    ),
-                ));
-            }
+            header = rec
+                .iter()
+                .map(|f| String::from_utf8(f.to_vec()))
+                .collect::<Result<_, _>>()
+                .map_err(|e| located(1, format!("invalid UTF-8 in the header ({e})")))?;
             ends.push(rdr.position().byte());
             continue;
         }
@@ -151,7 +173,7 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan, RowsError> {
         let tail = usize::try_from(starts).map_or(&[][..], |s| &data[s.min(data.len())..]);
         let open_quote = tail.iter().filter(|&&b| b == b'"').count() % 2 == 1;
         let cut_char = std::str::from_utf8(last.as_slice()).is_err();
-        if !data.ends_with(b"\n") || last.len() < CSV_COLUMNS.len() || open_quote || cut_char {
+        if !data.ends_with(b"\n") || last.len() < header.len() || open_quote || cut_char {
             partial = Some(Partial {
                 line: *line,
                 fields: last.len(),
@@ -177,15 +199,17 @@ fn scan_csv(path: &Path, data: &[u8]) -> Result<Scan, RowsError> {
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Scan {
+        header,
         records,
         complete_len,
         partial,
     })
 }
 
-/// Reads a CSV results file; a malformed line is an error with file:line and the column;
-/// an incomplete last line (no trailing newline, too few fields) is ignored with a warning.
-pub fn read_csv(path: &Path) -> Result<Vec<BatchRow>, RowsError> {
+/// Reads a CSV results file of any version this build reads; a malformed line is an error
+/// with file:line and the column; an incomplete last line (no trailing newline, too few
+/// fields) is ignored with a warning.
+pub fn read_csv_file(path: &Path) -> Result<ResultsFile, RowsError> {
     let _span = tracing::info_span!("read_csv", path = %path.display()).entered();
     let data = rulesim_schemas::input::read_bytes(path, rulesim_schemas::input::MAX_DATA_BYTES)
         .map_err(io_error("reading", path))?;
@@ -196,36 +220,102 @@ pub fn read_csv(path: &Path) -> Result<Vec<BatchRow>, RowsError> {
             path.display(),
             p.line,
             p.fields,
-            CSV_COLUMNS.len()
+            scan.header.len()
         );
     }
-    let headers = csv::StringRecord::from(CSV_COLUMNS.to_vec());
+    let names: Vec<&str> = scan.header.iter().map(String::as_str).collect();
+    let (version, columns, layout) = if v1::is_v1(&names) {
+        (1, v1::columns(), None)
+    } else {
+        match RowLayout::from_names(&names) {
+            Ok(l) => (ROW_VERSION, l.columns(), Some(l)),
+            Err(e) => {
+                // a later version's header: its rows say which
+                if names.first() == Some(&VERSION_COLUMN)
+                    && let Some((line, rec)) = scan.records.first()
+                    && let Some(Ok(found)) = rec.get(0).map(str::parse::<u32>)
+                    && found != ROW_VERSION
+                {
+                    return Err(RowsError::Version {
+                        path: format!("{}:{line}", path.display()),
+                        found,
+                    });
+                }
+                return Err(RowsError::Csv(format!(
+                    "{}:1: not a rulesim results file: {e}",
+                    path.display()
+                )));
+            }
+        }
+    };
     let mut rows = Vec::with_capacity(scan.records.len());
     for (line, rec) in &scan.records {
-        if rec.len() != CSV_COLUMNS.len() {
-            return Err(RowsError::Csv(format!(
-                "{}:{line}: {} fields, expected {} ({})",
-                path.display(),
-                rec.len(),
-                CSV_COLUMNS.len(),
-                CSV_COLUMNS.join(",")
-            )));
-        }
-        let row: BatchRow = rec.deserialize(Some(&headers)).map_err(|e| {
-            let column = match e.kind() {
-                csv::ErrorKind::Deserialize { err, .. } => err
-                    .field()
-                    .and_then(|f| CSV_COLUMNS.get(usize::try_from(f).ok()?))
-                    .map_or(String::new(), |c| format!(" column {c}:")),
-                _ => String::new(),
-            };
-            let detail = match e.kind() {
-                csv::ErrorKind::Deserialize { err, .. } => err.kind().to_string(),
-                other => format!("{other:?}"),
-            };
-            RowsError::Csv(format!("{}:{line}:{column} {detail}", path.display()))
-        })?;
+        let at = |what: String| RowsError::Csv(format!("{}:{line}: {what}", path.display()));
+        let cells = cells_of(rec, &columns).map_err(at)?;
+        let row = match &layout {
+            None => v1::row(cells).map_err(at)?,
+            Some(l) => l.row(cells).map_err(|e| match e {
+                RowError::Version { found } => RowsError::Version {
+                    path: format!("{}:{line}", path.display()),
+                    found,
+                },
+                e => at(e.to_string()),
+            })?,
+        };
         rows.push(row);
     }
-    Ok(rows)
+    let layout = layout.unwrap_or_else(|| v1::rule_order(&rows));
+    Ok(ResultsFile {
+        version,
+        layout,
+        rows,
+    })
+}
+
+/// A record's cells, parsed as the columns say.
+fn cells_of(rec: &csv::StringRecord, columns: &[ColumnDef]) -> Result<Vec<Cell>, String> {
+    if rec.len() != columns.len() {
+        return Err(format!(
+            "{} fields, expected {} ({})",
+            rec.len(),
+            columns.len(),
+            columns
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(",")
+        ));
+    }
+    rec.iter()
+        .zip(columns)
+        .map(|(text, c)| Cell::parse(c.kind, text).map_err(|e| format!("column {}: {e}", c.name)))
+        .collect()
+}
+
+/// The rows of [`read_csv_file`].
+pub fn read_csv(path: &Path) -> Result<Vec<BatchRow>, RowsError> {
+    read_csv_file(path).map(|f| f.rows)
+}
+
+/// Writes `rows` as a CSV results file of `layout` in place of `path`, atomically (a temp
+/// file beside it, then a rename): how a batch upgrades a file of an older version before it
+/// appends to it.
+pub fn rewrite_csv(path: &Path, layout: &RowLayout, rows: &[BatchRow]) -> Result<(), RowsError> {
+    let mut bytes = header_line(layout).into_bytes();
+    for r in rows {
+        bytes.extend(
+            row_bytes(layout, r)
+                .map_err(|e| RowsError::Csv(format!("{}: row {}: {e}", path.display(), r.key)))?,
+        );
+    }
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+    let written = File::create(&tmp)
+        .and_then(|mut f| f.write_all(&bytes).and_then(|()| f.sync_all()))
+        .map_err(io_error("writing", &tmp))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(io_error("replacing", path)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }

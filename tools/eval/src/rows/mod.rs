@@ -1,10 +1,17 @@
 //! Result-row files: one [`BatchRow`] per episode, as CSV (appended row by row while a batch
 //! runs, crash-tolerant; [`csv`]) and Parquet (written at once, atomically; [`parquet`]).
 //!
-//! Both formats carry the fields of [`BatchRow`] as columns in field order
-//! ([`CSV_COLUMNS`]). Parquet types: strings `BYTE_ARRAY (UTF8)`, bools `BOOLEAN`, `u32`
-//! `INT32 (INTEGER(32,false))`, `u64` `INT64 (INTEGER(64,false))` (stored bit-cast, so the
-//! whole unsigned range round-trips), `f64` `DOUBLE`; every column `required`, no compression.
+//! Both formats carry the columns of a [`RowLayout`] (`rulesim_schemas::batch`: the one
+//! definition of the row; its rules' columns come from the batch's rule set), in its order,
+//! with every row's `row_version` first. Parquet types: strings `BYTE_ARRAY (UTF8)`, bools
+//! `BOOLEAN`, `u32` `INT32 (INTEGER(32,false))`, `u64` `INT64 (INTEGER(64,false))` (stored
+//! bit-cast, so the whole unsigned range round-trips), `f64` `DOUBLE`; every column `required`
+//! except the first-violation ticks (`optional`, null without a violation); no compression.
+//!
+//! Files of result-row version 1 (rulesim before the per-rule columns; [`v1`]) are read as
+//! rows of today's version: their rules' counts from `violations_json`, no first ticks. A
+//! batch resumes one by rewriting it in today's version first ([`csv::rewrite_csv`]). A file
+//! of any other version is refused naming both versions.
 //!
 //! A CSV file is well-formed when every row ends with a newline; [`CsvAppender::append`]
 //! writes whole rows and flushes them, so a crash leaves at most one partial last line, which
@@ -14,19 +21,14 @@ pub mod csv;
 pub mod parquet;
 #[cfg(test)]
 mod tests;
+pub mod v1;
 
-use std::fs::File;
 use std::path::Path;
 
-use ::parquet::data_type::{
-    BoolType, ByteArray, ByteArrayType, DataType, DoubleType, Int32Type, Int64Type,
-};
-use ::parquet::file::reader::RowGroupReader;
-use ::parquet::file::writer::SerializedRowGroupWriter;
-use rulesim_schemas::batch::BatchRow;
+use rulesim_schemas::batch::{BatchRow, OLDEST_ROW_VERSION, ROW_VERSION, RowLayout};
 
-pub use self::csv::{CsvAppender, read_csv};
-pub use self::parquet::{read_parquet, write_parquet};
+pub use self::csv::{CsvAppender, read_csv, read_csv_file, rewrite_csv};
+pub use self::parquet::{read_parquet, read_parquet_file, write_parquet};
 
 /// Why a results file could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -60,6 +62,17 @@ pub enum RowsError {
         /// What failed.
         message: String,
     },
+    /// A results file of a result-row version this build does not read.
+    #[error(
+        "{path}: written as result-row version {found}, this rulesim ({}) reads versions {OLDEST_ROW_VERSION} to {ROW_VERSION}: read or resume it with the rulesim that wrote it (its tool_version column), or choose another --out for a new batch",
+        env!("CARGO_PKG_VERSION")
+    )]
+    Version {
+        /// The file (with the line for CSV).
+        path: String,
+        /// The version it was written as.
+        found: u32,
+    },
     /// Neither `.csv` nor `.parquet`.
     #[error("{0}: unknown results format (expected a .csv or .parquet file)")]
     Format(String),
@@ -77,169 +90,28 @@ pub(crate) fn io_error(
     }
 }
 
-/// Lists the columns once: name and kind, in `BatchRow` field order. Generates
-/// [`CSV_COLUMNS`], the Parquet schema and the column writers/readers.
-macro_rules! columns {
-    ($($name:ident : $kind:ident),* $(,)?) => {
-        /// The column names of result-row files: the fields of [`BatchRow`], in order.
-        pub const CSV_COLUMNS: &[&str] = &[$(stringify!($name)),*];
-
-        /// The Parquet schema of result-row files.
-        pub(crate) fn parquet_schema() -> String {
-            let mut s = String::from("message batch_row {\n");
-            $( s.push_str(&format!("  required {} {}{};\n", $kind::PARQUET.0, stringify!($name), $kind::PARQUET.1)); )*
-            s.push('}');
-            s
-        }
-
-        /// Writes every column of `rows` into a row group.
-        pub(crate) fn write_columns(
-            rg: &mut SerializedRowGroupWriter<'_, File>,
-            rows: &[BatchRow],
-        ) -> Result<(), String> {
-            $(
-                let values: Vec<_> = rows.iter().map(|r| $kind::to_parquet(&r.$name)).collect();
-                parquet::write_column::<<$kind as Column>::Physical>(rg, &values)
-                    .map_err(|e| format!("column {}: {e}", stringify!($name)))?;
-            )*
-            Ok(())
-        }
-
-        /// Reads the rows of a row group.
-        pub(crate) fn read_row_group(
-            rg: &dyn RowGroupReader,
-            rows: &mut Vec<BatchRow>,
-        ) -> Result<(), String> {
-            let n = usize::try_from(rg.metadata().num_rows())
-                .map_err(|_| "row count out of range".to_string())?;
-            let mut idx = 0usize;
-            $(
-                let $name: Vec<<<$kind as Column>::Physical as DataType>::T> =
-                    parquet::read_column::<<$kind as Column>::Physical>(rg, idx, n)
-                        .map_err(|e| format!("column {}: {e}", stringify!($name)))?;
-                idx += 1;
-            )*
-            let _ = idx;
-            for i in 0..n {
-                rows.push(BatchRow {
-                    $( $name: $kind::from_parquet(&$name[i])
-                        .map_err(|e| format!("row {}, column {}: {e}", rows.len() + 1, stringify!($name)))?, )*
-                });
-            }
-            Ok(())
-        }
-    };
-}
-
-columns! {
-    key: Str,
-    scenario_set: Str,
-    scenario: Str,
-    ego: U32,
-    variant: Str,
-    iterations: U32,
-    seed: U64,
-    status: Str,
-    outcome: Str,
-    reason: Str,
-    collided: Bool,
-    reached_goal: Bool,
-    steps: U64,
-    sim_time_s: F64,
-    violations_zipper: U32,
-    violations_safe_distance: U32,
-    violations_collision: U32,
-    violations_json: Str,
-    planning_ms_mean: F64,
-    planning_ms_max: F64,
-    iterations_per_s: F64,
-    final_digest: Str,
-    recording: Str,
-    rule_set: Str,
-    tool_version: Str,
-}
-
-/// How one Rust field type maps to a Parquet column.
-pub(crate) trait Column {
-    type Rust;
-    type Physical: DataType;
-    /// Physical type and logical annotation.
-    const PARQUET: (&'static str, &'static str);
-    fn to_parquet(v: &Self::Rust) -> <Self::Physical as DataType>::T;
-    fn from_parquet(v: &<Self::Physical as DataType>::T) -> Result<Self::Rust, String>;
-}
-
-struct Str;
-struct Bool;
-struct U32;
-struct U64;
-struct F64;
-
-impl Column for Str {
-    type Rust = String;
-    type Physical = ByteArrayType;
-    const PARQUET: (&'static str, &'static str) = ("binary", " (UTF8)");
-    fn to_parquet(v: &String) -> ByteArray {
-        ByteArray::from(v.as_bytes().to_vec())
-    }
-    fn from_parquet(v: &ByteArray) -> Result<String, String> {
-        String::from_utf8(v.data().to_vec()).map_err(|_| "not UTF-8".to_string())
-    }
-}
-
-impl Column for Bool {
-    type Rust = bool;
-    type Physical = BoolType;
-    const PARQUET: (&'static str, &'static str) = ("boolean", "");
-    fn to_parquet(v: &bool) -> bool {
-        *v
-    }
-    fn from_parquet(v: &bool) -> Result<bool, String> {
-        Ok(*v)
-    }
-}
-
-impl Column for U32 {
-    type Rust = u32;
-    type Physical = Int32Type;
-    const PARQUET: (&'static str, &'static str) = ("int32", " (INTEGER(32,false))");
-    fn to_parquet(v: &u32) -> i32 {
-        i32::from_ne_bytes(v.to_ne_bytes())
-    }
-    fn from_parquet(v: &i32) -> Result<u32, String> {
-        Ok(u32::from_ne_bytes(v.to_ne_bytes()))
-    }
-}
-
-impl Column for U64 {
-    type Rust = u64;
-    type Physical = Int64Type;
-    const PARQUET: (&'static str, &'static str) = ("int64", " (INTEGER(64,false))");
-    fn to_parquet(v: &u64) -> i64 {
-        i64::from_ne_bytes(v.to_ne_bytes())
-    }
-    fn from_parquet(v: &i64) -> Result<u64, String> {
-        Ok(u64::from_ne_bytes(v.to_ne_bytes()))
-    }
-}
-
-impl Column for F64 {
-    type Rust = f64;
-    type Physical = DoubleType;
-    const PARQUET: (&'static str, &'static str) = ("double", "");
-    fn to_parquet(v: &f64) -> f64 {
-        *v
-    }
-    fn from_parquet(v: &f64) -> Result<f64, String> {
-        Ok(*v)
-    }
+/// A results file as read: the rows in today's form and the layout they were in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResultsFile {
+    /// The result-row version the file was written as.
+    pub version: u32,
+    /// Its columns as today's version names them (for version 1: its rules in
+    /// [`v1::rule_order`]).
+    pub layout: RowLayout,
+    /// The rows, in file order.
+    pub rows: Vec<BatchRow>,
 }
 
 /// By extension (.csv or .parquet); anything else is an error.
-pub fn read_rows(path: &Path) -> Result<Vec<BatchRow>, RowsError> {
+pub fn read_results(path: &Path) -> Result<ResultsFile, RowsError> {
     match path.extension().and_then(|e| e.to_str()) {
-        Some("csv") => read_csv(path),
-        Some("parquet") => read_parquet(path),
+        Some("csv") => read_csv_file(path),
+        Some("parquet") => read_parquet_file(path),
         _ => Err(RowsError::Format(path.display().to_string())),
     }
+}
+
+/// The rows of [`read_results`].
+pub fn read_rows(path: &Path) -> Result<Vec<BatchRow>, RowsError> {
+    read_results(path).map(|f| f.rows)
 }
