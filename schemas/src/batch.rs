@@ -1,5 +1,11 @@
 //! Batch evaluation formats: the grid file (`rulesim batch --grid FILE`) and the result rows
-//! (one per episode, written to Parquet and a CSV twin with the columns in field order).
+//! (one per episode, written to Parquet and a CSV twin by `rulesim-eval`).
+//!
+//! A row is [`BatchRow`]: its fixed fields and their columns are defined once (`batch_row!`:
+//! the struct and [`HEAD`] and [`TAIL`] from one list), its rules' violations are a map. The
+//! columns of a file are a [`RowLayout`]: `row_version`, the head, a `violations_<rule>` and a
+//! `first_violation_tick_<rule>` column per rule of the batch's rule set (in its order), the
+//! tail. [`ROW_VERSION`] says which versions there were; a new column is a new version.
 //!
 //! ```toml
 //! format = "rulesim-grid"

@@ -1,6 +1,7 @@
 //! `rulesim batch` over real server and planner processes: resumption after a kill loses and
 //! repeats nothing, shards partition the grid, a crashing planner gives a failure row and the
-//! batch goes on.
+//! batch goes on, every rule of the grid's rule set has its columns (a rule beyond the paper's
+//! too), and a results file of result-row version 1 resumes.
 // waits for real processes with timeouts
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 
@@ -33,8 +34,8 @@ fn grid_of(dir: &Path, rest: &str) -> String {
     g.display().to_string()
 }
 
-/// The first row's final digest of a results CSV, counted from the row's end (the quoted
-/// violations column before it holds commas).
+/// The first row's final digest of a results CSV, counted from the row's end (a quoted
+/// reason before it may hold commas).
 fn first_digest(csv: &Path) -> String {
     let text = std::fs::read_to_string(csv).unwrap();
     let mut lines = text.lines();
@@ -44,14 +45,37 @@ fn first_digest(csv: &Path) -> String {
     cells[cells.len() - from_end].to_string()
 }
 
-/// The data rows' keys (first column) of a results CSV.
+/// The data rows' keys (the `key` column, after `row_version`) of a results CSV.
 fn keys(csv: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(csv).unwrap_or_default();
     let mut lines = text.lines();
-    assert_eq!(lines.next().map(|h| h.split(',').next()), Some(Some("key")));
+    assert_eq!(
+        lines
+            .next()
+            .map(|h| h.split(',').take(2).collect::<Vec<_>>()),
+        Some(vec!["row_version", "key"])
+    );
     lines
-        .map(|l| l.split(',').next().unwrap().to_string())
+        .map(|l| l.split(',').nth(1).unwrap().to_string())
         .collect()
+}
+
+/// A results CSV without quoted fields (no reasons) as maps from column name to text, in row
+/// order, with its header.
+fn table(csv: &Path) -> (Vec<String>, Vec<std::collections::BTreeMap<String, String>>) {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            assert!(!l.contains('"'), "{l}");
+            head.iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect();
+    (head, rows)
 }
 
 #[test]
@@ -392,4 +416,201 @@ fn grid_overrides_apply_before_the_command_lines() {
         .fails_saying(&[
             "grid.toml:8:16: planner_set 'threads=2': the thread count is `--threads`",
         ]);
+}
+
+/// The done-when of issue 25's results: a grid whose rule set adds `keep_lane = "G !lane_change"`
+/// (scenarios/examples/keep-lane-rules.toml) and whose variants file adds `sa-lex-keep` has a
+/// `violations_keep_lane` column (and its first tick), in the rule set's order, in CSV and
+/// Parquet, and the report's table and figure show `keep_lane`.
+#[test]
+fn every_rule_of_the_grids_rule_set_has_its_columns_and_report_panel() {
+    let ipc = Ipc::new("batch_keep_lane");
+    let examples = root().join("scenarios/examples");
+    let g = grid_of(
+        &ipc.dir,
+        &format!(
+            "variants = [\"sa-lex\", \"sa-lex-keep\"]\niterations = [300]\nlimit = 1\nplanner_set = [\"monitor=tick\"]\nrules = \"{}\"\nvariants_file = \"{}\"\n",
+            examples.join("keep-lane-rules.toml").display(),
+            examples.join("keep-lane-variants.toml").display()
+        ),
+    );
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    let s = ipc
+        .run(
+            "batch",
+            &["batch", "--grid", &g, "--out", &out_s, "--json"],
+            T,
+        )
+        .json();
+    assert_eq!(
+        (s["ran"].as_u64(), s["failed"].as_u64()),
+        (Some(2), Some(0))
+    );
+    let (head, rows) = table(&out.join("results.csv"));
+    let rule_columns: Vec<&str> = head
+        .iter()
+        .map(String::as_str)
+        .skip_while(|c| *c != "sim_time_s")
+        .skip(1)
+        .take_while(|c| *c != "planning_ms_mean")
+        .collect();
+    assert_eq!(
+        rule_columns,
+        [
+            "violations_zipper",
+            "first_violation_tick_zipper",
+            "violations_safe_distance",
+            "first_violation_tick_safe_distance",
+            "violations_collision",
+            "first_violation_tick_collision",
+            "violations_keep_lane",
+            "first_violation_tick_keep_lane",
+        ]
+    );
+    assert!(!head.iter().any(|c| c == "violations_json"), "{head:?}");
+    let by = |v: &str| rows.iter().find(|r| r["variant"] == v).unwrap();
+    let (lex, keep) = (by("sa-lex"), by("sa-lex-keep"));
+    // SA-Lex changes lanes (at its first violation's tick), SA-Lex (Keep) does not
+    assert!(
+        lex["violations_keep_lane"].parse::<u32>().unwrap() >= 1,
+        "{lex:?}"
+    );
+    assert!(
+        lex["first_violation_tick_keep_lane"].parse::<u64>().is_ok(),
+        "{lex:?}"
+    );
+    assert_eq!(keep["violations_keep_lane"], "0", "{keep:?}");
+    assert_eq!(keep["first_violation_tick_keep_lane"], "", "{keep:?}");
+    for r in [lex, keep] {
+        assert_eq!(r["row_version"], "2");
+        assert_eq!(r["rule_set"], "merge-keep-lane");
+        assert_eq!(r["collided"], "false");
+    }
+    // the variants file is recorded with the results
+    let settings = std::fs::read_to_string(out.join("results.settings.json")).unwrap();
+    assert!(
+        settings.contains(r#""variants_files":["#) && settings.contains("keep-lane-variants.toml"),
+        "{settings}"
+    );
+    // the report, from the Parquet twin: a column and a panel for keep_lane
+    let pq = out.join("results.parquet").display().to_string();
+    let o = ipc.run("report", &["report", &pq], T);
+    assert!(o.status.success(), "{}", o.stderr);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("| collision violation | keep_lane violation | Planning ms (mean) |"),
+        "{md}"
+    );
+    assert!(md.contains("| SA-Lex | 300 | 0/1 | 1/1 | 0/1 |"), "{md}");
+    assert!(
+        md.contains("| 0/1 | 1/1 |\n"),
+        "SA-Lex violated keep_lane: {md}"
+    );
+    assert!(md.contains("keep-lane-variants.toml"), "{md}");
+    let svg = std::fs::read_to_string(out.join("report.svg")).unwrap();
+    assert!(svg.contains(">keep_lane violation</text>"), "{svg}");
+    assert_eq!(svg.matches(r#"class="panel""#).count(), 6);
+    // another rule set's results are not resumed
+    let other = grid_of(
+        &ipc.dir,
+        "variants = [\"sa-lex\"]\niterations = [300]\nlimit = 1\n",
+    );
+    ipc.run("other_rules", &["batch", "--grid", &other, "--out", &out_s], T)
+        .fails_saying(&[
+            "holds results of the rules [zipper, safe_distance, collision, keep_lane], this grid's rule set has [zipper, safe_distance, collision]: resume them with their rule set, or choose another --out",
+        ]);
+}
+
+/// A results file of result-row version 1 (written by rulesim before the per-rule columns:
+/// tests/fixtures/batch-v1/, two of its grid's four jobs done) resumes: the file is upgraded
+/// to version 2 (its rows kept, their first ticks empty), the other two jobs run and give the
+/// digests that version gave them. A file of a later version is refused naming both.
+#[test]
+fn a_results_file_of_row_version_1_resumes() {
+    let ipc = Ipc::new("batch_v1");
+    let fixtures = root().join("tests/fixtures/batch-v1");
+    let g = fixtures.join("grid.toml").display().to_string();
+    let out = ipc.dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    for f in ["results.csv", "results.settings.json"] {
+        std::fs::copy(fixtures.join(f), out.join(f)).unwrap();
+    }
+    let out_s = out.display().to_string();
+    let o = ipc.run(
+        "resume",
+        &["batch", "--grid", &g, "--out", &out_s, "--json"],
+        T,
+    );
+    let s = o.json();
+    assert_eq!(
+        (s["jobs"].as_u64(), s["skipped"].as_u64(), s["ran"].as_u64()),
+        (Some(4), Some(2), Some(2))
+    );
+    assert!(
+        o.stderr
+            .contains("upgraded from result-row version 1 to 2 (2 rows;"),
+        "{}",
+        o.stderr
+    );
+    let (head, rows) = table(&out.join("results.csv"));
+    assert_eq!(head[0], "row_version");
+    assert!(head.contains(&"first_violation_tick_zipper".to_string()));
+    assert_eq!(rows.len(), 4);
+    let set = "../../../scenarios/hand";
+    let row = |scenario: &str, variant: &str| {
+        let key = format!("{set}/{scenario}/{variant}/5/0");
+        rows.iter()
+            .find(|r| r["key"] == key)
+            .unwrap_or_else(|| panic!("{key}"))
+    };
+    // the version-1 rows, as they were (hand_02 violated the zipper rule), no first ticks
+    let old = row("hand_02_ego_left_merger_ahead", "sa");
+    assert_eq!(
+        (
+            old["final_digest"].as_str(),
+            old["violations_zipper"].as_str()
+        ),
+        ("534fe67472e1a442", "1")
+    );
+    assert_eq!(old["first_violation_tick_zipper"], "");
+    assert_eq!(
+        row("hand_01_single_merge", "sa")["final_digest"],
+        "725bdaea8a5802f5"
+    );
+    // the resumed jobs: the digests version 1 gave them in the full run of this grid
+    let idm2 = row("hand_02_ego_left_merger_ahead", "idm");
+    assert_eq!(idm2["final_digest"], "f0b3e32b567687ef");
+    assert_eq!(idm2["violations_zipper"], "1");
+    assert!(
+        idm2["first_violation_tick_zipper"].parse::<u64>().is_ok(),
+        "{idm2:?}"
+    );
+    assert_eq!(
+        row("hand_01_single_merge", "idm")["final_digest"],
+        "d27c4f32bb6fea02"
+    );
+    // and a third run has nothing to do
+    let s = ipc
+        .run(
+            "again",
+            &["batch", "--grid", &g, "--out", &out_s, "--json"],
+            T,
+        )
+        .json();
+    assert_eq!(
+        (s["ran"].as_u64(), s["skipped"].as_u64()),
+        (Some(0), Some(4))
+    );
+    // a file of a later version is refused, naming both versions and what to do
+    let csv = out.join("results.csv");
+    let text = std::fs::read_to_string(&csv)
+        .unwrap()
+        .replace("\n2,", "\n3,");
+    std::fs::write(&csv, &text).unwrap();
+    ipc.run("later", &["batch", "--grid", &g, "--out", &out_s], T)
+        .fails_saying(&[
+            "results.csv:2: written as result-row version 3, this rulesim (0.1.0) reads versions 1 to 2: read or resume it with the rulesim that wrote it (its tool_version column), or choose another --out",
+        ]);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), text, "left alone");
 }

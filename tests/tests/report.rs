@@ -1,5 +1,6 @@
 //! `rulesim report` through the real binary: CSV and Parquet shards of the fixture batch
-//! (`tests/fixtures/report/`), links to viewer pages, a crash-truncated CSV, bad inputs.
+//! (`tests/fixtures/report/`, files of result-row version 1: still read), links to viewer
+//! pages, a crash-truncated CSV, bad inputs.
 
 use std::path::{Path, PathBuf};
 
@@ -59,7 +60,7 @@ fn report_from_csv_and_parquet_shards() {
     );
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
-        md.contains("| SA | 200 | 10 (10/0) | 10.0 % [1.8–40.4] | 80.0 % [49.0–94.3] | 30.0 % [10.8–60.3] | 60.0 % [31.3–83.2] | 10.0 |"),
+        md.contains("| SA | 200 | 10 (10/0) | 10.0 % [1.8–40.4] | 80.0 % [49.0–94.3] | 30.0 % [10.8–60.3] | 60.0 % [31.3–83.2] | 10.0 % [1.8–40.4] | 10.0 |"),
         "{md}"
     );
     assert!(
@@ -73,8 +74,10 @@ fn report_from_csv_and_parquet_shards() {
     assert!(!md.contains("sa_200_s07.html"), "{md}");
     let svg = std::fs::read_to_string(dir.join("report.svg")).unwrap();
     assert!(svg.starts_with("<svg"), "{svg}");
-    assert_eq!(svg.matches(r#"class="bar""#).count(), 16);
-    assert_eq!(svg.matches(r#"class="whisker""#).count(), 16);
+    // collision, success and the three rules' panels, four groups each
+    assert_eq!(svg.matches(r#"class="panel""#).count(), 5);
+    assert_eq!(svg.matches(r#"class="bar""#).count(), 20);
+    assert_eq!(svg.matches(r#"class="whisker""#).count(), 20);
 
     // a Parquet shard instead of the CSV one, into another folder
     let out = dir.join("pq");
@@ -140,7 +143,9 @@ fn report_errors_name_the_file() {
     let o = run(&[&bad]);
     assert!(!o.status.success());
     assert!(
-        stderr(&o).contains("bad.csv:1") && stderr(&o).contains("key,scenario_set"),
+        stderr(&o).contains(
+            "bad.csv:1: not a rulesim results file: column 1 is 'a', expected 'row_version'"
+        ) && stderr(&o).contains("row_version, key, scenario_set"),
         "{}",
         stderr(&o)
     );
