@@ -400,24 +400,24 @@ macro_rules! batch_row {
         }
 
         /// The fixed columns before the rules' columns, in order.
-        pub const HEAD: &[Field] = &[$(
-            Field {
-                name: stringify!($head),
-                kind: <$hty as CellType>::KIND,
-                get: |r| r.$head.cell(),
-                set: |r, c| { r.$head = <$hty as CellType>::from_cell(c)?; Some(()) },
-            },
-        )*];
+        pub const HEAD: &[Field] = &fields!($($head: $hty),*);
 
         /// The fixed columns after the rules' columns, in order.
-        pub const TAIL: &[Field] = &[$(
+        pub const TAIL: &[Field] = &fields!($($tail: $tty),*);
+    };
+}
+
+/// The [`Field`]s of these fields of [`BatchRow`].
+macro_rules! fields {
+    ($($name:ident : $ty:ty),*) => {
+        [$(
             Field {
-                name: stringify!($tail),
-                kind: <$tty as CellType>::KIND,
-                get: |r| r.$tail.cell(),
-                set: |r, c| { r.$tail = <$tty as CellType>::from_cell(c)?; Some(()) },
+                name: stringify!($name),
+                kind: <$ty as CellType>::KIND,
+                get: |r| r.$name.cell(),
+                set: |r, c| { r.$name = <$ty as CellType>::from_cell(c)?; Some(()) },
             },
-        )*];
+        )*]
     };
 }
 

@@ -5,11 +5,9 @@ use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use rulesim_schemas::batch::{
-    BatchRow, Cell, ColumnDef, ROW_VERSION, RowError, RowLayout, VERSION_COLUMN,
-};
+use rulesim_schemas::batch::{BatchRow, Cell, ColumnDef, ROW_VERSION, RowLayout};
 
-use super::{ResultsFile, RowsError, io_error, v1};
+use super::{Columns, ResultsFile, RowFailure, RowsError, io_error};
 
 /// One CSV record of texts, with its newline.
 fn record_bytes<I: AsRef<[u8]>>(fields: impl IntoIterator<Item = I>) -> Result<Vec<u8>, String> {
@@ -224,52 +222,37 @@ pub fn read_csv_file(path: &Path) -> Result<ResultsFile, RowsError> {
         );
     }
     let names: Vec<&str> = scan.header.iter().map(String::as_str).collect();
-    let (version, columns, layout) = if v1::is_v1(&names) {
-        (1, v1::columns(), None)
-    } else {
-        match RowLayout::from_names(&names) {
-            Ok(l) => (ROW_VERSION, l.columns(), Some(l)),
-            Err(e) => {
-                // a later version's header: its rows say which
-                if names.first() == Some(&VERSION_COLUMN)
-                    && let Some((line, rec)) = scan.records.first()
-                    && let Some(Ok(found)) = rec.get(0).map(str::parse::<u32>)
-                    && found != ROW_VERSION
-                {
-                    return Err(RowsError::Version {
-                        path: format!("{}:{line}", path.display()),
-                        found,
-                    });
-                }
-                return Err(RowsError::Csv(format!(
-                    "{}:1: not a rulesim results file: {e}",
-                    path.display()
-                )));
-            }
+    let columns = Columns::of(&names).map_err(|(e, versioned)| {
+        // a later version's header: its rows say which
+        if versioned
+            && let Some((line, rec)) = scan.records.first()
+            && let Some(Ok(found)) = rec.get(0).map(str::parse::<u32>)
+            && found != ROW_VERSION
+        {
+            return RowsError::Version {
+                path: format!("{}:{line}", path.display()),
+                found,
+            };
         }
-    };
+        RowsError::Csv(format!(
+            "{}:1: not a rulesim results file: {e}",
+            path.display()
+        ))
+    })?;
+    let defs = columns.defs();
     let mut rows = Vec::with_capacity(scan.records.len());
     for (line, rec) in &scan.records {
         let at = |what: String| RowsError::Csv(format!("{}:{line}: {what}", path.display()));
-        let cells = cells_of(rec, &columns).map_err(at)?;
-        let row = match &layout {
-            None => v1::row(cells).map_err(at)?,
-            Some(l) => l.row(cells).map_err(|e| match e {
-                RowError::Version { found } => RowsError::Version {
-                    path: format!("{}:{line}", path.display()),
-                    found,
-                },
-                e => at(e.to_string()),
-            })?,
-        };
-        rows.push(row);
+        let cells = cells_of(rec, &defs).map_err(at)?;
+        rows.push(columns.row(cells).map_err(|e| match e {
+            RowFailure::Version(found) => RowsError::Version {
+                path: format!("{}:{line}", path.display()),
+                found,
+            },
+            RowFailure::Bad(what) => at(what),
+        })?);
     }
-    let layout = layout.unwrap_or_else(|| v1::rule_order(&rows));
-    Ok(ResultsFile {
-        version,
-        layout,
-        rows,
-    })
+    Ok(columns.file(rows))
 }
 
 /// A record's cells, parsed as the columns say.

@@ -25,7 +25,10 @@ pub mod v1;
 
 use std::path::Path;
 
-use rulesim_schemas::batch::{BatchRow, OLDEST_ROW_VERSION, ROW_VERSION, RowLayout};
+use rulesim_schemas::batch::{
+    BatchRow, Cell, ColumnDef, LayoutError, OLDEST_ROW_VERSION, ROW_VERSION, RowError, RowLayout,
+    VERSION_COLUMN,
+};
 
 pub use self::csv::{CsvAppender, read_csv, read_csv_file, rewrite_csv};
 pub use self::parquet::{read_parquet, read_parquet_file, write_parquet};
@@ -100,6 +103,70 @@ pub struct ResultsFile {
     pub layout: RowLayout,
     /// The rows, in file order.
     pub rows: Vec<BatchRow>,
+}
+
+/// The columns a file has: version 1's or a layout of today's (by their names).
+pub(crate) enum Columns {
+    /// Result-row version 1 ([`v1`]).
+    V1,
+    /// Today's version.
+    Today(RowLayout),
+}
+
+/// Why a file's row could not be read.
+pub(crate) enum RowFailure {
+    /// It is a row of another version.
+    Version(u32),
+    /// What else is wrong.
+    Bad(String),
+}
+
+impl Columns {
+    /// The columns with these names; `Err` with what is wrong when they are neither version's,
+    /// and, if their first column is `row_version`, that they may be a later version's.
+    pub(crate) fn of(names: &[&str]) -> Result<Columns, (LayoutError, bool)> {
+        if v1::is_v1(names) {
+            return Ok(Columns::V1);
+        }
+        RowLayout::from_names(names)
+            .map(Columns::Today)
+            .map_err(|e| (e, names.first() == Some(&VERSION_COLUMN)))
+    }
+
+    /// The columns, in order.
+    pub(crate) fn defs(&self) -> Vec<ColumnDef> {
+        match self {
+            Columns::V1 => v1::columns(),
+            Columns::Today(l) => l.columns(),
+        }
+    }
+
+    /// The row of one record's cells.
+    pub(crate) fn row(&self, cells: Vec<Cell>) -> Result<BatchRow, RowFailure> {
+        match self {
+            Columns::V1 => v1::row(cells).map_err(RowFailure::Bad),
+            Columns::Today(l) => l.row(cells).map_err(|e| match e {
+                RowError::Version { found } => RowFailure::Version(found),
+                e => RowFailure::Bad(e.to_string()),
+            }),
+        }
+    }
+
+    /// The file of these rows.
+    pub(crate) fn file(self, rows: Vec<BatchRow>) -> ResultsFile {
+        match self {
+            Columns::V1 => ResultsFile {
+                version: 1,
+                layout: v1::rule_order(&rows),
+                rows,
+            },
+            Columns::Today(layout) => ResultsFile {
+                version: ROW_VERSION,
+                layout,
+                rows,
+            },
+        }
+    }
 }
 
 /// By extension (.csv or .parquet); anything else is an error.

@@ -17,10 +17,10 @@ use parquet::file::serialized_reader::SerializedFileReader;
 use parquet::file::writer::{SerializedFileWriter, SerializedRowGroupWriter};
 use parquet::schema::types::Type;
 use rulesim_schemas::batch::{
-    BatchRow, Cell, CellKind, ColumnDef, ROW_VERSION, RowError, RowLayout, VERSION_COLUMN,
+    BatchRow, Cell, CellKind, ColumnDef, ROW_VERSION, RowError, RowLayout,
 };
 
-use super::{ResultsFile, RowsError, v1};
+use super::{Columns, ResultsFile, RowFailure, RowsError};
 
 /// The Parquet schema of result-row files with these columns.
 fn schema(columns: &[ColumnDef]) -> Result<Type, String> {
@@ -253,30 +253,24 @@ pub fn read_parquet_file(path: &Path) -> Result<ResultsFile, RowsError> {
     let reader = SerializedFileReader::new(file).map_err(|e| failed(e.to_string()))?;
     let fields = reader.metadata().file_metadata().schema().get_fields();
     let names: Vec<&str> = fields.iter().map(|f| f.name()).collect();
-    let (version, columns, layout) = if v1::is_v1(&names) {
-        (1, v1::columns(), None)
-    } else {
-        match RowLayout::from_names(&names) {
-            Ok(l) => (ROW_VERSION, l.columns(), Some(l)),
-            Err(e) => {
-                // a later version's columns: its rows say which
-                if names.first() == Some(&VERSION_COLUMN)
-                    && reader.num_row_groups() > 0
-                    && let Ok(rg) = reader.get_row_group(0)
-                    && rg.metadata().num_rows() > 0
-                    && let Ok(v) = read_cells(rg.as_ref(), 0, CellKind::U32, 1)
-                    && let Some(Cell::U32(found)) = v.first()
-                    && *found != ROW_VERSION
-                {
-                    return Err(RowsError::Version {
-                        path: path.display().to_string(),
-                        found: *found,
-                    });
-                }
-                return Err(failed(format!("not a rulesim results file: {e}")));
-            }
+    let columns = Columns::of(&names).map_err(|(e, versioned)| {
+        // a later version's columns: its rows say which
+        if versioned
+            && reader.num_row_groups() > 0
+            && let Ok(rg) = reader.get_row_group(0)
+            && rg.metadata().num_rows() > 0
+            && let Ok(v) = read_cells(rg.as_ref(), 0, CellKind::U32, 1)
+            && let Some(&Cell::U32(found)) = v.first()
+            && found != ROW_VERSION
+        {
+            return RowsError::Version {
+                path: path.display().to_string(),
+                found,
+            };
         }
-    };
+        failed(format!("not a rulesim results file: {e}"))
+    })?;
+    let defs = columns.defs();
     let mut rows = Vec::new();
     for g in 0..reader.num_row_groups() {
         let in_group = |e: String| failed(format!("row group {g}: {e}"));
@@ -285,7 +279,7 @@ pub fn read_parquet_file(path: &Path) -> Result<ResultsFile, RowsError> {
             .map_err(|e| in_group(e.to_string()))?;
         let n = usize::try_from(rg.metadata().num_rows())
             .map_err(|_| in_group("row count out of range".into()))?;
-        let mut cols = columns
+        let mut cols = defs
             .iter()
             .enumerate()
             .map(|(i, c)| {
@@ -296,26 +290,17 @@ pub fn read_parquet_file(path: &Path) -> Result<ResultsFile, RowsError> {
             .collect::<Result<Vec<_>, _>>()?;
         for _ in 0..n {
             let cells: Vec<Cell> = cols.iter_mut().filter_map(Iterator::next).collect();
-            let at = |e: String| in_group(format!("row {}: {e}", rows.len() + 1));
-            let row = match &layout {
-                None => v1::row(cells).map_err(at)?,
-                Some(l) => l.row(cells).map_err(|e| match e {
-                    RowError::Version { found } => RowsError::Version {
-                        path: path.display().to_string(),
-                        found,
-                    },
-                    e => at(e.to_string()),
-                })?,
-            };
+            let row = columns.row(cells).map_err(|e| match e {
+                RowFailure::Version(found) => RowsError::Version {
+                    path: path.display().to_string(),
+                    found,
+                },
+                RowFailure::Bad(what) => in_group(format!("row {}: {what}", rows.len() + 1)),
+            })?;
             rows.push(row);
         }
     }
-    let layout = layout.unwrap_or_else(|| v1::rule_order(&rows));
-    Ok(ResultsFile {
-        version,
-        layout,
-        rows,
-    })
+    Ok(columns.file(rows))
 }
 
 /// The rows of [`read_parquet_file`].
