@@ -421,7 +421,8 @@ fn grid_overrides_apply_before_the_command_lines() {
 /// The done-when of issue 25's results: a grid whose rule set adds `keep_lane = "G !lane_change"`
 /// (scenarios/examples/keep-lane-rules.toml) and whose variants file adds `sa-lex-keep` has a
 /// `violations_keep_lane` column (and its first tick), in the rule set's order, in CSV and
-/// Parquet, and the report's table and figure show `keep_lane`.
+/// Parquet, and the report's table and figure show `keep_lane` (and label `sa-lex-keep` as
+/// the recorded variants file does).
 #[test]
 fn every_rule_of_the_grids_rule_set_has_its_columns_and_report_panel() {
     let ipc = Ipc::new("batch_keep_lane");
@@ -508,6 +509,8 @@ fn every_rule_of_the_grids_rule_set_has_its_columns_and_report_panel() {
         "SA-Lex violated keep_lane: {md}"
     );
     assert!(md.contains("keep-lane-variants.toml"), "{md}");
+    // the added variant by the label its recorded variants file gives it
+    assert!(md.contains("| SA-Lex (Keep) | 300 | 1 (1/0) |"), "{md}");
     let svg = std::fs::read_to_string(out.join("report.svg")).unwrap();
     assert!(svg.contains(">keep_lane violation</text>"), "{svg}");
     assert_eq!(svg.matches(r#"class="panel""#).count(), 6);

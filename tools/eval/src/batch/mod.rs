@@ -264,6 +264,16 @@ pub(crate) fn settings_sentence(results: &Path) -> Option<String> {
     )
 }
 
+/// The variants files recorded beside a results file (none without a readable settings file).
+pub(crate) fn recorded_variants_files(results: &Path) -> Vec<PathBuf> {
+    read_settings(&results.with_extension("settings.json"))
+        .ok()
+        .flatten()
+        .map_or_else(Vec::new, |s| {
+            s.variants_files.into_iter().map(PathBuf::from).collect()
+        })
+}
+
 /// The settings file at `path`, if there is one.
 fn read_settings(path: &Path) -> Result<Option<BatchSettings>, BatchError> {
     if !path.exists() {

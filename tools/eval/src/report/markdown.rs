@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use super::{GroupStats, Link, SAFE_DISTANCE_RULE, label, metrics, rule_title};
+use super::{GroupStats, Link, SAFE_DISTANCE_RULE, metrics, rule_title};
 
 /// Escapes a table cell (pipes, newlines).
 fn cell(s: &str) -> String {
@@ -61,7 +61,7 @@ pub fn markdown_with(
         let _ = write!(
             s,
             "| {} | {} | {} ({}/{}) |",
-            cell(&label(&g.variant)),
+            cell(&g.label),
             g.iterations,
             g.n,
             g.ok,
@@ -80,7 +80,7 @@ pub fn markdown_with(
     let _ = writeln!(s, "| Variant | Iterations | {} |", titles.join(" | "));
     let _ = writeln!(s, "|---|---:|{numbers}");
     for g in stats {
-        let _ = write!(s, "| {} | {} |", cell(&label(&g.variant)), g.iterations);
+        let _ = write!(s, "| {} | {} |", cell(&g.label), g.iterations);
         for (_, m) in metrics(g) {
             let _ = write!(s, " {}/{} |", m.k, m.n);
         }
@@ -115,7 +115,7 @@ pub fn markdown_with(
             let _ = writeln!(
                 s,
                 "| {} | {} | {}/{} | {} | {} |",
-                cell(&label(&g.variant)),
+                cell(&g.label),
                 g.iterations,
                 sd.k,
                 sd.n,
@@ -140,7 +140,7 @@ pub fn markdown_with(
                 "- [{}]({}) ({}, {} iterations): {}",
                 l.key,
                 l.href.replace(' ', "%20"),
-                label(&l.variant),
+                l.label,
                 l.iterations,
                 l.what
             );

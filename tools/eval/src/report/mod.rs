@@ -5,7 +5,8 @@
 //! of the results' rule set, in its column order (rules of several files: in the order they
 //! first appear): the episodes with at least one violation of it. Both take their numbers
 //! from [`summarize`]. Variants are labelled and ordered as the bundled `rulesim_schemas::VariantSet` says
-//! (an added variant is shown by its name, after the bundled ones).
+//! (an added variant after the bundled ones, labelled as the variants files recorded with the
+//! results say, else by its name).
 
 pub mod markdown;
 pub mod svg;
@@ -138,6 +139,8 @@ impl Share {
 pub struct GroupStats {
     /// Variant name.
     pub variant: String,
+    /// What the report calls it ([`label`], or the recorded variants files' label).
+    pub label: String,
     /// Iterations per planning step.
     pub iterations: u32,
     /// Rows (ok + failed).
@@ -256,6 +259,7 @@ pub fn summarize_with(
             let planning_ms_mean = (n_ok > 0)
                 .then(|| ok.iter().map(|r| r.planning_ms_mean).sum::<f64>() / n_ok as f64);
             GroupStats {
+                label: label(&variant),
                 variant,
                 iterations,
                 n: rs.len(),
@@ -375,8 +379,15 @@ pub fn write(files: &[PathBuf], out: Option<&Path>) -> Result<Written, ReportErr
     std::fs::create_dir_all(&out_dir).map_err(io(format!("creating {}", out_dir.display())))?;
     let rows: Vec<BatchRow> = merged.iter().map(|s| s.row.clone()).collect();
     let starts = read_starts(&merged);
-    let stats = summarize_with(&rows, &rules, &starts);
-    let links = violation_links(&merged, &rules, &out_dir);
+    let mut stats = summarize_with(&rows, &rules, &starts);
+    let mut links = violation_links(&merged, &rules, &out_dir);
+    let variants = recorded_variants(files);
+    for g in &mut stats {
+        g.label = variants.label(&g.variant);
+    }
+    for l in &mut links {
+        l.label = variants.label(&l.variant);
+    }
     let settings: Vec<String> = files
         .iter()
         .filter_map(|f| crate::batch::settings_sentence(f))
@@ -395,12 +406,36 @@ pub fn write(files: &[PathBuf], out: Option<&Path>) -> Result<Written, ReportErr
     })
 }
 
+/// The bundled variants with those of the variants files recorded beside the results files
+/// (the bundled ones alone, with a warning, if a recorded file no longer loads).
+fn recorded_variants(files: &[PathBuf]) -> VariantSet {
+    let mut recorded: Vec<PathBuf> = Vec::new();
+    for f in files {
+        for v in crate::batch::recorded_variants_files(f) {
+            if !recorded.contains(&v) {
+                recorded.push(v);
+            }
+        }
+    }
+    if recorded.is_empty() {
+        return VariantSet::bundled().clone();
+    }
+    VariantSet::load(&recorded).unwrap_or_else(|e| {
+        tracing::warn!(
+            "the recorded variants files do not load ({e}): added variants are shown by name"
+        );
+        VariantSet::bundled().clone()
+    })
+}
+
 /// An episode with a violation (or collision) and a viewer page beside its recording.
 pub struct Link {
     /// The row's key.
     pub key: String,
     /// Variant and budget.
     pub variant: String,
+    /// The variant's label.
+    pub label: String,
     /// Iterations.
     pub iterations: u32,
     /// What happened: e.g. "collision, zipper 1, safe_distance 3".
@@ -487,6 +522,7 @@ fn violation_links(rows: &[Sourced], rules: &[String], out_dir: &Path) -> Vec<Li
             }
         }
         links.push(Link {
+            label: label(&r.variant),
             key: r.key.clone(),
             variant: r.variant.clone(),
             iterations: r.iterations,

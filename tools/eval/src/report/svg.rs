@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use super::{GroupStats, label, metrics};
+use super::{GroupStats, metrics};
 
 /// XML text escaping.
 fn esc(s: &str) -> String {
@@ -28,11 +28,12 @@ fn shade(i: usize, n: usize) -> &'static str {
 /// two a row up to four panels, else three), grouped bars per variant, one bar per budget, 95 %
 /// CI whiskers. Every bar is a `<rect class="bar">`, every whisker a `<g class="whisker">`.
 pub fn svg(stats: &[GroupStats]) -> String {
-    let mut variants: Vec<String> = Vec::new();
+    // (name, label) in group order
+    let mut variants: Vec<(String, String)> = Vec::new();
     let mut budgets: Vec<u32> = Vec::new();
     for g in stats {
-        if !variants.contains(&g.variant) {
-            variants.push(g.variant.clone());
+        if !variants.iter().any(|(v, _)| *v == g.variant) {
+            variants.push((g.variant.clone(), g.label.clone()));
         }
         if !budgets.contains(&g.iterations) {
             budgets.push(g.iterations);
@@ -118,14 +119,14 @@ pub fn svg(stats: &[GroupStats]) -> String {
         );
         let gw = w / nv;
         let bw = (gw * 0.8 / nb).min(34.0);
-        for (vi, v) in variants.iter().enumerate() {
+        for (vi, (v, label)) in variants.iter().enumerate() {
             let cx = x0 + (vi as f64 + 0.5) * gw;
             let lx = cx;
             let ly = y0 + h + 14.0;
             let _ = writeln!(
                 s,
                 r##"<text x="{lx:.1}" y="{ly:.1}" text-anchor="end" transform="rotate(-30 {lx:.1} {ly:.1})">{}</text>"##,
-                esc(&label(v))
+                esc(label)
             );
             for (bi, b) in budgets.iter().enumerate() {
                 let Some(g) = stats.iter().find(|g| &g.variant == v && g.iterations == *b) else {
@@ -145,7 +146,7 @@ pub fn svg(stats: &[GroupStats]) -> String {
                     y0 + h - bh,
                     bw - 1.0,
                     shade(bi, budgets.len()),
-                    esc(&label(v)),
+                    esc(label),
                     esc(&m.display()),
                     m.k,
                     m.n
