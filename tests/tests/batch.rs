@@ -540,6 +540,18 @@ fn a_results_file_of_row_version_1_resumes() {
         std::fs::copy(fixtures.join(f), out.join(f)).unwrap();
     }
     let out_s = out.display().to_string();
+    // a resume refused for its settings leaves the file as it was
+    let before = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    ipc.run(
+        "threads",
+        &["batch", "--grid", &g, "--out", &out_s, "--threads", "2"],
+        T,
+    )
+    .fails_saying(&["rerun with --threads 1"]);
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.csv")).unwrap(),
+        before
+    );
     let o = ipc.run(
         "resume",
         &["batch", "--grid", &g, "--out", &out_s, "--json"],

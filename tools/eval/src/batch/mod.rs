@@ -378,10 +378,25 @@ fn io(what: String) -> impl FnOnce(std::io::Error) -> BatchError {
     move |cause| BatchError::Io { what, cause }
 }
 
-/// The keys done in an existing results file and the layout to append in: the file's own if
-/// its rows have the grid's rules (`layout`'s, in any order); a file of an older result-row
-/// version is rewritten in `layout` first, a header without rows replaced by it.
-fn resume(csv: &Path, layout: RowLayout) -> Result<(BTreeSet<String>, RowLayout), BatchError> {
+/// What a batch resumes: the keys done and the layout to append in, and the file's rows if it
+/// must first be rewritten in that layout (a file of an older result-row version, or a header
+/// of other rules without rows).
+struct Resume {
+    done: BTreeSet<String>,
+    layout: RowLayout,
+    rewrite: Option<crate::rows::ResultsFile>,
+}
+
+/// Reads an existing results file (if any) for a batch of `layout`'s rules: the file's own
+/// layout if its rows have those rules (in any order), else refused. Writes nothing.
+fn resume(csv: &Path, layout: RowLayout) -> Result<Resume, BatchError> {
+    if !csv.exists() {
+        return Ok(Resume {
+            done: BTreeSet::new(),
+            layout,
+            rewrite: None,
+        });
+    }
     let file = read_csv_file(csv)?;
     let sorted = |l: &RowLayout| l.rules().iter().cloned().collect::<BTreeSet<String>>();
     // version-1 rows name their rules only when they ran: a file of failures has none
@@ -394,22 +409,40 @@ fn resume(csv: &Path, layout: RowLayout) -> Result<(BTreeSet<String>, RowLayout)
         });
     }
     let done = file.rows.iter().map(|r| r.key.clone()).collect();
-    if file.version == ROW_VERSION && !file.rows.is_empty() {
-        return Ok((done, file.layout));
+    Ok(if file.version == ROW_VERSION && !file.rows.is_empty() {
+        Resume {
+            done,
+            layout: file.layout,
+            rewrite: None,
+        }
+    } else {
+        let same = file.version == ROW_VERSION && file.layout == layout;
+        Resume {
+            done,
+            layout,
+            rewrite: (!same).then_some(file),
+        }
+    })
+}
+
+impl Resume {
+    /// Rewrites the file in the layout to append in, if it must be.
+    fn rewrite(&self, csv: &Path) -> Result<(), BatchError> {
+        let Some(file) = &self.rewrite else {
+            return Ok(());
+        };
+        rewrite_csv(csv, &self.layout, &file.rows)?;
+        if file.version != ROW_VERSION {
+            tracing::warn!(
+                "{}: upgraded from result-row version {} to {ROW_VERSION} ({} rows; every rule its own columns, the first-violation ticks of these rows empty: version {} did not record them)",
+                csv.display(),
+                file.version,
+                file.rows.len(),
+                file.version
+            );
+        }
+        Ok(())
     }
-    if file.version != ROW_VERSION || file.layout != layout {
-        rewrite_csv(csv, &layout, &file.rows)?;
-    }
-    if file.version != ROW_VERSION {
-        tracing::warn!(
-            "{}: upgraded from result-row version {} to {ROW_VERSION} ({} rows; every rule its own columns, the first-violation ticks of these rows empty: version {} did not record them)",
-            csv.display(),
-            file.version,
-            file.rows.len(),
-            file.version
-        );
-    }
-    Ok((done, layout))
 }
 
 /// Runs (or resumes) the batch of a grid file (paths in it relative to its folder).
@@ -470,11 +503,7 @@ pub fn run_grid(
         .map_err(io(format!("cannot create {}", opts.out.display())))?;
     let csv = opts.out.join(format!("results{}.csv", opts.shard.suffix()));
     let parquet = csv.with_extension("parquet");
-    let (done, layout) = if csv.exists() {
-        resume(&csv, layout)?
-    } else {
-        (BTreeSet::new(), layout)
-    };
+    let resumed = resume(&csv, layout)?;
     let variants_files = grid
         .variants_file
         .iter()
@@ -488,13 +517,16 @@ pub fn run_grid(
         .collect::<Result<Vec<_>, _>>()?;
     check_settings(
         &csv,
-        !done.is_empty(),
+        !resumed.done.is_empty(),
         &BatchSettings {
             planner_threads: opts.planner_threads,
             planner_sets: opts.planner_sets.clone(),
             variants_files,
         },
     )?;
+    // only now that the settings match: an upgraded file is not given back to an older rulesim
+    resumed.rewrite(&csv)?;
+    let Resume { done, layout, .. } = resumed;
     let mut todo: Vec<Job> = all
         .iter()
         .filter(|j| !done.contains(&j.key))
