@@ -593,18 +593,32 @@ fn a_results_file_of_row_version_1_resumes() {
         row("hand_01_single_merge", "sa")["final_digest"],
         "725bdaea8a5802f5"
     );
-    // the resumed jobs: the digests version 1 gave them in the full run of this grid
+    // the resumed jobs: as a fresh run of the grid makes them (version 1 gave them
+    // f0b3e32b567687ef and d27c4f32bb6fea02; a later change of the simulation may not)
+    let fresh = ipc.dir.join("fresh");
+    let fresh_s = fresh.display().to_string();
+    ipc.run(
+        "fresh",
+        &["batch", "--grid", &g, "--out", &fresh_s, "--json"],
+        T,
+    )
+    .json();
+    let (_, fresh_rows) = table(&fresh.join("results.csv"));
+    for scenario in ["hand_02_ego_left_merger_ahead", "hand_01_single_merge"] {
+        let key = format!("{set}/{scenario}/idm/5/0");
+        let want = fresh_rows.iter().find(|r| r["key"] == key).unwrap();
+        let got = row(scenario, "idm");
+        for c in [
+            "final_digest",
+            "violations_zipper",
+            "first_violation_tick_zipper",
+            "steps",
+        ] {
+            assert_eq!(got[c], want[c], "{key} {c}");
+        }
+    }
     let idm2 = row("hand_02_ego_left_merger_ahead", "idm");
-    assert_eq!(idm2["final_digest"], "f0b3e32b567687ef");
-    assert_eq!(idm2["violations_zipper"], "1");
-    assert!(
-        idm2["first_violation_tick_zipper"].parse::<u64>().is_ok(),
-        "{idm2:?}"
-    );
-    assert_eq!(
-        row("hand_01_single_merge", "idm")["final_digest"],
-        "d27c4f32bb6fea02"
-    );
+    assert_eq!(idm2["final_digest"].len(), 16, "{idm2:?}");
     // and a third run has nothing to do
     let s = ipc
         .run(
