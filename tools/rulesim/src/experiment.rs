@@ -123,10 +123,10 @@ pub fn command(a: Args) -> Result<()> {
     // viewer files for the episodes with violations, then the report (which links them)
     let rows = read_csv(Path::new(&summary.csv))?;
     let mut rendered = 0;
-    for r in rows.iter().filter(|r| {
-        !r.recording.is_empty()
-            && (r.violations_zipper > 0 || r.violations_safe_distance > 0 || r.collided)
-    }) {
+    for r in rows
+        .iter()
+        .filter(|r| !r.recording.is_empty() && (r.collided || r.any_violation()))
+    {
         let html = Path::new(&r.recording).with_extension("html");
         if html.exists() {
             continue;
