@@ -5,13 +5,16 @@
 
 use std::hint::black_box;
 
-use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{
+    BatchSize, BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main,
+};
 use rulesim_schemas::{BehaviorSpec, EgoAction, MacroAction, Tracking};
-use rulesim_world::RuleBook;
 use rulesim_world::generation::{dense_merge, dense_merge_with, merge_road};
 use rulesim_world::map::{Polyline, Vec2};
 use rulesim_world::mechanics::collide;
 use rulesim_world::observation::LabelFrame;
+use rulesim_world::{RuleBook, World};
 
 const MERGE_RULES: &str = include_str!("../../../scenarios/rules/merge.toml");
 
@@ -55,41 +58,43 @@ fn labels_and_monitors(c: &mut Criterion) {
     g.finish();
 }
 
+/// Times one world step from each of 25 states spread over the first 5 s from `start`.
+fn bench_world_steps(g: &mut BenchmarkGroup<'_, WallTime>, name: String, start: &World) {
+    let action = EgoAction::Macro(MacroAction::GapKeeping);
+    let mut states = Vec::new();
+    let mut w = start.clone();
+    for _ in 0..25 {
+        states.push(w.clone());
+        w.step(&action).unwrap();
+    }
+    let mut k = 0;
+    g.bench_function(name, |b| {
+        b.iter_batched_ref(
+            || {
+                k = (k + 1) % states.len();
+                states[k].clone()
+            },
+            |w| w.step(black_box(&action)).unwrap(),
+            BatchSize::SmallInput,
+        )
+    });
+}
+
 fn world_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("world_step");
     g.throughput(Throughput::Elements(1));
-    let action = EgoAction::Macro(MacroAction::GapKeeping);
     for n in [5usize, 20, 50] {
-        let start = dense_merge(n, 7).world().clone();
-        // time steps from states spread over the first 5 s of the merge
-        let mut states = Vec::new();
-        let mut w = start.clone();
-        for _ in 0..25 {
-            states.push(w.clone());
-            w.step(&action).unwrap();
-        }
-        let mut k = 0;
-        g.bench_function(format!("{n}_vehicles"), |b| {
-            b.iter_batched_ref(
-                || {
-                    k = (k + 1) % states.len();
-                    states[k].clone()
-                },
-                |w| w.step(black_box(&action)).unwrap(),
-                BatchSize::SmallInput,
-            )
-        });
+        bench_world_steps(&mut g, format!("{n}_vehicles"), dense_merge(n, 7).world());
     }
     g.finish();
 }
 
 /// One world step of the 20-vehicle dense merge with BARK's Stanley tracking (the default: ten
 /// Euler sub-steps, a front-axle projection each) against rulesim's pure pursuit (one steering,
-/// the world's two sub-steps), from the same states.
+/// the world's two sub-steps).
 fn tracking(c: &mut Criterion) {
     let mut g = c.benchmark_group("world_step_tracking");
     g.throughput(Throughput::Elements(1));
-    let action = EgoAction::Macro(MacroAction::GapKeeping);
     for (name, mode) in [
         ("stanley", Tracking::Stanley),
         ("pursuit", Tracking::Pursuit),
@@ -98,23 +103,8 @@ fn tracking(c: &mut Criterion) {
             tracking: Some(mode),
             ..Default::default()
         };
-        let mut w = dense_merge_with(20, 7, &spec).world().clone();
-        let mut states = Vec::new();
-        for _ in 0..25 {
-            states.push(w.clone());
-            w.step(&action).unwrap();
-        }
-        let mut k = 0;
-        g.bench_function(format!("20_vehicles/{name}"), |b| {
-            b.iter_batched_ref(
-                || {
-                    k = (k + 1) % states.len();
-                    states[k].clone()
-                },
-                |w| w.step(black_box(&action)).unwrap(),
-                BatchSize::SmallInput,
-            )
-        });
+        let e = dense_merge_with(20, 7, &spec);
+        bench_world_steps(&mut g, format!("20_vehicles/{name}"), e.world());
     }
     g.finish();
 }
