@@ -238,6 +238,18 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Runs `rulesim` with `args` and asserts a refusal: a failing exit whose standard error
+/// contains `want`.
+pub fn refused(args: &[&str], want: &str) {
+    let o = rulesim(args);
+    assert!(!o.status.success(), "{args:?}: {}", stdout(&o));
+    assert!(
+        stderr(&o).contains(want),
+        "{args:?}: want {want:?} in {}",
+        stderr(&o)
+    );
+}
+
 /// A venv `name` under the cargo target folder with the requirements file `req` (relative to
 /// the workspace) installed, created and filled on first use, checked by importing `module`.
 fn venv(name: &str, req: &str, module: &str) -> Result<PathBuf, String> {

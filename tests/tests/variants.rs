@@ -5,7 +5,7 @@
 //! with their position, before any planner starts; `rulesim variants`, which prints them for the
 //! Python environment after the same checks.
 
-use rulesim_e2e::{rulesim, scratch, stderr, stdout};
+use rulesim_e2e::{refused, rulesim, scratch, stderr, stdout};
 
 const SCENARIO: &str = "scenarios/hand/hand_01_single_merge.toml";
 const RULES: &str = "scenarios/examples/keep-lane-rules.toml";
@@ -119,7 +119,7 @@ fn bad_variants_files_are_refused_with_their_position() {
         std::fs::write(&f, text).unwrap();
         let f = f.display().to_string();
         // the bundled merge rules: keep_lane is not one of them
-        let o = rulesim(&[
+        let args = [
             "run",
             "--scenario",
             SCENARIO,
@@ -127,27 +127,19 @@ fn bad_variants_files_are_refused_with_their_position() {
             "mcts:sa-lex:5",
             "--variants",
             &f,
-        ]);
-        assert!(!o.status.success(), "{name}: {}", stdout(&o));
-        let want = format!("{f}{want}");
-        assert!(
-            stderr(&o).contains(&want),
-            "{name}: want {want:?} in {}",
-            stderr(&o)
-        );
+        ];
+        refused(&args, &format!("{f}{want}"));
     }
     // an unknown variant names those there are
-    let o = rulesim(&[
-        "run",
-        "--scenario",
-        SCENARIO,
-        "--planner",
-        "mcts:sa-lex-kep:5",
-    ]);
-    assert!(
-        stderr(&o).contains("unknown variant 'sa-lex-kep', expected one of sa, sa-lex,"),
-        "{}",
-        stderr(&o)
+    refused(
+        &[
+            "run",
+            "--scenario",
+            SCENARIO,
+            "--planner",
+            "mcts:sa-lex-kep:5",
+        ],
+        "unknown variant 'sa-lex-kep', expected one of sa, sa-lex,",
     );
 }
 
@@ -271,15 +263,6 @@ fn the_variants_subcommand_prints_the_variants_after_the_run_checks() {
     );
 
     // the refusals of `rulesim run`, word for word
-    let refused = |args: &[&str], want: &str| {
-        let o = rulesim(args);
-        assert!(!o.status.success(), "{args:?}: {}", stdout(&o));
-        assert!(
-            stderr(&o).contains(want),
-            "{args:?}: want {want:?} in {}",
-            stderr(&o)
-        );
-    };
     // an added variant naming a rule the (bundled) rule set lacks, with or without --variant
     let missing = format!(
         "{VARIANTS}:12:26: variant 'sa-lex-keep': element 'keep_lane' is neither \"collision\", \"base\" nor a rule of rule set 'merge'"

@@ -908,12 +908,9 @@ impl World {
         match self.vehicles[i].params.tracking {
             TrackingMode::Pursuit => self.pursuit(i, c),
             TrackingMode::Stanley { gain } => {
-                let v = &self.vehicles[i].state;
                 let line = &self.road.corridors[usize::from(c)].line;
-                let (sn, cs) = v.theta.sin_cos();
-                let front = Vec2::new(v.x + WHEELBASE * cs, v.y + WHEELBASE * sn);
-                let f = line.project_hint(front, self.frame(i, c).seg);
-                stanley_steer(line, f, v.theta, v.v, gain)
+                let hint = self.frame(i, c).seg;
+                StanleyRun::new(i, c, self.vehicles[i].state, 0.0, gain, hint).steering(line)
             }
         }
     }
