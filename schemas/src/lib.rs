@@ -12,7 +12,7 @@
 //! there is no simulation logic here.
 //!
 //! May depend on: no project crate (external: serde, serde_spanned, toml, bincode, thiserror,
-//! and iceoryx2's `ZeroCopySend` derive and trait crates only, not iceoryx2 itself).
+//! and, with the feature `zero-copy` that `rulesim-ipc` turns on, iceoryx2's `ZeroCopySend` derive and trait crates only, not iceoryx2 itself).
 
 pub mod action;
 pub mod batch;

@@ -17,7 +17,9 @@
 //! [`SNAPSHOT_TYPE_NAME`] etc. say is checked end to end: the Python client declares the
 //! constants' names, and its services only open if they match.
 
+#[cfg(feature = "zero-copy")]
 use iceoryx2_bb_derive_macros::ZeroCopySend;
+#[cfg(feature = "zero-copy")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
@@ -52,8 +54,12 @@ pub const FLAG_CHANGING: u32 = 1;
 pub const NO_INDEX: u32 = u32::MAX;
 
 /// One vehicle in a snapshot. 96 bytes, alignment 8.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rulesim::AgentState.v7")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "zero-copy",
+    derive(ZeroCopySend),
+    type_name("rulesim::AgentState.v7")
+)]
 #[repr(C)]
 pub struct AgentState {
     /// Agent id (as in the scenario).
@@ -87,8 +93,12 @@ pub struct AgentState {
 }
 
 /// The per-tick request from the simulator to the planner. 3304 bytes, alignment 8.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Snapshot.v7")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "zero-copy",
+    derive(ZeroCopySend),
+    type_name("rulesim::Snapshot.v7")
+)]
 #[repr(C)]
 pub struct Snapshot {
     /// [`WIRE_SCHEMA_VERSION`].
@@ -299,8 +309,12 @@ pub const ACTION_GIVE_UP: u32 = 2;
 pub const REASON_BYTES: usize = 200;
 
 /// The planner's reply to a [`Snapshot`]. 256 bytes, alignment 8.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("rulesim::Action.v7")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "zero-copy",
+    derive(ZeroCopySend),
+    type_name("rulesim::Action.v7")
+)]
 #[repr(C)]
 pub struct Action {
     /// [`WIRE_SCHEMA_VERSION`].

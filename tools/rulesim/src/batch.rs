@@ -62,7 +62,7 @@ pub fn command(a: Args) -> Result<()> {
     let _span = tracing::info_span!("batch", grid = %a.grid.display()).entered();
     let (grid, base) = read_grid(&a.grid)?;
     let book = match &grid.rules {
-        Some(r) => rulesim_server::load_rules(&base.join(r))?,
+        Some(r) => rulesim_engine::load_rules(&base.join(r))?,
         None => crate::rules::bundled()?,
     };
     // the grid's own override values first, so that a bad one names the grid file (the rules

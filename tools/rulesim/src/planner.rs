@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+use rulesim_engine::Prepared;
 use rulesim_schemas::{ActionScript, MctsSpec, PlannerSpec, SourceText, VariantDef, VariantSet};
-use rulesim_server::Prepared;
 use rulesim_world::Planner;
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner, ScriptPlanner};
 

@@ -27,7 +27,7 @@ pub fn command(a: Args) -> Result<()> {
     let _span = tracing::info_span!("replay", path = %a.path.display()).entered();
     let report = match &a.render {
         Some(to) => rulesim_viewer::render_recording_at(&a.path, to, a.frame)?,
-        None => rulesim_server::replay(&a.path)?,
+        None => rulesim_engine::replay(&a.path)?,
     };
     if a.json {
         return out(&serde_json::to_string(&report)?);

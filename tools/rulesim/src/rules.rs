@@ -36,12 +36,12 @@ pub fn command(a: Args) -> Result<()> {
 
 /// Loads a rule set file.
 pub fn load(path: &Path) -> Result<Arc<RuleBook>> {
-    Ok(rulesim_server::load_rules(path)?)
+    Ok(rulesim_engine::load_rules(path)?)
 }
 
 /// The bundled merge rules.
 pub fn bundled() -> Result<Arc<RuleBook>> {
-    rulesim_server::bundled_rules().context("the bundled rule set does not load")
+    rulesim_engine::bundled_rules().context("the bundled rule set does not load")
 }
 
 /// The rules `rulesim run` uses: `--no-rules` none, `--rules FILE` that file, else the

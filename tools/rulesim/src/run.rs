@@ -14,10 +14,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use rulesim_engine::{EpisodeSetup, TRACE_HEADER, prepare_episode, run_episode};
 use rulesim_eval::{Pair, request_episode};
 use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{EpisodeResult, Outcome, PlannerSpec};
-use rulesim_server::{EpisodeSetup, TRACE_HEADER, prepare_episode, run_episode};
 use rulesim_world::RuleBook;
 
 use crate::out;

@@ -8,7 +8,7 @@
 //! byte.
 //!
 //! May depend on: `rulesim-schemas` (map and scenario formats), `rulesim-world` (road
-//! geometry, collision, the traffic generator), `rulesim-maps` (Lanelet2 and OpenDRIVE maps).
+//! geometry, collision, the traffic generator), `rulesim-engine` (maps through `rulesim_engine::maps`, loading scenarios).
 
 pub mod build;
 pub mod record;
@@ -43,7 +43,7 @@ pub enum MapError {
     Format(#[from] FormatError),
     /// A Lanelet2 or OpenDRIVE file could not be imported.
     #[error(transparent)]
-    Import(#[from] rulesim_maps::ImportError),
+    Import(#[from] rulesim_engine::maps::ImportError),
     /// The map's geometry does not build a road.
     #[error("{path}: {message}")]
     Geometry {
@@ -63,7 +63,7 @@ pub fn load_road(path: &Path) -> Result<Road, MapError> {
             path: path.display().to_string(),
             cause,
         })?;
-    let src = rulesim_maps::map_source(path, text)?;
+    let src = rulesim_engine::maps::map_source(path, text)?;
     let map = MapFile::parse(&src)?;
     Road::from_map(&map).map_err(|e| MapError::Geometry {
         path: path.display().to_string(),

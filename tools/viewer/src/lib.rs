@@ -1,7 +1,7 @@
 //! `rulesim-viewer`: the episode viewer (`rulesim replay PATH --render OUT.html|OUT.svg`).
 //!
 //! Owns: drawing a recorded episode. The recording is re-simulated exactly as `rulesim replay`
-//! does (`rulesim_server::replay_observed`: every digest and violation checked; a diverging
+//! does (`rulesim_engine::replay_observed`: every digest and violation checked; a diverging
 //! recording fails with the same error), collecting every active vehicle's state at every
 //! tick. Then:
 //! - `OUT.html` is one self-contained page ([`page`]; inline SVG, CSS and JS, nothing
@@ -31,8 +31,8 @@ pub mod page;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use rulesim_engine::{ReplayError, ReplayReport, replay_observed};
 use rulesim_schemas::ViolationEvent;
-use rulesim_server::{ReplayError, ReplayReport, replay_observed};
 use rulesim_world::Road;
 use rulesim_world::map::Vec2;
 

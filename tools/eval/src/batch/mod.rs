@@ -30,12 +30,12 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
+use rulesim_engine::RulesLoadError;
 use rulesim_schemas::batch::{
     BatchRow, GridFile, LayoutError, ROW_VERSION, RowLayout, RuleViolations,
 };
 use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{EpisodeResult, FormatError, Outcome, PlannerSpecError, SourceText};
-use rulesim_server::RulesLoadError;
 
 use crate::grid::{GridError, Job, Shard, grid_variants, jobs, shard_jobs};
 use crate::rows::{CsvAppender, RowsError, read_csv_file, rewrite_csv, write_parquet};
@@ -488,12 +488,12 @@ pub fn run_grid(
     let (rules, book) = match &grid.rules {
         Some(r) => {
             let p = base.join(r);
-            let book = rulesim_server::load_rules(&p)?;
+            let book = rulesim_engine::load_rules(&p)?;
             let abs =
                 std::path::absolute(&p).map_err(io(format!("cannot resolve {}", p.display())))?;
             (Some(abs.display().to_string()), book)
         }
-        None => (None, rulesim_server::bundled_rules()?),
+        None => (None, rulesim_engine::bundled_rules()?),
     };
     let rule_set = book.name().to_string();
     let layout = RowLayout::new(book.rules().iter().map(|r| r.name()))?;

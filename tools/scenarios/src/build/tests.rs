@@ -81,8 +81,8 @@ fn the_bundled_set_loads_with_the_loader() {
             continue;
         }
         let loaded =
-            rulesim_server::load_scenario(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-        rulesim_server::prepare_loaded(loaded, 0, None)
+            rulesim_engine::load_scenario(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        rulesim_engine::prepare_loaded(loaded, 0, None)
             .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         n += 1;
     }

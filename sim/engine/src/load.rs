@@ -171,7 +171,7 @@ pub fn load_scenario(path: &Path) -> Result<Loaded, LoadError> {
             })?;
     // a Lanelet2 (.osm, .osm_xy) or OpenDRIVE (.xodr) map is imported on the way in; the
     // episode (and its recording) then carries the imported rulesim map text
-    let map_src = rulesim_maps::map_source(&map_path, map_text).map_err(|e| {
+    let map_src = crate::maps::map_source(&map_path, map_text).map_err(|e| {
         LoadError::Located(format!(
             "{}: map '{}' cannot be imported: {e}",
             scenario_src.locate(Some(&scenario.map.span())),

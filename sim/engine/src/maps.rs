@@ -1,10 +1,9 @@
-//! `rulesim-maps`: the one door every map reader of rulesim goes through ([`map_source`]), so a
+//! The one door every map reader of rulesim goes through ([`map_source`]), so a
 //! Lanelet2 (`.osm`, `.osm_xy`) or OpenDRIVE (`.xodr`) path works wherever a map path does
 //! (`--map`, a scenario's `map = "..."`): the file is imported with its importer's default
 //! options on the way in, and everything after sees a rulesim map text.
 //!
-//! Owns: the dispatch by file name and its error. May depend on: `rulesim-schemas`,
-//! `rulesim-lanelet2`, `rulesim-opendrive`. No I/O: the caller reads the file.
+//! The dispatch by file name and its error; no I/O: the caller reads the file.
 
 use std::path::Path;
 

@@ -6,7 +6,7 @@ use rulesim_schemas::wire::{EpisodeEnd, SessionMsg, Snapshot, WaitMode};
 
 use super::SimServer;
 use super::remote::RemotePlanner;
-use crate::prepare::header_base;
+use rulesim_engine::prepare::header_base;
 
 impl SimServer {
     /// Lock-step round trips with the attached planner on a fixed snapshot, for

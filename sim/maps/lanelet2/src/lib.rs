@@ -6,7 +6,7 @@
 //! drivable area as the lanelets' union), and the reverse: writing a rulesim map as Lanelet2
 //! in INTERACTION's conventions ([`export`]). The conversion's conventions and the map writer
 //! ([`road`]: `LaneIn`, `arrange`, `union_outline`, [`MapDoc`]) are shared with the OpenDRIVE
-//! importer (`rulesim-opendrive`); every map reader reaches both through `rulesim-maps`.
+//! importer (`rulesim-opendrive`); every map reader reaches both through `rulesim_engine::maps`.
 //!
 //! May depend on: `rulesim-schemas` (the map format), `rulesim-world` (plane geometry and the
 //! road builder, to validate what it writes). No clock, no hashed iteration; pure functions of

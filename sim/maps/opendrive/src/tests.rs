@@ -5,9 +5,9 @@ use rulesim_world::map::{Polyline, Vec2};
 use crate::geometry::pose_at;
 
 const FIXTURE: &str =
-    include_str!("../../../scenarios/maps/deu/DR_DEU_Merging_MT_v01_shifted.xodr");
+    include_str!("../../../../scenarios/maps/deu/DR_DEU_Merging_MT_v01_shifted.xodr");
 const FIXTURE_PATH: &str = "scenarios/maps/deu/DR_DEU_Merging_MT_v01_shifted.xodr";
-const BUNDLED: &str = include_str!("../../../scenarios/maps/deu_merging_mt.toml");
+const BUNDLED: &str = include_str!("../../../../scenarios/maps/deu_merging_mt.toml");
 
 fn fixture(opts: &ImportOptions) -> Imported {
     import("DR_DEU_Merging_MT_v01_shifted.xodr", FIXTURE, opts).unwrap()

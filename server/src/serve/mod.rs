@@ -17,6 +17,9 @@
 //! requested episode), [`remote`] (the planner seen from the world, snapshots), [`bench`] (the
 //! lock-step round trip of `rulesim bench ipc`).
 
+// clocks are this module's job: step and attach timeouts, cleanup intervals, the IPC bench
+#![allow(clippy::disallowed_types, clippy::disallowed_methods)]
+
 mod bench;
 mod control;
 mod episode;

@@ -2,8 +2,8 @@ use super::*;
 use rulesim_world::Road;
 use rulesim_world::map::Vec2;
 
-const FIXTURE: &str = include_str!("../../../tests/data/interaction/TestScenarioForScripts.osm");
-const MERGE_MAP: &str = include_str!("../../../scenarios/maps/merging_mt.toml");
+const FIXTURE: &str = include_str!("../../../../tests/data/interaction/TestScenarioForScripts.osm");
+const MERGE_MAP: &str = include_str!("../../../../scenarios/maps/merging_mt.toml");
 
 fn merge_map() -> MapFile {
     MapFile::parse(&SourceText::new("merging_mt.toml", MERGE_MAP)).unwrap()
@@ -321,7 +321,7 @@ mod never_panics {
     use super::*;
     use proptest::prelude::*;
 
-    const CURVED: &str = include_str!("../../../scenarios/maps/merging_mt_curved.osm");
+    const CURVED: &str = include_str!("../../../../scenarios/maps/merging_mt_curved.osm");
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(256))]

@@ -11,8 +11,8 @@ use rulesim_schemas::wire::{EpisodeEnd, EpisodeRequest, SessionMsg};
 use super::SimServer;
 use super::remote::RemotePlanner;
 use super::session::SessionError;
-use crate::prepare::{EpisodeSetup, prepare_episode};
-use crate::runner::run_episode;
+use rulesim_engine::prepare::{EpisodeSetup, prepare_episode};
+use rulesim_engine::runner::run_episode;
 
 /// The longest path a request may name (Linux's `PATH_MAX`).
 pub(super) const MAX_PATH_BYTES: usize = 4096;
@@ -55,8 +55,8 @@ impl SimServer {
         } else {
             Some(
                 match &r.rules {
-                    Some(p) => crate::rules::load_rules(Path::new(p)),
-                    None => crate::rules::bundled_rules(),
+                    Some(p) => rulesim_engine::rules::load_rules(Path::new(p)),
+                    None => rulesim_engine::rules::bundled_rules(),
                 }
                 .map_err(|e| e.to_string())?,
             )
@@ -82,7 +82,7 @@ impl SimServer {
         let record = r
             .record
             .as_deref()
-            .map(|p| crate::record::inside_data_dir(&self.opts.data_dir, Path::new(p)))
+            .map(|p| rulesim_engine::record::inside_data_dir(&self.opts.data_dir, Path::new(p)))
             .transpose()?;
         let attach = r.attach_timeout_ms.map_or(self.opts.attach_timeout, |ms| {
             Duration::from_millis(ms.into())
