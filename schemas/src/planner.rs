@@ -28,8 +28,12 @@ use crate::variant::{UnknownVariant, VariantSet, check_name};
 pub struct MctsSpec {
     /// The variant's name (`None`: [`MctsSpec::DEFAULT_VARIANT`]).
     pub variant: Option<String>,
-    /// Iterations per planning step (`None`: the config file's, else the default 200).
+    /// Iterations per planning step (`None`: the config file's, else the default 200); it
+    /// wins over the config file and the overrides.
     pub iterations: Option<u32>,
+    /// Search threads (`None`: the config file's, else 1); it wins over the config file and
+    /// the overrides.
+    pub threads: Option<u32>,
     /// An MCTS config file (TOML, format `rulesim-mcts`).
     pub config: Option<PathBuf>,
     /// `key=value` overrides of config parameters, in order.
@@ -47,6 +51,7 @@ impl MctsSpec {
         MctsSpec {
             variant: variant.map(str::to_string),
             iterations,
+            threads: None,
             config: None,
             sets: Vec::new(),
             variants: Vec::new(),
@@ -56,16 +61,6 @@ impl MctsSpec {
     /// The name of the variant that runs.
     pub fn variant(&self) -> &str {
         self.variant.as_deref().unwrap_or(Self::DEFAULT_VARIANT)
-    }
-
-    /// The `--set` list a config loader applies: the overrides, then `iterations=N` if a
-    /// budget is given (it wins over the file and the overrides).
-    pub fn config_sets(&self) -> Vec<String> {
-        let mut sets = self.sets.clone();
-        if let Some(n) = self.iterations {
-            sets.push(format!("iterations={n}"));
-        }
-        sets
     }
 }
 
@@ -223,6 +218,9 @@ impl PlannerSpec {
                 }
                 if let Some(n) = m.iterations {
                     v.extend(["--iterations".into(), n.to_string()]);
+                }
+                if let Some(n) = m.threads {
+                    v.extend(["--threads".into(), n.to_string()]);
                 }
                 if let Some(c) = &m.config {
                     v.extend(["--config".into(), absolute(c)?]);

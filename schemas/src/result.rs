@@ -109,6 +109,18 @@ pub struct EpisodeResult {
     pub iterations_per_s: Option<f64>,
 }
 
+impl EpisodeResult {
+    /// Sets [`EpisodeResult::iterations_per_s`] for a planner that searched `iterations` times
+    /// per decision (`None`: it does not search), from the mean planning time; whoever
+    /// started the planner knows the budget from its description.
+    pub fn set_search_rate(&mut self, iterations: Option<u32>) {
+        self.iterations_per_s = match (iterations, self.planning_ms_mean) {
+            (Some(n), Some(ms)) if ms > 0.0 => Some(f64::from(n) / (ms / 1e3)),
+            _ => None,
+        };
+    }
+}
+
 /// One violation of one rule instance.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ViolationEvent {

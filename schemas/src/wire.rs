@@ -327,9 +327,9 @@ pub struct Action {
     pub tick: u64,
     /// For [`ACTION_MACRO`]: the macro action's wire index ([`MacroAction::index`]).
     pub macro_action: u32,
-    /// Search iterations behind this action (0: the planner does not search); informational,
-    /// for the planning statistics of results.
-    pub iterations: u32,
+    /// Zero; ignored (up to rulesim 0.1 of wire version 7 it carried the search iterations,
+    /// which whoever starts a planner knows from the planner's description).
+    pub unused: u32,
     /// For [`ACTION_RAW`]: acceleration (m/s²), finite.
     pub accel: f64,
     /// For [`ACTION_RAW`]: steering angle (rad), finite.
@@ -350,7 +350,7 @@ impl Default for Action {
             episode_id: 0,
             tick: 0,
             macro_action: 0,
-            iterations: 0,
+            unused: 0,
             accel: 0.0,
             steer: 0.0,
             reason_len: 0,

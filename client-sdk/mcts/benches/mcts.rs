@@ -11,7 +11,7 @@ use rulesim_mcts::search::Model;
 use rulesim_mcts::{DriveModel, DriveState, MctsConfig, MctsPlanner, VariantDef, VariantSet};
 use rulesim_schemas::{EgoAction, MacroAction, SourceText};
 use rulesim_world::generation::dense_merge;
-use rulesim_world::{Planner, RuleBook};
+use rulesim_world::{Policy, RuleBook};
 
 const MERGE_RULES: &str = include_str!("../../../scenarios/rules/merge.toml");
 

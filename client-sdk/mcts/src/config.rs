@@ -281,6 +281,23 @@ impl MctsConfig {
         Ok(c)
     }
 
+    /// The configuration with a planner description's own budget and threads (typed, after
+    /// the file and the overrides, which they win over), checked again.
+    pub fn with_budget(
+        mut self,
+        iterations: Option<u32>,
+        threads: Option<u32>,
+    ) -> Result<MctsConfig, ConfigError> {
+        if let Some(n) = iterations {
+            self.iterations = n;
+        }
+        if let Some(n) = threads {
+            self.threads = n;
+        }
+        self.check()?;
+        Ok(self)
+    }
+
     fn check(&self) -> Result<(), ConfigError> {
         let bad = |m: String| Err(ConfigError::Range(m));
         if self.format != CONFIG_FORMAT || self.version != CONFIG_VERSION {

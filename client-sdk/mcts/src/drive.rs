@@ -33,7 +33,7 @@ use rulesim_world::map::{CorridorIdx, Polygon};
 use rulesim_world::mechanics::WHEELBASE;
 use rulesim_world::mechanics::collide;
 use rulesim_world::observation::{LabelFrame, LabelNeeds};
-use rulesim_world::{Planner, RuleBook, World};
+use rulesim_world::{Policy, RuleBook, World};
 
 use crate::config::{
     AccelCost, Element, FRESH_NEIGHBOURS, MctsConfig, MonitorSteps, PredictNeighbours, VariantDef,
@@ -634,7 +634,7 @@ impl MctsPlanner {
     }
 }
 
-impl Planner for MctsPlanner {
+impl Policy for MctsPlanner {
     fn name(&self) -> String {
         format!("mcts:{}:{}", self.variant, self.model.cfg.iterations)
     }

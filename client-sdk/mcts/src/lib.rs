@@ -8,19 +8,13 @@
 //! world and the rule automata states ([`drive`]). Deterministic: the budget is a number of
 //! iterations, randomness comes from a `rand_chacha` stream seeded by the caller (the snapshot's
 //! planner seed), no clock is read.
+//! The planner process that runs it over the wire is `rulesim-planners`' (`MirrorPlanner`).
 //!
-//! With the feature `client`, also the planner process ([`process`]: a `rulesim_client::Planner`
-//! that plans on its own copy of the server's world), so a planner ships without the simulator's
-//! host.
-//!
-//! May depend on: `rulesim-world` (prediction, labels, the episode mirror), `rulesim-rules`
-//! (monitors), `rulesim-schemas` (actions, the variants as data), and with `client` `rulesim-client` (never
-//! `rulesim-server`).
+//! May depend on: `rulesim-world` (prediction, labels), `rulesim-rules` (monitors),
+//! `rulesim-schemas` (actions, the variants as data); never the wire.
 
 pub mod config;
 pub mod drive;
-#[cfg(feature = "client")]
-pub mod process;
 pub mod search;
 pub mod tlo;
 

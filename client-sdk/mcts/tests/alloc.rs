@@ -10,7 +10,7 @@ use std::sync::Arc;
 use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner, Search, VariantDef, VariantSet};
 use rulesim_schemas::{EgoAction, MacroAction, SourceText};
 use rulesim_world::generation::dense_merge;
-use rulesim_world::{Planner, RuleBook};
+use rulesim_world::{Policy, RuleBook};
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
 
 #[global_allocator]

@@ -12,7 +12,7 @@ use rulesim_schemas::map::MapFile;
 use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{EgoAction, MacroAction, ScenarioFile, SourceText};
 use rulesim_world::observation::LabelFrame;
-use rulesim_world::{Episode, Planner, RuleBook, World, build_episode};
+use rulesim_world::{Episode, Policy, RuleBook, World, build_episode};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")

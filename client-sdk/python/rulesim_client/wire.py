@@ -101,7 +101,7 @@ class Action(ctypes.Structure):
         ("episode_id", ctypes.c_uint64),
         ("tick", ctypes.c_uint64),
         ("macro_action", ctypes.c_uint32),
-        ("iterations", ctypes.c_uint32),
+        ("unused", ctypes.c_uint32),
         ("accel", ctypes.c_double),
         ("steer", ctypes.c_double),
         ("reason_len", ctypes.c_uint32),

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use rulesim_schemas::wire::{self, Action, Snapshot, WaitMode};
 use rulesim_world::episode::{CANCELLED, PlanError, snapshot_of};
-use rulesim_world::{Planner, World};
+use rulesim_world::{Policy, World};
 
 use super::SimServer;
 use super::control::Busy;
@@ -21,8 +21,6 @@ pub(super) struct RemotePlanner<'a> {
     min_gap: f64,
     /// Violations per rule so far (rule set order), for the snapshots.
     pub(super) violations: Vec<u32>,
-    /// The search iterations the planner reported with its last action (0: none).
-    iterations: u32,
     /// When control requests were last served (status, cancel, shutdown).
     last_poll: Instant,
     /// The final state, once a step ended the episode (for the episode end message).
@@ -32,7 +30,7 @@ pub(super) struct RemotePlanner<'a> {
 /// How often a running episode serves control requests, also when every step is fast.
 const CONTROL_POLL: Duration = Duration::from_millis(20);
 
-impl Planner for RemotePlanner<'_> {
+impl Policy for RemotePlanner<'_> {
     fn name(&self) -> String {
         self.name.clone()
     }
@@ -48,10 +46,6 @@ impl Planner for RemotePlanner<'_> {
         );
         let snap = self.snapshot(world);
         self.exchange(snap)
-    }
-
-    fn iterations_per_decision(&self) -> Option<u32> {
-        (self.iterations > 0).then_some(self.iterations)
     }
 
     fn observe(&mut self, e: &rulesim_world::Episode) {
@@ -84,7 +78,6 @@ impl<'a> RemotePlanner<'a> {
             timeout,
             min_gap: f64::NAN,
             violations: Vec::new(),
-            iterations: 0,
             last_poll: Instant::now(),
             final_snapshot: None,
         }
@@ -163,7 +156,6 @@ impl<'a> RemotePlanner<'a> {
                             a.tick
                         )));
                     }
-                    self.iterations = a.iterations;
                     return a.to_ego().map_err(|e| PlanError(e.to_string()));
                 }
                 Ok(None) => {}

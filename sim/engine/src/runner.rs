@@ -5,6 +5,8 @@
 //! statistics (wall time around each decision: this crate may read the clock, the world and
 //! the planners may not).
 
+// the planning-time statistics are this module's job (the one clock of the engine)
+#![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 use std::path::Path;
 use std::time::Instant;
 
@@ -13,7 +15,7 @@ use rulesim_schemas::result::digest_hex;
 use rulesim_schemas::{EgoAction, EpisodeResult, Outcome};
 use rulesim_world::episode::PlanError;
 use rulesim_world::observation::RoadMismatch;
-use rulesim_world::{Episode, Planner, World};
+use rulesim_world::{Episode, Policy, World};
 
 use crate::load::{BuildError, Loaded};
 use crate::prepare::Prepared;
@@ -48,11 +50,11 @@ pub enum RunError {
 
 /// Measures the wall time of every decision of the planner it wraps.
 struct Timed<'a> {
-    inner: &'a mut dyn Planner,
+    inner: &'a mut dyn Policy,
     ms: Vec<f64>,
 }
 
-impl Planner for Timed<'_> {
+impl Policy for Timed<'_> {
     fn name(&self) -> String {
         self.inner.name()
     }
@@ -74,7 +76,7 @@ impl Planner for Timed<'_> {
 /// vehicle's state at every tick as CSV rows ([`TRACE_HEADER`]).
 pub fn run_episode(
     prepared: &Prepared,
-    planner: &mut dyn Planner,
+    planner: &mut dyn Policy,
     record: Option<&Path>,
     mut trace: Option<&mut String>,
 ) -> Result<EpisodeResult, RunError> {
@@ -167,10 +169,7 @@ pub fn run_episode(
         let total: f64 = timed.ms.iter().sum();
         result.planning_ms_mean = Some(total / timed.ms.len() as f64);
         result.planning_ms_max = Some(timed.ms.iter().copied().fold(0.0, f64::max));
-        result.iterations_per_s = timed
-            .iterations_per_decision()
-            .filter(|_| total > 0.0)
-            .map(|n| f64::from(n) * timed.ms.len() as f64 / (total / 1e3));
+        result.set_search_rate(timed.iterations_per_decision());
     }
     if let Some(mut w) = writer {
         // final transits of an episode that ended outside a step (an abort)

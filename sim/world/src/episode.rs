@@ -59,7 +59,7 @@ pub const CANCELLED: &str = "cancelled";
 pub struct PlanError(pub String);
 
 /// An in-process ego planner: decides the ego's action from the current world state.
-pub trait Planner {
+pub trait Policy {
     /// A short name for results and recordings.
     fn name(&self) -> String;
     /// The action for the current tick. `seed` is this tick's planner seed
@@ -78,7 +78,7 @@ pub trait Planner {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ConstantPlanner;
 
-impl Planner for ConstantPlanner {
+impl Policy for ConstantPlanner {
     fn name(&self) -> String {
         "constant".into()
     }
@@ -91,7 +91,7 @@ impl Planner for ConstantPlanner {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct IdmPlanner;
 
-impl Planner for IdmPlanner {
+impl Policy for IdmPlanner {
     fn name(&self) -> String {
         "idm".into()
     }
@@ -118,7 +118,7 @@ impl ScriptPlanner {
     }
 }
 
-impl Planner for ScriptPlanner {
+impl Policy for ScriptPlanner {
     fn name(&self) -> String {
         self.name.clone()
     }
@@ -146,7 +146,7 @@ pub struct MobilPlanner {
     changing_to: Option<crate::road::CorridorIdx>,
 }
 
-impl Planner for MobilPlanner {
+impl Policy for MobilPlanner {
     fn name(&self) -> String {
         "mobil".into()
     }
@@ -359,7 +359,7 @@ impl Episode {
     /// its LTL evaluators).
     pub fn run(
         &mut self,
-        planner: &mut dyn Planner,
+        planner: &mut dyn Policy,
         on_step: &mut dyn FnMut(u64, &EgoAction, &StepReport, &Episode),
     ) {
         // the planner sees the initial state's evaluators (violations at tick 0) too

@@ -72,7 +72,7 @@ pub mod generation {
     pub use crate::traffic::*;
 }
 
-pub use episode_loop::{Episode, EpisodeLimits, Planner, StepReport};
+pub use episode_loop::{Episode, EpisodeLimits, Policy, StepReport};
 pub use labels::{Label, LabelFrame};
 pub use ltl::{LtlEvaluators, RuleBook, RuleSetError};
 pub use road::Road;

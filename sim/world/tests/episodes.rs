@@ -7,7 +7,7 @@ use rulesim_schemas::recording::SimParams;
 use rulesim_schemas::{BehaviorSpec, EgoAction, MacroAction, Outcome, ScenarioFile, SourceText};
 use rulesim_world::episode::{ConstantPlanner, IdmPlanner, MobilPlanner};
 use rulesim_world::episode::{ErrorSource, ScenarioError};
-use rulesim_world::{AgentId, Episode, Planner, build_episode};
+use rulesim_world::{AgentId, Episode, Policy, build_episode};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -47,7 +47,7 @@ fn hand_scenarios() -> Vec<(String, String)> {
     v
 }
 
-fn digests(mut e: Episode, planner: &mut dyn Planner) -> Vec<u64> {
+fn digests(mut e: Episode, planner: &mut dyn Policy) -> Vec<u64> {
     let mut d = vec![e.world().digest()];
     e.run(planner, &mut |_, _, r, _| d.push(r.digest));
     d

@@ -70,7 +70,7 @@ pub fn command(a: Args) -> Result<()> {
     rulesim_mcts::MctsConfig::load(None, &grid.planner_set)
         .with_context(|| format!("{}: planner_set", a.grid.display()))?;
     let variants = rulesim_eval::grid_variants(&grid, &base, &a.variants)?;
-    crate::planner::check_batch_planners(
+    rulesim_planners::check_batch_planners(
         &variants,
         &grid.variants,
         &book,

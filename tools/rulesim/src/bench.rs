@@ -210,7 +210,7 @@ fn world(vehicles: usize, steps: u64, bend_radius: Option<f64>, json: bool) -> R
 fn mcts(b: &MctsBench, sets: &[String], json: bool) -> Result<()> {
     use rulesim_mcts::search::Model;
     use rulesim_mcts::{DriveModel, MctsConfig, MctsPlanner};
-    use rulesim_world::Planner;
+    use rulesim_world::Policy;
     let MctsBench {
         variant,
         iterations,
@@ -446,7 +446,7 @@ fn stats(rtts: &mut [u64], wall: std::time::Duration) -> serde_json::Value {
 }
 
 /// `rulesim bench ipc`: the lock-step round trip (snapshot -> action) with a trivial planner
-/// process (`rulesim plan --planner constant`), spin and event waiting, against the same loop
+/// process (`rulesim plan --echo`: `keep_0` without a world), spin and event waiting, against the same loop
 /// in-process, all in one run. The snapshot is a real one (a 20-vehicle dense merge).
 fn ipc(steps: u64, json: bool) -> Result<()> {
     use rulesim_client::Planner as _;
@@ -464,7 +464,7 @@ fn ipc(steps: u64, json: bool) -> Result<()> {
     let planner = rulesim_eval::ChildGuard::spawn(
         "planner",
         &exe,
-        &["plan", "--instance", &instance, "--planner", "constant"],
+        &["plan", "--instance", &instance, "--echo"],
     )?;
     let ep = dense_merge(20, 7);
     let base: Snapshot = snapshot_of(ep.world(), 1, 0, f64::NAN);
@@ -483,7 +483,7 @@ fn ipc(steps: u64, json: bool) -> Result<()> {
     drop(server);
 
     // the same loop in-process: snapshot copy, planner call, validation
-    let mut p = crate::plan::FixedPlanner::constant();
+    let mut p = crate::plan::Echo;
     let mut local = Vec::with_capacity(steps as usize);
     let mut sink = 0u64;
     let t0 = Instant::now();

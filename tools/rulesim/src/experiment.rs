@@ -100,7 +100,7 @@ pub fn command(a: Args) -> Result<()> {
         None => crate::rules::bundled()?,
     };
     let variants = rulesim_eval::grid_variants(&grid, &base, &a.variants)?;
-    crate::planner::check_batch_planners(
+    rulesim_planners::check_batch_planners(
         &variants,
         &grid.variants,
         &rules,

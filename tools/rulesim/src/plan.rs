@@ -1,25 +1,23 @@
 //! `rulesim plan`: a planner process attached to a server through `rulesim-client`.
 //!
-//! `idm` and `constant` send exactly the actions of the in-process `IdmPlanner` and
-//! `ConstantPlanner` (`gap_keeping`, `keep_0`); `mcts`, `mobil` and `script:PATH` decide on
-//! their own copy of the world (`rulesim_mcts::process::MirrorPlanner`), so an episode over
-//! IPC gives the same digests as in-process, and give up with a reason when they cannot go on
-//! (a script that ran out). `--fault` (hidden, for the end-to-end tests) injects one fault in the first
-//! episode: `nan@T`, `unknown@T`, `wrong-tick@T`, `wrong-episode@T`, `stall@T:MS`, `abort@T`.
+//! Every planner decides on its own copy of the world with the in-process policy of its
+//! description (`rulesim_planners::planner_process`), so an episode over IPC gives the same
+//! digests as in-process, and gives up with a reason when it cannot go on (a script that ran
+//! out). `--fault` (hidden, for the end-to-end tests) injects one fault in the first episode:
+//! `nan@T`, `unknown@T`, `wrong-tick@T`, `wrong-episode@T`, `stall@T:MS`, `abort@T`.
 
 use std::io::Write;
 use std::time::Duration;
 
 use anyhow::{Result, anyhow, bail};
 use rulesim_client::{Attachment, ClientOptions, Planner, Stop};
-use rulesim_schemas::wire::{ACTION_MACRO, ACTION_RAW, Action, Snapshot};
-use rulesim_schemas::{EgoAction, MacroAction, PlannerSpec};
+use rulesim_planners::MirrorPlanner;
+use rulesim_schemas::EgoAction;
+use rulesim_schemas::wire::{
+    ACTION_MACRO, ACTION_RAW, Action, EpisodeEnd, EpisodeHeader, Snapshot,
+};
 
-use rulesim_mcts::process::{Factory, MirrorPlanner};
-use rulesim_world::episode::HeaderEpisode;
-use rulesim_world::episode::MobilPlanner;
-
-use crate::planner::{PlannerArgs, mcts_config, script_planner, variant_set};
+use crate::planner::PlannerArgs;
 
 /// `rulesim plan`.
 #[derive(clap::Args)]
@@ -43,38 +41,22 @@ pub struct Args {
     /// wrong-tick@T, wrong-episode@T, stall@T:MS, abort@T.
     #[arg(long, hide = true)]
     fault: Option<Fault>,
+    /// Answer `keep_0` to every snapshot without a world (testing aid: the trivial planner of
+    /// `rulesim bench ipc`, which sends snapshots of no episode).
+    #[arg(long, hide = true)]
+    echo: bool,
 }
 
-/// The fixed-action planners of `rulesim plan`.
-pub struct FixedPlanner {
-    name: &'static str,
-    action: MacroAction,
-}
+/// The trivial planner of `rulesim bench ipc`: `keep_0` for every snapshot, no world, no
+/// header needed, so a round trip measures the wire alone.
+pub struct Echo;
 
-impl FixedPlanner {
-    /// `idm`: gap keeping with IDM at 14 m/s (macro action `gap_keeping`).
-    pub fn idm() -> Self {
-        Self {
-            name: "idm",
-            action: MacroAction::GapKeeping,
-        }
-    }
-
-    /// `constant`: keep the current speed and lane (macro action `keep_0`).
-    pub fn constant() -> Self {
-        Self {
-            name: "constant",
-            action: MacroAction::KeepAccel0,
-        }
-    }
-}
-
-impl Planner for FixedPlanner {
+impl Planner for Echo {
     fn name(&self) -> String {
-        self.name.into()
+        "echo".into()
     }
     fn act(&mut self, _: &Snapshot) -> EgoAction {
-        EgoAction::Macro(self.action)
+        EgoAction::Macro(rulesim_schemas::MacroAction::KeepAccel0)
     }
 }
 
@@ -128,7 +110,7 @@ impl std::str::FromStr for Fault {
 
 /// A planner with one fault in its first episode.
 struct Faulty {
-    inner: FixedPlanner,
+    inner: MirrorPlanner,
     fault: Fault,
     fired: bool,
 }
@@ -137,11 +119,17 @@ impl Planner for Faulty {
     fn name(&self) -> String {
         self.inner.name()
     }
+    fn begin(&mut self, h: &EpisodeHeader) -> Result<(), String> {
+        self.inner.begin(h)
+    }
     fn act(&mut self, s: &Snapshot) -> EgoAction {
         self.inner.act(s)
     }
+    fn end(&mut self, e: &EpisodeEnd) {
+        self.inner.end(e);
+    }
     fn act_wire(&mut self, s: &Snapshot) -> Action {
-        let mut a = Action::new(s.episode_id, s.tick, self.inner.act(s));
+        let mut a = self.inner.act_wire(s);
         let at = match self.fault {
             Fault::Nan(t)
             | Fault::Unknown(t)
@@ -183,50 +171,17 @@ impl Planner for Faulty {
 /// Attaches and plans until the server shuts down (or `--episodes` episodes ended).
 pub fn command(a: Args) -> Result<()> {
     let spec = a.planner.spec()?;
+    // everything the description names is read and checked before attaching
+    let inner = rulesim_planners::planner_process(&spec)?;
     let mut opts = ClientOptions::new(&a.instance);
     opts.attach_timeout = Duration::from_millis(a.attach_timeout_ms);
     opts.server_timeout = Duration::from_millis(a.server_timeout_ms);
-    let mirrored = |p: MirrorPlanner, opts: &ClientOptions, what: &str| -> Result<()> {
-        if a.fault.is_some() {
-            bail!("--fault works with the fixed planners only");
-        }
-        let _span = tracing::info_span!("plan", instance = a.instance, planner = what).entered();
-        let mut p = p;
-        let mut att = Attachment::attach(opts)?;
-        let summary = att.run_episodes(&mut p, a.episodes)?;
-        tracing::info!(?summary, "planner done");
-        Ok(())
-    };
-    let inner = match &spec {
-        PlannerSpec::Idm => FixedPlanner::idm(),
-        PlannerSpec::Constant => FixedPlanner::constant(),
-        PlannerSpec::Mcts(m) => {
-            return mirrored(
-                MirrorPlanner::mcts(mcts_config(m)?, variant_set(m)?.get(m.variant())?.clone()),
-                &opts,
-                "mcts",
-            );
-        }
-        PlannerSpec::Mobil => {
-            let make: Factory = Box::new(|_: &HeaderEpisode| {
-                Ok(Box::new(MobilPlanner::default()) as Box<dyn rulesim_world::Planner>)
-            });
-            return mirrored(MirrorPlanner::new("mobil", 0, make), &opts, "mobil");
-        }
-        PlannerSpec::Script(path) => {
-            // read and checked once, before attaching; every episode plays it from tick 0
-            let script = script_planner(path)?;
-            let name = rulesim_world::Planner::name(&script);
-            let make: Factory = Box::new(move |_: &HeaderEpisode| {
-                Ok(Box::new(script.clone()) as Box<dyn rulesim_world::Planner>)
-            });
-            return mirrored(MirrorPlanner::new(name, 0, make), &opts, "script");
-        }
-    };
-    let _span = tracing::info_span!("plan", instance = a.instance).entered();
+    let _span =
+        tracing::info_span!("plan", instance = a.instance, planner = inner.name()).entered();
     let mut att = Attachment::attach(&opts)?;
     tracing::info!("attached");
     let summary = match a.fault {
+        _ if a.echo => att.run_episodes(&mut Echo, a.episodes)?,
         Some(fault) => att.run_episodes(
             &mut Faulty {
                 inner,

@@ -21,7 +21,7 @@ use rulesim_schemas::{EpisodeResult, Outcome, PlannerSpec};
 use rulesim_world::RuleBook;
 
 use crate::out;
-use crate::planner::{PlannerArgs, check_mcts, in_process, script_planner};
+use crate::planner::PlannerArgs;
 
 /// The folder a spawned server may write this run's recordings in (created here, by the user's
 /// own process): the recording's folder, or the working folder without one.
@@ -118,10 +118,10 @@ pub fn command(a: Args) -> Result<()> {
     // variants are checked against the rule set in both modes, before any episode)
     match &runner.planner {
         PlannerSpec::Mcts(m) => {
-            check_mcts(m, runner.rules.as_deref())?;
+            rulesim_planners::check_mcts(m, runner.rules.as_deref())?;
         }
         PlannerSpec::Script(path) if over_wire => {
-            script_planner(path)?;
+            rulesim_planners::script_policy(path)?;
         }
         _ => {}
     }
@@ -196,7 +196,8 @@ impl Runner {
         trace: Option<&mut String>,
     ) -> Result<EpisodeResult> {
         let prepared = prepare_episode(&self.setup(scenario))?;
-        let mut p = in_process(&self.planner, &prepared)?;
+        let mut p =
+            rulesim_planners::policy(&self.planner, prepared.rules.clone(), &prepared.goal)?;
         Ok(run_episode(&prepared, p.as_mut(), record, trace)?)
     }
 
@@ -215,7 +216,10 @@ impl Runner {
             no_rules: self.rules.is_none(),
             behavior: self.behavior.clone(),
         };
-        Ok(request_episode(&pair.client, &req, EPISODE_TIMEOUT)?)
+        let mut r = request_episode(&pair.client, &req, EPISODE_TIMEOUT)?;
+        // the planner process does not report its budget: this run knows it
+        r.set_search_rate(rulesim_planners::search_iterations(&self.planner)?);
+        Ok(r)
     }
 
     /// Runs every `*.toml` scenario of a folder (sorted by file name); with `--record DIR` each

@@ -59,7 +59,7 @@ pub struct BatchOptions {
     pub record: bool,
     /// Testing aid: `--fault` for the planner process of the first pair.
     pub fault_first: Option<String>,
-    /// Search threads of every MCTS planner process (`--set threads=N`; 1: the single tree,
+    /// Search threads of every MCTS planner process (`--threads N`; 1: the single tree,
     /// nothing added). The results depend on it, and a job's key does not include it: the
     /// number is kept beside the results (`results*.settings.json`) and a batch resumed with
     /// another number is refused ([`BatchError::ThreadsDiffer`]).
@@ -668,16 +668,13 @@ impl<'a> Worker<'a> {
 
     /// The pair for a planner: the running one if it has the same planner, else a new one.
     fn pair_for(&mut self, job: &Job) -> Result<&Pair, BatchError> {
-        let mut args = job.planner.plan_args()?;
-        let threads = self.pool.opts.planner_threads;
-        if matches!(job.planner, rulesim_schemas::PlannerSpec::Mcts(_)) {
-            if threads > 1 {
-                args.extend(["--set".into(), format!("threads={threads}")]);
-            }
-            for set in &self.pool.opts.planner_sets {
-                args.extend(["--set".into(), set.clone()]);
-            }
+        let mut spec = job.planner.clone();
+        if let rulesim_schemas::PlannerSpec::Mcts(m) = &mut spec {
+            let threads = self.pool.opts.planner_threads;
+            m.threads = (threads > 1).then_some(threads);
+            m.sets.extend(self.pool.opts.planner_sets.iter().cloned());
         }
+        let mut args = spec.plan_args()?;
         if let Some(f) = self.fault.take() {
             args.extend(["--fault".into(), f]);
         }
@@ -789,6 +786,12 @@ pub fn row_of(job: &Job, r: Result<EpisodeResult, RequestError>, rule_set: &str)
                 .collect();
             row.planning_ms_mean = r.planning_ms_mean.unwrap_or(0.0);
             row.planning_ms_max = r.planning_ms_max.unwrap_or(0.0);
+            // the batch knows its planner's budget from the job's description
+            let mut r = r;
+            r.set_search_rate(match &job.planner {
+                rulesim_schemas::PlannerSpec::Mcts(m) => m.iterations,
+                _ => None,
+            });
             row.iterations_per_s = r.iterations_per_s.unwrap_or(0.0);
             row.final_digest = r.final_digest;
             row.recording = r.recording.unwrap_or_default();
