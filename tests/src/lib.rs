@@ -1,6 +1,7 @@
 //! `rulesim-e2e`: end-to-end tests of rulesim over real processes and real files.
 //!
-//! Owns: helpers to build and locate the `rulesim` binary, to make per-test scratch folders,
+//! Owns: helpers to locate the `rulesim` binary (which cargo builds: the suite's files are
+//! the `rulesim` package's test targets), to make per-test scratch folders,
 //! and, for the IPC tests, a per-test iceoryx2 prefix ([`Ipc`]) with process guards ([`Proc`])
 //! that kill their child on drop and wait with timeouts only; the tests themselves live in
 //! `tests/tests/`.
@@ -34,22 +35,23 @@ pub fn hand_scenario_count() -> usize {
         .count()
 }
 
-/// The `rulesim` binary, built once per test process with the same cargo (dev profile).
+/// The `rulesim` binary the suite drives. The suite's files are targets of the `rulesim`
+/// package (tools/rulesim/Cargo.toml), so cargo builds the binary before it runs them, into
+/// the folder above the test executables' `deps/`.
 pub fn rulesim_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args(["build", "-q", "-p", "rulesim", "--bin", "rulesim"])
-            .current_dir(root())
-            .status()
-            .expect("cargo build runs");
-        assert!(status.success(), "building rulesim failed");
-        let target = std::env::var("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|_| root().join("target"));
-        let bin = target.join("debug").join("rulesim");
-        assert!(bin.exists(), "{} missing after the build", bin.display());
+        let exe = std::env::current_exe().expect("the test executable");
+        let bin = exe
+            .parent()
+            .and_then(Path::parent)
+            .map(|dir| dir.join("rulesim"))
+            .expect("the test executable is in <target>/<profile>/deps/");
+        assert!(
+            bin.exists(),
+            "{} missing: run the end-to-end tests with cargo test -p rulesim (which builds it)",
+            bin.display()
+        );
         bin
     })
     .clone()
