@@ -420,6 +420,10 @@ pub fn pyxodr_python() -> Option<PathBuf> {
     )
 }
 
+/// The longest a command of [`Ipc`]'s helpers may take (an MCTS episode over IPC in a debug
+/// build on a busy machine included).
+pub const IPC_TIMEOUT: Duration = Duration::from_secs(120);
+
 /// One test's iceoryx2 world: a unique file prefix (passed to every process it starts as
 /// `RULESIM_IOX_PREFIX`) and a scratch folder. Dropping it removes the shared-memory and
 /// `/tmp/iceoryx2` entries carrying its prefix, and nothing else.
@@ -486,6 +490,70 @@ impl Ipc {
             out,
             err,
         }
+    }
+
+    /// Starts `rulesim serve --instance INSTANCE EXTRA..` (logging at info, so a failing test
+    /// shows what it did) and waits until its control service answers.
+    pub fn serve(&self, instance: &str, extra: &[&str]) -> Proc {
+        let mut args = vec!["serve", "--instance", instance];
+        args.extend_from_slice(extra);
+        let mut cmd = self.cmd(&args);
+        cmd.env("RULESIM_LOG", "info");
+        let p = self.spawn_cmd(&format!("serve-{instance}"), cmd);
+        let st = self.run(
+            &format!("status-{instance}"),
+            &["status", "--instance", instance, "--json"],
+            IPC_TIMEOUT,
+        );
+        assert!(
+            st.status.success(),
+            "server did not come up: {} / server: {}",
+            st.stderr,
+            p.stderr()
+        );
+        p
+    }
+
+    /// Starts `rulesim plan --instance INSTANCE EXTRA..`.
+    pub fn plan(&self, label: &str, instance: &str, extra: &[&str]) -> Proc {
+        let mut args = vec!["plan", "--instance", instance];
+        args.extend_from_slice(extra);
+        self.spawn(label, &args)
+    }
+
+    /// `rulesim episode --instance INSTANCE --json EXTRA..`: the result without its timing
+    /// fields (the command must succeed).
+    pub fn episode(&self, label: &str, instance: &str, extra: &[&str]) -> serde_json::Value {
+        let mut args = vec!["episode", "--instance", instance, "--json"];
+        args.extend_from_slice(extra);
+        self.run(label, &args, IPC_TIMEOUT).result()
+    }
+
+    /// `rulesim run --in-process --scenario SCENARIO --planner PLANNER --json`: the result
+    /// without its timing fields.
+    pub fn in_process(&self, scenario: &str, planner: &str) -> serde_json::Value {
+        let args = [
+            "run",
+            "--in-process",
+            "--scenario",
+            scenario,
+            "--planner",
+            planner,
+            "--json",
+        ];
+        self.run("inproc", &args, IPC_TIMEOUT).result()
+    }
+
+    /// Shuts a server down with `rulesim shutdown` and checks that it exits cleanly.
+    pub fn shutdown(&self, instance: &str, server: &mut Proc) {
+        let o = self.run(
+            &format!("shutdown-{instance}"),
+            &["shutdown", "--instance", instance],
+            IPC_TIMEOUT,
+        );
+        assert!(o.status.success(), "{}", o.stderr);
+        let st = server.expect_exit(Duration::from_secs(10));
+        assert!(st.success(), "server exit {st:?}: {}", server.stderr());
     }
 
     /// Runs `rulesim` to its end, failing the test if it takes longer than `timeout`.

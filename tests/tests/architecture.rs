@@ -18,8 +18,8 @@ struct Krate {
     binary: bool,
 }
 
-fn workspace() -> Vec<Krate> {
-    let root = rulesim_e2e::root();
+/// `cargo metadata` of the workspace (its own packages only).
+fn metadata() -> serde_json::Value {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let o = Command::new(cargo)
         .args([
@@ -29,11 +29,16 @@ fn workspace() -> Vec<Krate> {
             "--no-deps",
             "--offline",
         ])
-        .current_dir(&root)
+        .current_dir(rulesim_e2e::root())
         .output()
         .expect("cargo metadata runs");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let meta: serde_json::Value = serde_json::from_slice(&o.stdout).expect("metadata JSON");
+    serde_json::from_slice(&o.stdout).expect("metadata JSON")
+}
+
+fn workspace() -> Vec<Krate> {
+    let root = rulesim_e2e::root();
+    let meta = metadata();
     let pkgs = meta["packages"].as_array().expect("packages");
     let names: BTreeSet<String> = pkgs
         .iter()
@@ -213,19 +218,7 @@ fn the_engine_and_the_viewer_have_no_iceoryx2_in_their_tree() {
 #[test]
 fn every_file_of_the_suite_is_a_test_target_of_the_rulesim_package() {
     let root = rulesim_e2e::root();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let o = Command::new(cargo)
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--no-deps",
-            "--offline",
-        ])
-        .current_dir(&root)
-        .output()
-        .expect("cargo metadata runs");
-    let meta: serde_json::Value = serde_json::from_slice(&o.stdout).expect("metadata JSON");
+    let meta = metadata();
     let rulesim = meta["packages"]
         .as_array()
         .unwrap()

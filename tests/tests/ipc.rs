@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use rulesim_e2e::{Ipc, Proc};
+use rulesim_e2e::Ipc;
 use rulesim_schemas::recording::Recording;
 
 const ZIPPER: &str = "scenarios/hand/hand_03_zipper.toml";
@@ -16,68 +16,6 @@ fn lines_json(s: &str) -> Vec<serde_json::Value> {
         .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
         .map(rulesim_e2e::without_timing)
         .collect()
-}
-
-/// Starts `rulesim serve` and waits until its control service answers.
-fn serve(ipc: &Ipc, instance: &str, extra: &[&str]) -> Proc {
-    let mut args = vec!["serve", "--instance", instance];
-    args.extend_from_slice(extra);
-    // servers log what they do: a failing test shows it
-    let mut cmd = ipc.cmd(&args);
-    cmd.env("RULESIM_LOG", "info");
-    let p = ipc.spawn_cmd(&format!("serve-{instance}"), cmd);
-    let st = ipc.run(
-        &format!("status-{instance}"),
-        &["status", "--instance", instance, "--json"],
-        T,
-    );
-    assert!(
-        st.status.success(),
-        "server did not come up: {} / server: {}",
-        st.stderr,
-        p.stderr()
-    );
-    p
-}
-
-fn plan(ipc: &Ipc, label: &str, instance: &str, extra: &[&str]) -> Proc {
-    let mut args = vec!["plan", "--instance", instance];
-    args.extend_from_slice(extra);
-    ipc.spawn(label, &args)
-}
-
-fn episode(ipc: &Ipc, label: &str, instance: &str, extra: &[&str]) -> serde_json::Value {
-    let mut args = vec!["episode", "--instance", instance, "--json"];
-    args.extend_from_slice(extra);
-    ipc.run(label, &args, T).result()
-}
-
-fn in_process(ipc: &Ipc, scenario: &str, planner: &str) -> serde_json::Value {
-    ipc.run(
-        "inproc",
-        &[
-            "run",
-            "--in-process",
-            "--scenario",
-            scenario,
-            "--planner",
-            planner,
-            "--json",
-        ],
-        T,
-    )
-    .result()
-}
-
-fn shutdown(ipc: &Ipc, instance: &str, server: &mut Proc) {
-    let o = ipc.run(
-        &format!("shutdown-{instance}"),
-        &["shutdown", "--instance", instance],
-        T,
-    );
-    assert!(o.status.success(), "{}", o.stderr);
-    let st = server.expect_exit(Duration::from_secs(10));
-    assert!(st.success(), "server exit {st:?}: {}", server.stderr());
 }
 
 #[test]
@@ -153,7 +91,7 @@ fn run_over_ipc_prints_the_in_process_results_and_recordings_replay() {
 fn a_server_started_by_hand_serves_planners_swapped_between_episodes() {
     let ipc = Ipc::new("ipc_swap");
     let inst = "swap";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     // no planner yet: a clear refusal, not a hang
     let o = ipc.run(
         "no-planner",
@@ -172,20 +110,15 @@ fn a_server_started_by_hand_serves_planners_swapped_between_episodes() {
     assert!(!o.status.success());
     assert!(o.stderr.contains("no planner attached"), "{}", o.stderr);
 
-    let expect_idm = in_process(&ipc, ZIPPER, "idm");
-    let expect_const = in_process(&ipc, ZIPPER, "constant");
-    let mut p1 = plan(
-        &ipc,
-        "plan-idm",
-        inst,
-        &["--planner", "idm", "--episodes", "1"],
-    );
-    let r = episode(&ipc, "ep1", inst, &["--scenario", ZIPPER]);
+    let expect_idm = ipc.in_process(ZIPPER, "idm");
+    let expect_const = ipc.in_process(ZIPPER, "constant");
+    let mut p1 = ipc.plan("plan-idm", inst, &["--planner", "idm", "--episodes", "1"]);
+    let r = ipc.episode("ep1", inst, &["--scenario", ZIPPER]);
     assert_eq!(r, expect_idm);
     assert!(p1.expect_exit(Duration::from_secs(10)).success());
 
-    let mut p2 = plan(&ipc, "plan-const", inst, &["--planner", "constant"]);
-    let r = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    let mut p2 = ipc.plan("plan-const", inst, &["--planner", "constant"]);
+    let r = ipc.episode("ep2", inst, &["--scenario", ZIPPER]);
     assert_eq!(r, expect_const);
     let st = ipc
         .run("status", &["status", "--instance", inst, "--json"], T)
@@ -198,7 +131,7 @@ fn a_server_started_by_hand_serves_planners_swapped_between_episodes() {
     assert!(!o.status.success());
     assert!(o.stderr.contains("already running"), "{}", o.stderr);
 
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
     // the planner is told and exits cleanly
     assert!(p2.expect_exit(Duration::from_secs(10)).success());
 }
@@ -207,9 +140,8 @@ fn a_server_started_by_hand_serves_planners_swapped_between_episodes() {
 fn a_killed_planner_aborts_the_episode_keeps_the_recording_and_the_next_one_succeeds() {
     let ipc = Ipc::new("ipc_kill");
     let inst = "kill";
-    let mut server = serve(&ipc, inst, &["--step-timeout-ms", "30000"]);
-    let mut p = plan(
-        &ipc,
+    let mut server = ipc.serve(inst, &["--step-timeout-ms", "30000"]);
+    let mut p = ipc.plan(
         "plan-stall",
         inst,
         &["--planner", "idm", "--fault", "stall@20:600000"],
@@ -250,14 +182,13 @@ fn a_killed_planner_aborts_the_episode_keeps_the_recording_and_the_next_one_succ
     assert_eq!(rep["ticks"], 20);
 
     // a new planner attaches to the same server and the next episode succeeds
-    let _p2 = plan(&ipc, "plan-new", inst, &["--planner", "idm"]);
-    let r = episode(&ipc, "ep-next", inst, &["--scenario", ZIPPER]);
-    assert_eq!(r, in_process(&ipc, ZIPPER, "idm"));
+    let _p2 = ipc.plan("plan-new", inst, &["--planner", "idm"]);
+    let r = ipc.episode("ep-next", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r, ipc.in_process(ZIPPER, "idm"));
 
     // a control client that vanishes mid-request does not block the server
     drop(_p2);
-    let p3 = plan(
-        &ipc,
+    let p3 = ipc.plan(
         "plan-slow",
         inst,
         &["--planner", "idm", "--fault", "stall@5:1500"],
@@ -279,21 +210,21 @@ fn a_killed_planner_aborts_the_episode_keeps_the_recording_and_the_next_one_succ
     }
     gone.kill();
     // the server finishes that episode, then serves this one
-    let r = episode(&ipc, "ep-after", inst, &["--scenario", ZIPPER]);
+    let r = ipc.episode("ep-after", inst, &["--scenario", ZIPPER]);
     assert_eq!(r["outcome"], "timeout", "{r}");
     let st = ipc
         .run("status", &["status", "--instance", inst, "--json"], T)
         .result();
     assert_eq!(st["episodes_served"], 4, "{}", server.stderr());
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 #[test]
 fn invalid_actions_wrong_ticks_and_stalls_abort_with_the_reason() {
     let ipc = Ipc::new("ipc_faults");
     let inst = "faults";
-    let mut server = serve(&ipc, inst, &["--step-timeout-ms", "300"]);
-    let expect = in_process(&ipc, ZIPPER, "idm");
+    let mut server = ipc.serve(inst, &["--step-timeout-ms", "300"]);
+    let expect = ipc.in_process(ZIPPER, "idm");
     let cases = [
         ("nan@5", "invalid action: raw accel NaN", 5),
         ("unknown@6", "invalid action: unknown macro primitive 99", 6),
@@ -306,23 +237,22 @@ fn invalid_actions_wrong_ticks_and_stalls_abort_with_the_reason() {
         ),
     ];
     for (i, (fault, reason, tick)) in cases.iter().enumerate() {
-        let mut p = plan(
-            &ipc,
+        let mut p = ipc.plan(
             &format!("plan-{i}"),
             inst,
             &["--planner", "idm", "--episodes", "2", "--fault", fault],
         );
-        let r = episode(&ipc, &format!("ep-{i}"), inst, &["--scenario", ZIPPER]);
+        let r = ipc.episode(&format!("ep-{i}"), inst, &["--scenario", ZIPPER]);
         assert_eq!(r["outcome"], "aborted", "{fault}: {r}");
         let got = r["reason"].as_str().unwrap();
         assert!(got.contains(reason), "{fault}: {got}");
         assert_eq!(r["steps"], *tick, "{fault}");
         // the same planner process, fault spent, plays the next episode normally
-        let r = episode(&ipc, &format!("ep-{i}-next"), inst, &["--scenario", ZIPPER]);
+        let r = ipc.episode(&format!("ep-{i}-next"), inst, &["--scenario", ZIPPER]);
         assert_eq!(r, expect, "{fault}");
         assert!(p.expect_exit(Duration::from_secs(20)).success(), "{fault}");
     }
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 /// `mobil` and `script:` run as planner processes too (on their own copy of the world), with
@@ -332,31 +262,25 @@ fn invalid_actions_wrong_ticks_and_stalls_abort_with_the_reason() {
 fn mobil_and_scripts_run_over_ipc_and_a_planner_gives_up_with_its_reason() {
     let ipc = Ipc::new("ipc_give_up");
     let inst = "giveup";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let waiting = "scenarios/scripted/zipper_waiting.toml";
     let script = "script:scenarios/scripted/cut_off.txt";
     for planner in ["mobil", script] {
-        let mut p = plan(
-            &ipc,
-            "plan",
-            inst,
-            &["--planner", planner, "--episodes", "1"],
-        );
-        let r = episode(&ipc, "ep", inst, &["--scenario", waiting]);
-        assert_eq!(r, in_process(&ipc, waiting, planner), "{planner}");
+        let mut p = ipc.plan("plan", inst, &["--planner", planner, "--episodes", "1"]);
+        let r = ipc.episode("ep", inst, &["--scenario", waiting]);
+        assert_eq!(r, ipc.in_process(waiting, planner), "{planner}");
         assert!(p.expect_exit(T).success(), "{planner}: {}", p.stderr());
     }
     let short = ipc.dir.join("short.txt");
     std::fs::write(&short, "keep_0 x10\n").unwrap();
     let short_planner = format!("script:{}", short.display());
-    let mut p = plan(
-        &ipc,
+    let mut p = ipc.plan(
         "plan-short",
         inst,
         &["--planner", &short_planner, "--episodes", "2"],
     );
     for k in 0..2 {
-        let r = episode(&ipc, &format!("short-{k}"), inst, &["--scenario", waiting]);
+        let r = ipc.episode(&format!("short-{k}"), inst, &["--scenario", waiting]);
         assert_eq!(r["outcome"], "aborted", "{r}");
         assert_eq!(r["steps"], 10, "{r}");
         let reason = r["reason"].as_str().unwrap();
@@ -366,7 +290,7 @@ fn mobil_and_scripts_run_over_ipc_and_a_planner_gives_up_with_its_reason() {
         );
     }
     assert!(p.expect_exit(T).success(), "{}", p.stderr());
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 /// A Python planner whose `act` raises ends that episode `aborted` with the Python error in the
@@ -376,7 +300,7 @@ fn a_python_planner_that_raises_gives_up_the_episode_and_goes_on() {
     let ipc = Ipc::new("py_raise");
     let py = rulesim_e2e::python();
     let inst = "pyraise";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let script = ipc.dir.join("raising.py");
     std::fs::write(
         &script,
@@ -387,8 +311,7 @@ fn a_python_planner_that_raises_gives_up_the_episode_and_goes_on() {
     )
     .unwrap();
     let mut p = ipc.spawn_program("py", &py, &[script.to_str().unwrap()]);
-    let r = episode(
-        &ipc,
+    let r = ipc.episode(
         "ep1",
         inst,
         &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
@@ -402,12 +325,12 @@ fn a_python_planner_that_raises_gives_up_the_episode_and_goes_on() {
             .ends_with("planner gave up: ValueError: no idea at tick 7"),
         "{r}"
     );
-    let r = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
-    assert_eq!(r, in_process(&ipc, ZIPPER, "idm"));
+    let r = ipc.episode("ep2", inst, &["--scenario", ZIPPER]);
+    assert_eq!(r, ipc.in_process(ZIPPER, "idm"));
     let st = p.expect_exit(T);
     assert!(st.success(), "{}", p.stderr());
     assert!(p.stderr().contains("2 episodes"), "{}", p.stderr());
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 /// While an episode runs, `status` answers with its tick and `rulesim episode --cancel` ends it
@@ -417,7 +340,7 @@ fn a_python_planner_that_raises_gives_up_the_episode_and_goes_on() {
 fn a_running_episode_answers_status_and_can_be_cancelled() {
     let ipc = Ipc::new("ipc_cancel");
     let inst = "cancel";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let o = ipc.run(
         "cancel-idle",
         &["episode", "--instance", inst, "--cancel"],
@@ -433,8 +356,7 @@ fn a_running_episode_answers_status_and_can_be_cancelled() {
     // a slow planner: MCTS with a large budget takes long per step (1000 iterations: a few
     // tenths of a second per step, so the status sees tick 2 soon also on a busy machine, and
     // the episode's 150 steps outlast the cancel)
-    let _p = plan(
-        &ipc,
+    let _p = ipc.plan(
         "plan-slow",
         inst,
         &["--planner", "mcts", "--iterations", "1000"],
@@ -486,7 +408,7 @@ fn a_running_episode_answers_status_and_can_be_cancelled() {
         .run("replay", &["replay", rec.to_str().unwrap(), "--json"], T)
         .result();
     assert_eq!(rep["ticks"], steps);
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 /// The server writes only inside its `--data-dir`: a recording path outside it is refused before
@@ -497,8 +419,8 @@ fn recordings_outside_the_data_directory_are_refused() {
     let inst = "datadir";
     let data = ipc.dir.join("data");
     std::fs::create_dir_all(&data).unwrap();
-    let mut server = serve(&ipc, inst, &["--data-dir", data.to_str().unwrap()]);
-    let _p = plan(&ipc, "plan", inst, &["--planner", "idm"]);
+    let mut server = ipc.serve(inst, &["--data-dir", data.to_str().unwrap()]);
+    let _p = ipc.plan("plan", inst, &["--planner", "idm"]);
     let outside = ipc.dir.join("outside/deep/x.rsrec");
     let o = ipc.run(
         "ep-out",
@@ -524,24 +446,23 @@ fn recordings_outside_the_data_directory_are_refused() {
         "a folder was created outside"
     );
     let inside = data.join("new/x.rsrec");
-    let r = episode(
-        &ipc,
+    let r = ipc.episode(
         "ep-in",
         inst,
         &["--scenario", ZIPPER, "--record", inside.to_str().unwrap()],
     );
     assert_ne!(r["outcome"], "aborted", "{r}");
     assert!(inside.exists());
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 #[test]
 fn two_servers_run_side_by_side_without_interfering() {
     let ipc = Ipc::new("ipc_two");
-    let mut a = serve(&ipc, "left", &[]);
-    let mut b = serve(&ipc, "right", &["--wait", "event"]);
-    let _pa = plan(&ipc, "plan-left", "left", &["--planner", "idm"]);
-    let _pb = plan(&ipc, "plan-right", "right", &["--planner", "constant"]);
+    let mut a = ipc.serve("left", &[]);
+    let mut b = ipc.serve("right", &["--wait", "event"]);
+    let _pa = ipc.plan("plan-left", "left", &["--planner", "idm"]);
+    let _pb = ipc.plan("plan-right", "right", &["--planner", "constant"]);
     let mut ea = ipc.spawn(
         "ep-left",
         &[
@@ -570,33 +491,32 @@ fn two_servers_run_side_by_side_without_interfering() {
     let rb = rulesim_e2e::without_timing(serde_json::from_str(eb.stdout().trim()).unwrap());
     assert_eq!(
         ra,
-        in_process(&ipc, "scenarios/hand/hand_01_single_merge.toml", "idm")
+        ipc.in_process("scenarios/hand/hand_01_single_merge.toml", "idm")
     );
     assert_eq!(
         rb,
-        in_process(&ipc, "scenarios/hand/hand_01_single_merge.toml", "constant")
+        ipc.in_process("scenarios/hand/hand_01_single_merge.toml", "constant")
     );
-    shutdown(&ipc, "left", &mut a);
+    ipc.shutdown("left", &mut a);
     // the other one is untouched
     let st = ipc
         .run("status", &["status", "--instance", "right", "--json"], T)
         .result();
     assert_eq!(st["episodes_served"], 1);
-    shutdown(&ipc, "right", &mut b);
+    ipc.shutdown("right", &mut b);
 }
 
 #[test]
 fn server_death_makes_the_planner_exit_with_an_error_and_a_new_server_cleans_up() {
     let ipc = Ipc::new("ipc_death");
     let inst = "death";
-    let mut server = serve(&ipc, inst, &[]);
-    let mut p = plan(
-        &ipc,
+    let mut server = ipc.serve(inst, &[]);
+    let mut p = ipc.plan(
         "plan",
         inst,
         &["--planner", "idm", "--server-timeout-ms", "500"],
     );
-    let r = episode(&ipc, "ep", inst, &["--scenario", ZIPPER]);
+    let r = ipc.episode("ep", inst, &["--scenario", ZIPPER]);
     assert_eq!(r["planner"], "idm");
     server.kill();
     let st = p.expect_exit(Duration::from_secs(20));
@@ -616,28 +536,28 @@ fn server_death_makes_the_planner_exit_with_an_error_and_a_new_server_cleans_up(
     assert!(o.stderr.contains("no rulesim server"), "{}", o.stderr);
 
     // a new server on the instance serves again
-    let mut server = serve(&ipc, inst, &[]);
-    let mut p2 = plan(&ipc, "plan2", inst, &["--planner", "idm"]);
-    let r2 = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    let mut server = ipc.serve(inst, &[]);
+    let mut p2 = ipc.plan("plan2", inst, &["--planner", "idm"]);
+    let r2 = ipc.episode("ep2", inst, &["--scenario", ZIPPER]);
     assert_eq!(r2, r);
 
     // both killed: nobody cleaned up; the next server removes the stale resources at start
     server.kill();
     p2.kill();
-    let mut server = serve(&ipc, inst, &[]);
-    let _p3 = plan(&ipc, "plan3", inst, &["--planner", "idm"]);
-    let r3 = episode(&ipc, "ep3", inst, &["--scenario", ZIPPER]);
+    let mut server = ipc.serve(inst, &[]);
+    let _p3 = ipc.plan("plan3", inst, &["--planner", "idm"]);
+    let r3 = ipc.episode("ep3", inst, &["--scenario", ZIPPER]);
     assert_eq!(r3, r);
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 #[test]
 fn sigterm_stops_the_server_cleanly_and_releases_the_planner() {
     let ipc = Ipc::new("ipc_sigterm");
     let inst = "term";
-    let mut server = serve(&ipc, inst, &[]);
-    let mut p = plan(&ipc, "plan", inst, &["--planner", "constant"]);
-    let r = episode(&ipc, "ep", inst, &["--scenario", ZIPPER]);
+    let mut server = ipc.serve(inst, &[]);
+    let mut p = ipc.plan("plan", inst, &["--planner", "constant"]);
+    let r = ipc.episode("ep", inst, &["--scenario", ZIPPER]);
     assert_eq!(r["planner"], "constant");
     server.terminate();
     let st = server.expect_exit(Duration::from_secs(10));
@@ -704,7 +624,7 @@ fn the_python_planner_completes_episodes_like_the_rust_one() {
     let ipc = Ipc::new("py_planner");
     let py = rulesim_e2e::python();
     let inst = "py";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let mut p = ipc.spawn_program(
         "py-planner",
         &py,
@@ -714,30 +634,28 @@ fn the_python_planner_completes_episodes_like_the_rust_one() {
             inst,
         ],
     );
-    let r = episode(
-        &ipc,
+    let r = ipc.episode(
         "ep",
         inst,
         &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
     );
-    assert_eq!(r, in_process(&ipc, ZIPPER, "idm"), "{}", p.stderr());
-    let r = episode(
-        &ipc,
+    assert_eq!(r, ipc.in_process(ZIPPER, "idm"), "{}", p.stderr());
+    let r = ipc.episode(
         "ep2",
         inst,
         &["--scenario", "scenarios/hand/hand_01_single_merge.toml"],
     );
     assert_eq!(
         r,
-        in_process(&ipc, "scenarios/hand/hand_01_single_merge.toml", "idm")
+        ipc.in_process("scenarios/hand/hand_01_single_merge.toml", "idm")
     );
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
     let st = p.expect_exit(Duration::from_secs(10));
     assert!(st.success(), "{}", p.stderr());
     assert!(p.stderr().contains("2 episodes"), "{}", p.stderr());
 
     // a vanished server makes the Python planner exit with an error too
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let mut p = ipc.spawn_program(
         "py-planner-2",
         &py,
@@ -747,8 +665,7 @@ fn the_python_planner_completes_episodes_like_the_rust_one() {
             inst,
         ],
     );
-    let r = episode(
-        &ipc,
+    let r = ipc.episode(
         "ep3",
         inst,
         &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
@@ -764,20 +681,19 @@ fn the_python_planner_completes_episodes_like_the_rust_one() {
 fn a_planner_rides_out_a_server_restart_within_its_timeout() {
     let ipc = Ipc::new("ipc_restart");
     let inst = "restart";
-    let mut server = serve(&ipc, inst, &[]);
-    let mut p = plan(
-        &ipc,
+    let mut server = ipc.serve(inst, &[]);
+    let mut p = ipc.plan(
         "plan",
         inst,
         &["--planner", "idm", "--server-timeout-ms", "20000"],
     );
-    let r = episode(&ipc, "ep1", inst, &["--scenario", ZIPPER]);
+    let r = ipc.episode("ep1", inst, &["--scenario", ZIPPER]);
     server.kill();
     // the planner still holds the session and step services: the new server opens them
-    let mut server = serve(&ipc, inst, &[]);
-    let r2 = episode(&ipc, "ep2", inst, &["--scenario", ZIPPER]);
+    let mut server = ipc.serve(inst, &[]);
+    let r2 = ipc.episode("ep2", inst, &["--scenario", ZIPPER]);
     assert_eq!(r2, r);
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
     assert!(
         p.expect_exit(Duration::from_secs(10)).success(),
         "{}",
@@ -789,13 +705,12 @@ fn a_planner_rides_out_a_server_restart_within_its_timeout() {
 fn another_ego_can_be_chosen_and_its_recording_replays() {
     let ipc = Ipc::new("ipc_ego");
     let inst = "ego";
-    let mut server = serve(&ipc, inst, &[]);
-    let _p = plan(&ipc, "plan", inst, &["--planner", "idm"]);
-    let usual = episode(&ipc, "ep7", inst, &["--scenario", ZIPPER]);
+    let mut server = ipc.serve(inst, &[]);
+    let _p = ipc.plan("plan", inst, &["--planner", "idm"]);
+    let usual = ipc.episode("ep7", inst, &["--scenario", ZIPPER]);
     assert_eq!(usual["ego"], 7);
     let rec = ipc.dir.join("ego1.rsrec");
-    let r = episode(
-        &ipc,
+    let r = ipc.episode(
         "ep1",
         inst,
         &[
@@ -815,8 +730,7 @@ fn another_ego_can_be_chosen_and_its_recording_replays() {
     assert_eq!(rep["final_digest"], r["final_digest"]);
     // a shorter time limit (the bundled scenario has none: the key is added) also replays
     let rec5 = ipc.dir.join("short.rsrec");
-    let r = episode(
-        &ipc,
+    let r = ipc.episode(
         "ep-short",
         inst,
         &[
@@ -857,7 +771,7 @@ fn another_ego_can_be_chosen_and_its_recording_replays() {
         "{}",
         o.stderr
     );
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 #[test]
@@ -896,7 +810,7 @@ fn a_control_message_lying_about_its_length_is_refused_and_the_server_carries_on
     use rulesim_schemas::wire::{self, ControlReply, ControlReplyEnvelope};
     let ipc = Ipc::new("ipc_lying_control");
     let inst = "lying";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let cfg = rulesim_ipc::config(Some(&ipc.prefix)).unwrap();
     let node = rulesim_ipc::create_node(&cfg, rulesim_ipc::Role::Control, inst).unwrap();
     let service = services::control(&node, inst, Access::Open).unwrap();
@@ -925,7 +839,7 @@ fn a_control_message_lying_about_its_length_is_refused_and_the_server_carries_on
         .run("status-after", &["status", "--instance", inst, "--json"], T)
         .result();
     assert_eq!(st["instance"], inst, "{st}");
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 /// A 10 MB control request (a scenario path of 10 MB) is refused unread and the server's memory
@@ -935,7 +849,7 @@ fn a_huge_control_request_is_refused_and_leaves_no_memory_behind() {
     use rulesim_schemas::wire::{ControlReply, ControlRequest, EpisodeRequest};
     let ipc = Ipc::new("ipc_huge");
     let inst = "huge";
-    let mut server = serve(&ipc, inst, &[]);
+    let mut server = ipc.serve(inst, &[]);
     let rss = |pid: u32| -> u64 {
         std::fs::read_to_string(format!("/proc/{pid}/status"))
             .unwrap()
@@ -1004,14 +918,14 @@ fn a_huge_control_request_is_refused_and_leaves_no_memory_behind() {
         later < before + 4 * 1024,
         "server memory grew from {before} kB to {later} kB"
     );
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 #[test]
 fn requests_beyond_the_servers_limits_are_refused_and_it_carries_on() {
     let ipc = Ipc::new("ipc_limits");
     let inst = "limits";
-    let mut server = serve(&ipc, inst, &["--max-time-limit-s", "60"]);
+    let mut server = ipc.serve(inst, &["--max-time-limit-s", "60"]);
     let refused = |label: &str, extra: &[&str]| {
         let mut args = vec!["episode", "--instance", inst, "--scenario", ZIPPER];
         args.extend_from_slice(extra);
@@ -1035,7 +949,7 @@ fn requests_beyond_the_servers_limits_are_refused_and_it_carries_on() {
         .run("status-after", &["status", "--instance", inst, "--json"], T)
         .result();
     assert_eq!(st["instance"], inst, "{st}");
-    shutdown(&ipc, inst, &mut server);
+    ipc.shutdown(inst, &mut server);
 }
 
 /// `rulesim run` over IPC (no prefix set) gives its server and planner a private iceoryx2

@@ -32,7 +32,7 @@ impl Planner for Recorder {
 fn snapshots_carry_the_violation_counts_so_far() {
     let ipc = Ipc::new("ipc_rules_counts");
     let inst = "counts";
-    let mut server = ipc.spawn("serve", &["serve", "--instance", inst]);
+    let mut server = ipc.serve(inst, &[]);
     // this test process is the planner
     let mut opts = ClientOptions::new(inst);
     opts.prefix = Some(ipc.prefix.clone());
@@ -43,22 +43,16 @@ fn snapshots_carry_the_violation_counts_so_far() {
         att.run_episodes(&mut p, Some(1)).expect("one episode");
         p.seen
     });
-    let r = ipc
-        .run(
-            "episode",
-            &[
-                "episode",
-                "--instance",
-                inst,
-                "--scenario",
-                "scenarios/scripted/tailgating.toml",
-                "--attach-timeout-ms",
-                "30000",
-                "--json",
-            ],
-            T,
-        )
-        .result();
+    let r = ipc.episode(
+        "episode",
+        inst,
+        &[
+            "--scenario",
+            "scenarios/scripted/tailgating.toml",
+            "--attach-timeout-ms",
+            "30000",
+        ],
+    );
     let seen = planner.join().expect("planner thread");
     assert_eq!(r["planner"], "recorder");
     // the ego keeps 10 m/s 3.8 m behind its leader: every state is a safe-distance violation,
@@ -75,8 +69,7 @@ fn snapshots_carry_the_violation_counts_so_far() {
     }
     let total = r["violations"]["safe_distance"].as_u64().unwrap();
     assert!(total >= seen.last().unwrap().2[1] as u64);
-    let _ = ipc.run("shutdown", &["shutdown", "--instance", inst], T);
-    assert!(server.expect_exit(T).success(), "{}", server.stderr());
+    ipc.shutdown(inst, &mut server);
 }
 
 #[test]

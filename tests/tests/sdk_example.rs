@@ -46,27 +46,16 @@ fn the_sdk_example_measures_the_gap_ahead_in_its_own_corridor_only() {
 fn the_sdk_example_plans_an_episode_over_ipc() {
     let ipc = Ipc::new("sdk_example");
     let inst = "example";
-    let mut server = ipc.spawn("serve", &["serve", "--instance", inst]);
+    let mut server = ipc.serve(inst, &[]);
     let mut opts = ClientOptions::new(inst);
     opts.prefix = Some(ipc.prefix.clone());
     opts.attach_timeout = T;
     let planner = std::thread::spawn(move || keep_lane::plan(&opts, 1));
-    let r = ipc
-        .run(
-            "episode",
-            &[
-                "episode",
-                "--instance",
-                inst,
-                "--scenario",
-                ZIPPER,
-                "--attach-timeout-ms",
-                "30000",
-                "--json",
-            ],
-            T,
-        )
-        .result();
+    let r = ipc.episode(
+        "episode",
+        inst,
+        &["--scenario", ZIPPER, "--attach-timeout-ms", "30000"],
+    );
     let summary = planner
         .join()
         .expect("the planner thread")
@@ -75,7 +64,5 @@ fn the_sdk_example_plans_an_episode_over_ipc() {
     assert_ne!(r["outcome"], "aborted", "{r}");
     assert_eq!(summary.episodes, 1);
     assert_eq!(Some(summary.steps), r["steps"].as_u64(), "{r}");
-    let o = ipc.run("shutdown", &["shutdown", "--instance", inst], T);
-    assert!(o.status.success(), "{}", o.stderr);
-    assert!(server.expect_exit(Duration::from_secs(10)).success());
+    ipc.shutdown(inst, &mut server);
 }
