@@ -13,6 +13,7 @@
 //! May depend on: `rulesim-schemas` only (external: iceoryx2, thiserror). Reads no clock; the
 //! only file access is [`files`]' removal of a prefix's files.
 
+pub mod control;
 pub mod error;
 pub mod files;
 pub mod names;

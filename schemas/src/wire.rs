@@ -603,6 +603,99 @@ pub enum ControlRequest {
     /// Cancel the running episode: it ends `aborted` with the reason `cancelled` (its
     /// recording kept) and its requester gets that result; refused when none runs.
     Cancel,
+    /// Evaluation daemons only (`rulesim evald`): queue a batch grid as a job; replies
+    /// [`ControlReply::Job`] with its id, or `Refused` with the first problem (file:line:col),
+    /// nothing queued. A simulator server refuses it.
+    SubmitJob(JobSubmission),
+    /// Evaluation daemons only: every job, oldest first ([`ControlReply::Jobs`]).
+    ListJobs,
+    /// Evaluation daemons only: one job ([`ControlReply::Job`]).
+    JobStatus(u64),
+    /// Evaluation daemons only: cancel a queued or running job (its running episodes are
+    /// cancelled, its rows kept); replies [`ControlReply::Job`].
+    CancelJob(u64),
+}
+
+/// A batch grid to evaluate, as submitted to an evaluation daemon. Paths are the submitter's
+/// (absolute, or relative to `cwd`): the daemon reads and copies everything the job needs at
+/// submission, so later edits do not change a queued job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobSubmission {
+    /// The grid file (format `rulesim-grid`).
+    pub grid: String,
+    /// The folder relative paths are relative to (the submitter's working folder).
+    pub cwd: String,
+    /// MCTS overrides (`key=value`) after the grid's `planner_set`, as `rulesim batch --set`.
+    pub sets: Vec<String>,
+    /// Variants files added to the grid's, as `rulesim batch --variants`.
+    pub variants: Vec<String>,
+    /// Search threads of each MCTS planner process (1: the single tree).
+    pub threads: u32,
+}
+
+/// Where a job is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum JobState {
+    /// Waiting for the jobs before it.
+    Queued,
+    /// Its episodes are running.
+    Running,
+    /// Every episode has its row; the report is written.
+    Done,
+    /// Cancelled: the rows it had are kept.
+    Cancelled,
+    /// It could not go on (the reason is [`JobInfo::error`]); the rows it had are kept.
+    Failed,
+}
+
+impl JobState {
+    /// The state's name: `queued`, `running`, `done`, `cancelled`, `failed`.
+    pub fn name(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Done => "done",
+            JobState::Cancelled => "cancelled",
+            JobState::Failed => "failed",
+        }
+    }
+
+    /// Done, cancelled or failed: the job will not run again.
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            JobState::Done | JobState::Cancelled | JobState::Failed
+        )
+    }
+}
+
+/// A job as an evaluation daemon reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobInfo {
+    /// The job's id (1, 2, ... in submission order).
+    pub id: u64,
+    /// Where it is.
+    pub state: JobState,
+    /// The grid file as submitted.
+    pub grid: String,
+    /// The job's folder in the daemon's data folder (its inputs, rows, report, state).
+    pub folder: String,
+    /// Episodes of the grid.
+    pub episodes: u64,
+    /// Episodes with a row (of earlier runs of the daemon too).
+    pub done: u64,
+    /// Of them, failed.
+    pub failed: u64,
+    /// Episodes per minute of this run of the job, once one finished.
+    pub rate_per_min: Option<f64>,
+    /// Seconds to the end at that rate.
+    pub eta_s: Option<f64>,
+    /// The rows (CSV; a Parquet twin beside it).
+    pub results: String,
+    /// The report (Markdown; its SVG figure beside it), once done.
+    pub report: Option<String>,
+    /// Why it failed.
+    pub error: Option<String>,
 }
 
 /// A control request as sent on the control service: the request and an id the client
@@ -660,6 +753,10 @@ pub enum ControlReply {
     ShuttingDown,
     /// The running episode (this id) is being cancelled.
     Cancelled(u64),
+    /// An evaluation daemon's job.
+    Job(JobInfo),
+    /// An evaluation daemon's jobs, oldest first.
+    Jobs(Vec<JobInfo>),
 }
 
 /// Why bincode bytes did not decode.

@@ -2,13 +2,15 @@
 //! (status answered, episode requests queued, shutdown taken).
 
 use iceoryx2::node::NodeWaitFailure;
+use rulesim_ipc::control::{decode_control, reply_to};
 use rulesim_ipc::services::SliceRequest;
-use rulesim_schemas::wire::{
-    self, ControlEnvelope, ControlReply, ControlReplyEnvelope, ControlRequest, ServerStatus,
-    WIRE_SCHEMA_VERSION,
-};
+use rulesim_schemas::wire::{ControlReply, ControlRequest, ServerStatus, WIRE_SCHEMA_VERSION};
 
 use super::SimServer;
+
+/// The refusal of a job request: jobs go to an evaluation daemon.
+const NOT_A_DAEMON: &str =
+    "this is a simulator server: evaluation jobs go to an evaluation daemon (rulesim evald)";
 
 /// A received control request, held until it is answered.
 pub(super) type ControlRequestPort = SliceRequest;
@@ -31,6 +33,10 @@ impl SimServer {
                 ControlRequest::Cancel => {
                     ControlReply::Refused("no episode is running: nothing to cancel".into())
                 }
+                ControlRequest::SubmitJob(_)
+                | ControlRequest::ListJobs
+                | ControlRequest::JobStatus(_)
+                | ControlRequest::CancelJob(_) => ControlReply::Refused(NOT_A_DAEMON.into()),
             },
         };
         reply_to(&req, &reply);
@@ -70,6 +76,12 @@ impl SimServer {
                     cancel = true;
                     ControlReply::Cancelled(episode_id)
                 }
+                Ok(
+                    ControlRequest::SubmitJob(_)
+                    | ControlRequest::ListJobs
+                    | ControlRequest::JobStatus(_)
+                    | ControlRequest::CancelJob(_),
+                ) => ControlReply::Refused(NOT_A_DAEMON.into()),
             };
             reply_to(&req, &reply);
         }
@@ -97,40 +109,4 @@ pub(super) enum Busy {
     Shutdown,
     /// Abort with the reason `cancelled`.
     Cancel,
-}
-
-/// The largest control message the server decodes (bytes): a request names at most three paths
-/// of at most 4096 bytes and a few numbers, so anything larger is refused unread (decoding it
-/// would allocate its size, which the allocator then keeps).
-pub(super) const MAX_CONTROL_BYTES: usize = 64 * 1024;
-
-fn decode_control(req: &ControlRequestPort) -> Result<ControlEnvelope, wire::DecodeError> {
-    let bytes = req.payload();
-    if bytes.len() > MAX_CONTROL_BYTES {
-        return Err(wire::DecodeError {
-            what: "control",
-            message: format!(
-                "{} bytes, at most {MAX_CONTROL_BYTES} for a control message",
-                bytes.len()
-            ),
-        });
-    }
-    wire::decode::<ControlEnvelope>("control", bytes)
-}
-
-/// Replies to a control request, echoing its id (0 if it did not decode).
-pub(super) fn reply_to(req: &ControlRequestPort, reply: &ControlReply) {
-    let request_id = decode_control(req)
-        .map(|e| e.request_id)
-        .ok()
-        .or_else(|| wire::leading_u64(req.payload()))
-        .unwrap_or(0);
-    let bytes = wire::encode(&ControlReplyEnvelope {
-        request_id,
-        reply: reply.clone(),
-    });
-    if let Err(e) = rulesim_ipc::services::reply(req, &bytes, "control reply") {
-        // the control client may have gone; the server carries on
-        tracing::warn!("control reply not delivered: {e}");
-    }
 }

@@ -186,7 +186,7 @@ impl SimServer {
             }
         };
         for req in self.queue.drain(..) {
-            control::reply_to(
+            rulesim_ipc::control::reply_to(
                 &req,
                 &ControlReply::Refused("the server is shutting down".into()),
             );

@@ -17,8 +17,8 @@ pub mod rows;
 
 pub use batch::pair::{ChildGuard, Pair, PairError, RequestError, request_episode};
 pub use batch::{
-    BatchError, BatchOptions, BatchSummary, Progress, Quiet, job_work, planner_sets, read_grid,
-    run_grid, run_grid_file,
+    BatchControl, BatchError, BatchOptions, BatchSummary, Progress, Quiet, check_grid, job_work,
+    planner_sets, read_grid, run_grid, run_grid_file,
 };
 pub use grid::{GridError, Job, Shard, grid_variants, jobs, shard_jobs};
 pub use rows::{

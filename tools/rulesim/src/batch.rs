@@ -61,21 +61,7 @@ pub fn command(a: Args) -> Result<()> {
     // the grid's MCTS variants against its rule set with the overrides, before anything runs
     let _span = tracing::info_span!("batch", grid = %a.grid.display()).entered();
     let (grid, base) = read_grid(&a.grid)?;
-    let book = match &grid.rules {
-        Some(r) => rulesim_engine::load_rules(&base.join(r))?,
-        None => crate::rules::bundled()?,
-    };
-    // the grid's own override values first, so that a bad one names the grid file (the rules
-    // they need are checked with the command line's, which may override them)
-    rulesim_mcts::MctsConfig::load(None, &grid.planner_set)
-        .with_context(|| format!("{}: planner_set", a.grid.display()))?;
-    let variants = rulesim_eval::grid_variants(&grid, &base, &a.variants)?;
-    rulesim_planners::check_batch_planners(
-        &variants,
-        &grid.variants,
-        &book,
-        &rulesim_eval::planner_sets(&grid, &a.sets),
-    )?;
+    rulesim_eval::check_grid(&grid, &a.grid, &base, &a.sets, &a.variants)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,
@@ -86,6 +72,7 @@ pub fn command(a: Args) -> Result<()> {
         planner_threads: a.threads,
         planner_sets: a.sets.clone(),
         variants: a.variants.clone(),
+        control: None,
     };
     let bar = BatchBar::new(!a.json);
     let summary = run_grid(&grid, &base, &opts, &bar)?;

@@ -95,17 +95,7 @@ pub fn command(a: Args) -> Result<()> {
         // the recording's vehicles become egos in time order: spread the subset over it
         grid.spread = true;
     }
-    let rules = match &grid.rules {
-        Some(r) => crate::rules::load(&base.join(r))?,
-        None => crate::rules::bundled()?,
-    };
-    let variants = rulesim_eval::grid_variants(&grid, &base, &a.variants)?;
-    rulesim_planners::check_batch_planners(
-        &variants,
-        &grid.variants,
-        &rules,
-        &rulesim_eval::planner_sets(&grid, &a.sets),
-    )?;
+    rulesim_eval::check_grid(&grid, &grid_file, &base, &a.sets, &a.variants)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: out_dir.clone(),
@@ -116,6 +106,7 @@ pub fn command(a: Args) -> Result<()> {
         planner_threads: a.threads,
         planner_sets: a.sets.clone(),
         variants: a.variants.clone(),
+        control: None,
     };
     let bar = BatchBar::new(true);
     let summary = run_grid(&grid, &base, &opts, &bar)?;

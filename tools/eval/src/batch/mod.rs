@@ -22,11 +22,13 @@
 // process management and request timeouts need the clock
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 
+mod check;
 pub mod pair;
 mod resume;
 mod settings;
 mod worker;
 
+pub use check::check_grid;
 use resume::{Resume, resume};
 use settings::{BatchSettings, check_settings};
 pub(crate) use settings::{recorded_variants_files, settings_sentence};
@@ -82,6 +84,60 @@ pub struct BatchOptions {
     /// Variants files added to the bundled variants and the grid's `variants_file` (the
     /// command line's `--variants`); every MCTS planner process gets them too.
     pub variants: Vec<PathBuf>,
+    /// Stops the batch from outside (an evaluation daemon's cancel): `None` for a batch that
+    /// runs to its end.
+    pub control: Option<std::sync::Arc<BatchControl>>,
+}
+
+/// Stops a running batch from another thread: no job is handed out any more, and the
+/// episodes running are cancelled on their servers (`ControlRequest::Cancel`); their rows are
+/// not written, so the results hold exactly the episodes that ran to their end.
+#[derive(Debug, Default)]
+pub struct BatchControl {
+    stop: AtomicBool,
+    /// The pairs with an episode running: instance and iceoryx2 prefix.
+    running: std::sync::Mutex<BTreeSet<(String, Option<String>)>>,
+}
+
+impl BatchControl {
+    /// Whether the batch was stopped.
+    pub fn stopped(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+
+    /// Stops the batch: no new episode starts, and every running one is cancelled.
+    pub fn cancel(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+        let running: Vec<_> = self
+            .running
+            .lock()
+            .map(|r| r.iter().cloned().collect())
+            .unwrap_or_default();
+        for (instance, prefix) in running {
+            let reply = rulesim_client::ControlClient::connect(
+                &instance,
+                prefix.as_deref(),
+                Duration::from_secs(5),
+            )
+            .and_then(|c| {
+                c.request(
+                    &rulesim_schemas::wire::ControlRequest::Cancel,
+                    Duration::from_secs(5),
+                )
+            });
+            tracing::info!(%instance, ?reply, "cancel");
+        }
+    }
+
+    fn set_running(&self, pair: (String, Option<String>), running: bool) {
+        if let Ok(mut r) = self.running.lock() {
+            if running {
+                r.insert(pair);
+            } else {
+                r.remove(&pair);
+            }
+        }
+    }
 }
 
 /// What a batch run did.
@@ -157,6 +213,17 @@ pub enum BatchError {
     /// A job's planner cannot run as a planner process.
     #[error(transparent)]
     Planner(#[from] PlannerSpecError),
+    /// The grid's MCTS planners would all fail alike (a variant's rules, an override).
+    #[error(transparent)]
+    Planners(#[from] rulesim_planners::RegistryError),
+    /// The grid's own `planner_set` is not a set of MCTS parameters.
+    #[error("{grid}: planner_set: {cause}")]
+    PlannerSet {
+        /// The grid file.
+        grid: String,
+        /// What is wrong.
+        cause: rulesim_mcts::config::ConfigError,
+    },
     /// A worker thread panicked.
     #[error("a batch worker panicked")]
     Panicked,

@@ -223,6 +223,14 @@ impl Pair {
         })
     }
 
+    /// The iceoryx2 prefix the pair runs with (`None`: iceoryx2's default).
+    pub fn prefix(&self) -> Option<String> {
+        std::env::var(PREFIX_ENV)
+            .ok()
+            .filter(|p| !p.is_empty())
+            .or_else(|| self.files.0.clone())
+    }
+
     /// Shuts the server down (which releases the planner) and waits for both to exit.
     pub fn close(self) -> Result<(), PairError> {
         let Pair {

@@ -19,9 +19,14 @@ pub(super) struct Pool<'a> {
 }
 
 impl Pool<'_> {
+    /// Stopped by a failed write or from outside ([`BatchControl`]).
+    pub(super) fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed) || self.opts.control.as_ref().is_some_and(|c| c.stopped())
+    }
+
     /// The next job, or `None` when all are taken or the batch stops.
     pub(super) fn take(&self) -> Option<&Job> {
-        if self.stop.load(Ordering::Relaxed) {
+        if self.stopped() {
             return None;
         }
         self.jobs.get(self.next.fetch_add(1, Ordering::Relaxed))
@@ -103,6 +108,10 @@ impl<'a> Worker<'a> {
         let _span = tracing::info_span!("worker", w).entered();
         while let Some(job) = self.pool.take() {
             let row = self.episode(job)?;
+            if self.pool.stopped() && row.reason == rulesim_world::episode::CANCELLED {
+                // cancelled from outside: not a result (a resumed batch runs it again)
+                break;
+            }
             if rows.send((row, job_work(job))).is_err() {
                 break; // the writer stopped
             }
@@ -170,8 +179,16 @@ impl<'a> Worker<'a> {
         if let Some(d) = rec.as_deref().and_then(Path::parent) {
             std::fs::create_dir_all(d).map_err(io(format!("cannot create {}", d.display())))?;
         }
+        let control = self.pool.opts.control.as_deref();
         let pair = self.pair_for(job)?;
+        let running = (pair.instance.clone(), pair.prefix());
+        if let Some(c) = control {
+            c.set_running(running.clone(), true);
+        }
         let result = request_episode(&pair.client, &req, EPISODE_TIMEOUT);
+        if let Some(c) = control {
+            c.set_running(running, false);
+        }
         let row = row_of(job, result, &self.pool.rule_set);
         if row.status == "failed" {
             tracing::warn!(key = %job.key, reason = %row.reason, "episode failed");

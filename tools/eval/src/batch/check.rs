@@ -1,0 +1,33 @@
+//! What is checked before a grid runs, by `rulesim batch`, `rulesim experiment` and an
+//! evaluation daemon at submission: otherwise every episode of the batch would fail alike.
+
+use super::*;
+
+/// Checks a parsed grid (`path`: its file, for messages; `base`: the folder its paths are
+/// relative to) with the command line's overrides `sets` and added variants files: its rule
+/// set loads, its own `planner_set` is a set of MCTS parameters, its variants exist, and every
+/// MCTS variant (and every added one) names only rules of the rule set.
+pub fn check_grid(
+    grid: &GridFile,
+    path: &Path,
+    base: &Path,
+    sets: &[String],
+    variants: &[PathBuf],
+) -> Result<(), BatchError> {
+    let book = match &grid.rules {
+        Some(r) => rulesim_engine::load_rules(&base.join(r))?,
+        None => rulesim_engine::bundled_rules()?,
+    };
+    // the grid's own values first, so that a bad one names the grid file (the rules they
+    // need are checked with the command line's, which may override them)
+    rulesim_mcts::MctsConfig::load(None, &grid.planner_set).map_err(|cause| {
+        BatchError::PlannerSet {
+            grid: path.display().to_string(),
+            cause,
+        }
+    })?;
+    let set = grid_variants(grid, base, variants)?;
+    jobs(grid, base, &set)?;
+    rulesim_planners::check_batch_planners(&set, &grid.variants, &book, &planner_sets(grid, sets))?;
+    Ok(())
+}
