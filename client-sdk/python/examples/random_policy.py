@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """A random policy in the Gymnasium environment for a few episodes, printing each one's outcome
-and violation counts. Needs the `rulesim` binary: on the PATH, or $RULESIM_BIN.
+and violation counts. Uses the `rulesim` binary installed with the package ($RULESIM_BIN
+overrides it).
 
     pip install "./client-sdk/python[gym]"
-    RULESIM_BIN=target/release/rulesim python client-sdk/python/examples/random_policy.py
+    python client-sdk/python/examples/random_policy.py
 """
 import argparse
 from pathlib import Path

@@ -21,6 +21,6 @@ from .control import ControlClient, EpisodeRefused
 from . import wire
 
 #: the package version; the wire it speaks is `wire.WIRE_SCHEMA_VERSION`
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 
 __all__ = ["Attachment", "ControlClient", "EpisodeRefused", "ServerVanished", "wire", "__version__"]

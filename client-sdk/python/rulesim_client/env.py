@@ -5,6 +5,9 @@ environment starts its own `rulesim serve` (unique instance and iceoryx2 prefix,
 cleaned up by `close()`), or attaches to a running one with `instance=`. `reset()` asks for an
 episode and returns the first snapshot; `step(action)` answers the current snapshot and returns
 the next. One `step` is one world step (the scenario's `step_ms`, 200 ms in the bundled ones).
+The server is the `rulesim` binary that `pip install "./client-sdk/python[gym]"` built and
+installed with the package (found with the venv activated or not); $RULESIM_BIN or
+`server_binary=` override it (`rulesim_client.server.find_binary`).
 
     import gymnasium as gym
     from rulesim_client.env import RulesimEnv
@@ -59,7 +62,8 @@ for a file), what `rulesim run` refuses: a bad variants file, an unknown variant
 the known ones), a variant naming a rule the rule set does not have (at construction for the
 constructor's rule set, as a refused episode for a `reset` option's; so `no_rules=True` needs a
 variant without rule elements, such as `sa-lex`). The binary asked is the one that starts the
-server (`server_binary`, else $RULESIM_BIN, else `rulesim` on the PATH; with `instance=` too),
+server (`server_binary`, else $RULESIM_BIN, else the one installed with the package, else
+`rulesim` on the PATH: `rulesim_client.server.find_binary`; with `instance=` too),
 once per rule set file the environment meets (and again when the file changes). E.g. with the rule set
 `scenarios/examples/keep-lane-rules.toml` (the merge rules and `keep_lane = "G !lane_change"`):
 

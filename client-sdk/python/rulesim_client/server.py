@@ -2,31 +2,82 @@
 no `instance=` is given)."""
 
 import glob
+import importlib.metadata
 import itertools
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 from .client import PREFIX_ENV
 
 BIN_ENV = "RULESIM_BIN"
+#: the distribution whose wheel carries the binary
+DIST_NAME = "rulesim-client"
+_EXE = "rulesim.exe" if os.name == "nt" else "rulesim"
 
 _count = itertools.count()
 
 
+def bundled_binary() -> Optional[str]:
+    """The `rulesim` binary installed with this package, or None.
+
+    `pip install "./client-sdk/python[gym]"` builds it (cargo, release profile) into the wheel
+    (`rulesim_client-VERSION.data/scripts/rulesim`), and pip puts it into the scripts folder of
+    the environment it installs into (`bin/` of a venv, `~/.local/bin` with `--user`). The
+    package's list of installed files (its RECORD) names that file, so it is found whether or
+    not the venv is activated and whatever the PATH holds. None when the package is not
+    installed (a source checkout on `sys.path`), its list names no `rulesim`, or the file is
+    gone."""
+    return _bundled()[0]
+
+
+def _bundled() -> Tuple[Optional[str], str]:
+    """`bundled_binary()` and, for the error message, where it looked."""
+    try:
+        dist = importlib.metadata.distribution(DIST_NAME)
+    except importlib.metadata.PackageNotFoundError:
+        return None, f"the {DIST_NAME} package is not installed for {sys.executable}"
+    listed = [
+        os.path.abspath(str(f.locate()))
+        for f in dist.files or []
+        if f.name == _EXE and f.parent.name in ("bin", "Scripts")
+    ]
+    for path in listed:
+        if _executable(path):
+            return path, path
+    if listed:
+        return None, f"{listed[0]} (installed with {DIST_NAME}) is missing or not executable"
+    return None, f"the {DIST_NAME} package installed for {sys.executable} has no rulesim binary"
+
+
 def find_binary(binary: Optional[str] = None) -> str:
-    """The `rulesim` executable: `binary`, else $RULESIM_BIN, else `rulesim` on the PATH."""
-    for cand in (binary, os.environ.get(BIN_ENV), shutil.which("rulesim")):
+    """The `rulesim` executable: `binary`, else $RULESIM_BIN, else the one installed with this
+    package (`bundled_binary()`), else `rulesim` on the PATH. The package's one lookup: the
+    environment, its server process and `variants` all use it."""
+    for what, cand in (("server_binary=", binary), (f"${BIN_ENV}", os.environ.get(BIN_ENV))):
         if cand:
-            if not (os.path.isfile(cand) and os.access(cand, os.X_OK)):
-                raise FileNotFoundError(f"rulesim binary {cand!r} is not an executable file")
+            if not _executable(cand):
+                raise FileNotFoundError(
+                    f"rulesim binary {cand!r} (from {what}) is not an executable file"
+                )
             return cand
+    bundled, looked = _bundled()
+    found = bundled or shutil.which(_EXE)
+    if found:
+        return found
     raise FileNotFoundError(
-        "no rulesim binary: build it (cargo build --release -p rulesim) and put "
-        f"target/release on the PATH, set ${BIN_ENV}, or pass server_binary="
+        f"no rulesim binary: ${BIN_ENV} is not set; {looked}; no {_EXE!r} on the PATH. "
+        f'Install the package with its binary ({sys.executable} -m pip install '
+        '"./client-sdk/python[gym]" from a rulesim checkout; builds it, needs cargo), '
+        f"or set ${BIN_ENV}, or pass server_binary="
     )
+
+
+def _executable(path: str) -> bool:
+    return os.path.isfile(path) and os.access(path, os.X_OK)
 
 
 def _die_with_parent() -> None:

@@ -100,7 +100,8 @@ def resolve_variant(
 ) -> Resolved:
     """The variant `name` of the bundled ones and those of the files `variants`, checked
     against the rule set `rules` (a rule set file; None: the bundled merge rules; `no_rules`:
-    none), by `rulesim variants` (`binary`, else $RULESIM_BIN, else `rulesim` on the PATH)."""
+    none), by `rulesim variants` (`binary`, else what `server.find_binary` finds: $RULESIM_BIN,
+    the one installed with the package, `rulesim` on the PATH)."""
     args = [find_binary(binary), "variants", "--variant", name, "--json"]
     for f in variants:
         args += ["--variants", os.fspath(f)]

@@ -16,10 +16,13 @@ import os
 import re
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import unittest
 import warnings
+from importlib.metadata import PackageNotFoundError
 from pathlib import Path
+from unittest import mock
 
 import gymnasium as gym
 import numpy as np
@@ -27,7 +30,8 @@ from gymnasium.utils.env_checker import check_env
 
 from rulesim_client import ControlClient, EpisodeRefused, wire
 from rulesim_client.client import iox_config
-from rulesim_client.server import ServerProcess
+from rulesim_client import server as server_module
+from rulesim_client.server import ServerProcess, bundled_binary, find_binary
 from rulesim_client.env import (
     OBS_EGO,
     OBS_OTHER,
@@ -516,6 +520,53 @@ class EnvTest(unittest.TestCase):
         left = shm_entries() - cls.shm_before
         if left:
             raise AssertionError(f"shared-memory files left behind: {sorted(left)}")
+
+
+class FindBinaryTest(unittest.TestCase):
+    """Which `rulesim` the package starts: `server_binary=`, $RULESIM_BIN, the one installed
+    with the package, the PATH, in this order (`server.find_binary`). Run against the installed
+    package, as the suite is."""
+
+    def setUp(self):
+        self.empty = tempfile.mkdtemp()  # a PATH without any rulesim
+        self.addCleanup(os.rmdir, self.empty)
+
+    def test_the_installed_package_brings_its_binary_into_the_scripts_folder(self):
+        bundled = bundled_binary()
+        self.assertIsNotNone(bundled, "the installed package lists no rulesim binary")
+        self.assertEqual(Path(bundled).parent, Path(sysconfig.get_path("scripts")))
+        out = subprocess.run([bundled, "--help"], capture_output=True, text=True, timeout=60)
+        self.assertEqual(out.returncode, 0, out.stderr)
+        self.assertIn("serve", out.stdout)
+
+    def test_rulesim_bin_overrides_the_bundled_binary_and_the_bundled_one_the_path(self):
+        with mock.patch.dict(os.environ, {"RULESIM_BIN": BIN, "PATH": self.empty}):
+            self.assertEqual(find_binary(), BIN)
+            self.assertEqual(find_binary("/bin/sh"), "/bin/sh")
+        # a rulesim on the PATH loses to the bundled one
+        on_path = Path(self.empty) / "rulesim"
+        on_path.symlink_to(BIN)
+        self.addCleanup(on_path.unlink)
+        env = {k: v for k, v in os.environ.items() if k != "RULESIM_BIN"}
+        with mock.patch.dict(os.environ, dict(env, PATH=self.empty), clear=True):
+            self.assertEqual(find_binary(), bundled_binary())
+            with mock.patch.object(server_module, "_bundled", return_value=(None, "none")):
+                self.assertEqual(find_binary(), str(on_path))
+
+    def test_a_missing_binary_names_the_three_places_looked(self):
+        env = {k: v for k, v in os.environ.items() if k != "RULESIM_BIN"}
+        with mock.patch.dict(os.environ, dict(env, PATH=self.empty), clear=True), \
+                mock.patch.object(server_module.importlib.metadata, "distribution",
+                                  side_effect=PackageNotFoundError("rulesim-client")):
+            with self.assertRaises(FileNotFoundError) as e:
+                find_binary()
+        msg = str(e.exception)
+        self.assertIn("$RULESIM_BIN is not set", msg)
+        self.assertIn(f"the rulesim-client package is not installed for {sys.executable}", msg)
+        self.assertIn("no 'rulesim' on the PATH", msg)
+        with mock.patch.dict(os.environ, {"RULESIM_BIN": self.empty}):
+            with self.assertRaisesRegex(FileNotFoundError, r"from \$RULESIM_BIN\) is not an executable"):
+                find_binary()
 
 
 if __name__ == "__main__":
