@@ -250,28 +250,23 @@ pub fn refused(args: &[&str], want: &str) {
     );
 }
 
-/// A venv `name` under the cargo target folder with the requirements file `req` (relative to
-/// the workspace) installed, created and filled on first use, checked by importing `module`.
-fn venv(name: &str, req: &str, module: &str) -> Result<PathBuf, String> {
-    let req = root().join(req);
-    venv_with(name, &["-r".as_ref(), req.as_os_str()], module)
+/// The cargo target folder: `$CARGO_TARGET_DIR`, else `target/` of the workspace. The venvs
+/// live in it, and the package's build (maturin runs cargo) compiles into it too.
+fn target_dir() -> PathBuf {
+    std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root().join("target"))
 }
 
-/// A venv `name` under the cargo target folder, filled on first use by `pip install ARGS` run
-/// from the workspace root, checked by importing `module`.
-fn venv_with(name: &str, pip_args: &[&std::ffi::OsStr], module: &str) -> Result<PathBuf, String> {
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| root().join("target"));
-    let venv = target.join(name);
+/// The Python of the venv `name` under the cargo target folder, created by `python3 -m venv`
+/// when it has none (`fresh`: removed and created anew).
+fn new_venv(name: &str, fresh: bool) -> Result<PathBuf, String> {
+    let venv = target_dir().join(name);
     let py = venv.join("bin").join("python");
-    let ready = |py: &Path| {
-        Command::new(py)
-            .args(["-c", &format!("import {module}")])
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if ready(&py) {
+    if fresh {
+        let _ = std::fs::remove_dir_all(&venv);
+    }
+    if py.exists() {
         return Ok(py);
     }
     let st = Command::new("python3")
@@ -286,31 +281,149 @@ fn venv_with(name: &str, pip_args: &[&std::ffi::OsStr], module: &str) -> Result<
             stderr(&st)
         ));
     }
-    let o = Command::new(&py)
-        .args(["-m", "pip", "install", "-q"])
-        .args(pip_args)
+    Ok(py)
+}
+
+/// Whether `py` imports `module` (a comma-separated list of modules, as `import` takes).
+fn imports(py: &Path, module: &str) -> bool {
+    Command::new(py)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// Runs `pip` of `py` with `args` from the workspace root; its standard output, or why not.
+fn pip(py: &Path, args: &[&std::ffi::OsStr]) -> Result<String, String> {
+    pip_with(py, args, |_| {})
+}
+
+/// [`pip`] with the command set up further by `set` first.
+fn pip_with(
+    py: &Path,
+    args: &[&std::ffi::OsStr],
+    set: impl FnOnce(&mut Command),
+) -> Result<String, String> {
+    let mut cmd = Command::new(py);
+    cmd.args(["-m", "pip"])
+        .args(args)
         .current_dir(root())
+        .env("MATURIN_PEP517_ARGS", maturin_args());
+    set(&mut cmd);
+    let o = cmd
         .output()
         .map_err(|e| format!("pip cannot be started: {e}"))?;
-    if !o.status.success() {
-        return Err(format!(
-            "pip install {} failed (is PyPI reachable?): {}",
-            pip_args
-                .iter()
+    if o.status.success() {
+        Ok(stdout(&o))
+    } else {
+        Err(format!(
+            "pip {} failed (is PyPI reachable?): {}",
+            args.iter()
                 .map(|a| a.to_string_lossy())
                 .collect::<Vec<_>>()
                 .join(" "),
             stderr(&o)
-        ));
+        ))
     }
-    if ready(&py) {
+}
+
+/// A venv `name` under the cargo target folder with the requirements file `req` (relative to
+/// the workspace) installed, created and filled on first use, checked by importing `module`.
+fn venv(name: &str, req: &str, module: &str) -> Result<PathBuf, String> {
+    let req = root().join(req);
+    venv_with(name, &["-r".as_ref(), req.as_os_str()], module)
+}
+
+/// A venv `name` under the cargo target folder, filled on first use by `pip install ARGS` run
+/// from the workspace root, checked by importing `module`.
+fn venv_with(name: &str, pip_args: &[&std::ffi::OsStr], module: &str) -> Result<PathBuf, String> {
+    let py = new_venv(name, false)?;
+    if imports(&py, module) {
+        return Ok(py);
+    }
+    pip(
+        &py,
+        &[&["install".as_ref(), "-q".as_ref()], pip_args].concat(),
+    )?;
+    if imports(&py, module) {
         Ok(py)
     } else {
         Err(format!(
-            "{module} still not importable in {}",
-            venv.display()
+            "{module} still not importable with {}",
+            py.display()
         ))
     }
+}
+
+/// A fresh venv `name` under the cargo target folder (removed and created anew), for a test
+/// that installs the package as a user does; its Python. Panics when Python is unavailable.
+pub fn fresh_venv(name: &str) -> PathBuf {
+    new_venv(name, true).unwrap_or_else(|e| panic!("a fresh venv needs Python: {e}"))
+}
+
+/// `MATURIN_PEP517_ARGS` for the tests' builds of the package (`client-sdk/python` builds the
+/// `rulesim` binary with maturin, which runs cargo in this target folder): `--profile dev`, so
+/// a build reuses the binary that [`rulesim_bin`] builds (cargo has nothing left to do) instead
+/// of compiling the whole workspace again in the release profile. When the variable is set,
+/// its value: empty gives the release build a user's `pip install` makes.
+pub fn maturin_args() -> String {
+    std::env::var("MATURIN_PEP517_ARGS").unwrap_or_else(|_| "--profile dev".into())
+}
+
+/// Held while a test builds the package: maturin writes every build to the same file under
+/// `target/wheels/`, so two builds of one test process must not overlap.
+pub fn package_build_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// This checkout's `rulesim-client` wheel, with its `rulesim` binary, built once per test
+/// process by `pip wheel --no-deps ./client-sdk/python` with `py` (into the cargo target
+/// folder's `rulesim-client-wheel/`), after [`rulesim_bin`] so that the build reuses that
+/// binary ([`maturin_args`]). Every venv of the test process installs this one file.
+pub fn client_wheel(py: &Path) -> PathBuf {
+    static WHEEL: OnceLock<PathBuf> = OnceLock::new();
+    WHEEL
+        .get_or_init(|| {
+            rulesim_bin();
+            let dir = target_dir().join("rulesim-client-wheel");
+            let _ = std::fs::remove_dir_all(&dir);
+            let _build = package_build_lock();
+            pip(
+                py,
+                &[
+                    "wheel".as_ref(),
+                    "-q".as_ref(),
+                    "--no-deps".as_ref(),
+                    "-w".as_ref(),
+                    dir.as_os_str(),
+                    "./client-sdk/python".as_ref(),
+                ],
+            )
+            .unwrap_or_else(|e| panic!("building the rulesim-client wheel failed: {e}"));
+            let wheels: Vec<PathBuf> = std::fs::read_dir(&dir)
+                .expect("the wheel folder")
+                .map(|e| e.expect("a wheel folder entry").path())
+                .filter(|p| p.extension().is_some_and(|x| x == "whl"))
+                .collect();
+            assert_eq!(
+                wheels.len(),
+                1,
+                "one wheel in {}: {wheels:?}",
+                dir.display()
+            );
+            // platform-tagged (it holds a binary), not `py3-none-any`
+            let name = wheels[0]
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
+            assert!(
+                name.starts_with("rulesim_client-") && !name.ends_with("-any.whl"),
+                "{name}"
+            );
+            wheels[0].clone()
+        })
+        .clone()
 }
 
 /// A Python with the project's client requirements (`client-sdk/python/requirements.txt`,
@@ -330,42 +443,54 @@ pub fn python() -> PathBuf {
     .clone()
 }
 
-/// A Python with this checkout's `rulesim_client` installed as a user installs it, `pip install
-/// "./client-sdk/python[gym]"` (plus `dev`, the type checker; versions pinned by
-/// `client-sdk/python/constraints-gym.txt`), in a venv under the cargo target folder. The venv
-/// is filled on first use; the package itself is reinstalled from the checkout on every call,
-/// so the tests see the current sources. Panics loudly when Python or PyPI is unavailable.
+/// A Python with this checkout's `rulesim_client` installed as a user installs it, the package
+/// with its `[gym]` extra (plus `dev`, the type checker; versions pinned by
+/// `client-sdk/python/constraints-gym.txt`), in a venv under the cargo target folder: from
+/// [`client_wheel`], the wheel `pip install "./client-sdk/python[gym]"` builds, so it comes
+/// with its `rulesim` binary. The venv is filled on first use; the package itself is
+/// reinstalled from that wheel (with no cargo on the PATH) in every test process, so the tests
+/// see the current sources.
+/// Panics loudly when Python or PyPI is unavailable.
 pub fn gym_python() -> PathBuf {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
-        let py = venv_with(
-            "rulesim-gymenv",
-            &[
-                "-c".as_ref(),
-                "client-sdk/python/constraints-gym.txt".as_ref(),
-                "./client-sdk/python[gym,dev]".as_ref(),
-            ],
-            "gymnasium, mypy, rulesim_client.env",
+        let need = "the Python environment tests need Python and PyPI";
+        let py = new_venv("rulesim-gymenv", false).unwrap_or_else(|e| panic!("{need}: {e}"));
+        let wheel = client_wheel(&py);
+        if !imports(&py, "gymnasium, mypy, rulesim_client.env") {
+            let with_extras = format!("{}[gym,dev]", wheel.display());
+            pip(
+                &py,
+                &[
+                    "install".as_ref(),
+                    "-q".as_ref(),
+                    "-c".as_ref(),
+                    "client-sdk/python/constraints-gym.txt".as_ref(),
+                    with_extras.as_ref(),
+                ],
+            )
+            .unwrap_or_else(|e| panic!("{need}: {e}"));
+        }
+        // with no cargo on the PATH: the wheel installs without a Rust toolchain
+        let path = std::env::var_os("PATH").unwrap_or_default();
+        let no_cargo = std::env::join_paths(
+            std::env::split_paths(&path).filter(|d| !d.join("cargo").exists()),
         )
-        .unwrap_or_else(|e| panic!("the Python environment tests need Python and PyPI: {e}"));
-        let o = Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "-q",
-                "--no-deps",
-                "--force-reinstall",
-                "./client-sdk/python",
-            ])
-            .current_dir(root())
-            .output()
-            .expect("pip runs");
-        assert!(
-            o.status.success(),
-            "reinstalling rulesim_client failed: {}",
-            stderr(&o)
-        );
+        .expect("a PATH");
+        pip_with(
+            &py,
+            &[
+                "install".as_ref(),
+                "-q".as_ref(),
+                "--no-deps".as_ref(),
+                "--force-reinstall".as_ref(),
+                wheel.as_os_str(),
+            ],
+            |c| {
+                c.env("PATH", &no_cargo).env_remove("CARGO");
+            },
+        )
+        .unwrap_or_else(|e| panic!("reinstalling rulesim_client failed: {e}"));
         py
     })
     .clone()
