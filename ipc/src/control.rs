@@ -1,10 +1,45 @@
 //! The control plane's request side, shared by every process that serves control requests
-//! (the simulator server, the evaluation daemon): bounded decoding of a request envelope and
-//! the reply that echoes its id.
+//! (the simulator server, the evaluation daemon): creating the control service of an
+//! instance, bounded decoding of a request envelope and the reply that echoes its id.
 
+// the control service's creation retries for a while: a clock
+#![allow(clippy::disallowed_types, clippy::disallowed_methods)]
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
 use rulesim_schemas::wire::{self, ControlEnvelope, ControlReply, ControlReplyEnvelope};
 
-use crate::services::SliceRequest;
+use crate::services::{Access, SliceRequest, SliceService};
+use crate::{IpcError, names};
+
+/// Creates the control service of `instance` for the node `node` (the instance's server
+/// node): `Ok(None)` when a live server node other than `node` holds it. A dead server's
+/// service goes with its node, and another process may be cleaning it up right now (a planner
+/// that noticed the death): retried for 3 s, cleaning up dead nodes meanwhile.
+pub fn create_control_service(
+    cfg: &Config,
+    node: &Node<ipc::Service>,
+    instance: &str,
+) -> Result<Option<SliceService>, IpcError> {
+    let started = Instant::now();
+    loop {
+        match crate::services::control(node, instance, Access::Create) {
+            Ok(s) => return Ok(Some(s)),
+            Err(IpcError::ServiceExists { .. }) => {
+                let other_alive =
+                    crate::other_live_node(cfg, &names::server_node(instance), node.id());
+                if other_alive || started.elapsed() >= Duration::from_secs(3) {
+                    return Ok(None);
+                }
+                crate::cleanup_instance(cfg, instance);
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
 
 /// The largest control message decoded (bytes): a request names a few paths of at most 4096
 /// bytes and a few numbers, so anything larger is refused unread (decoding it would allocate

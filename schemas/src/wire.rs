@@ -633,8 +633,9 @@ pub struct JobSubmission {
     pub threads: u32,
 }
 
-/// Where a job is.
+/// Where a job is (JSON: its [`JobState::name`]; bincode: its index).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum JobState {
     /// Waiting for the jobs before it.
     Queued,

@@ -113,7 +113,7 @@ def decode_status(r: Reader) -> Dict[str, Any]:
 def decode_reply(buf: bytes) -> Tuple[int, str, Any]:
     """A `ControlReplyEnvelope`: (request id, kind, value) with kind one of "episode" (a result
     dict), "refused" (the reason), "status" (a status dict), "shutting_down", "cancelled" (the
-    episode id)."""
+    episode id), and an evaluation daemon's "job" (a job dict) and "jobs" (a list of them)."""
     r = Reader(buf)
     rid = r.varint()
     kind = r.varint()
@@ -127,6 +127,12 @@ def decode_reply(buf: bytes) -> Tuple[int, str, Any]:
         return rid, "shutting_down", None
     if kind == 4:
         return rid, "cancelled", r.varint()
+    if kind in (5, 6):
+        from .jobs import decode_job  # the evaluation daemon's replies
+
+        if kind == 5:
+            return rid, "job", decode_job(r)
+        return rid, "jobs", r.seq(lambda: decode_job(r))
     raise ControlError(f"unknown control reply variant {kind}")
 
 

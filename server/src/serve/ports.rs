@@ -1,6 +1,6 @@
 //! The server's iceoryx2 node and ports of one instance, planner liveness and cleanup.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -9,7 +9,7 @@ use rulesim_ipc::services::{
     self, CONTROL_SLICE_LEN, SESSION_REQUEST_SLICE_LEN, SliceClient, SliceServer, SliceService,
     StepClient, StepService,
 };
-use rulesim_ipc::{Access, IpcError, Role, names};
+use rulesim_ipc::{Access, Role, names};
 
 use super::{ServeError, ServeOptions};
 
@@ -40,25 +40,8 @@ impl Ports {
         let node = rulesim_ipc::create_node(&cfg, Role::Server, inst)?;
         // installs the SIGTERM/SIGINT handlers now rather than at the first wait
         let _ = node.wait(Duration::ZERO);
-        // a dead server's control service goes with its node; another process may be cleaning
-        // it up right now (a planner that noticed the death): retry for a while, and call the
-        // instance taken only while a live server node other than ours exists
-        let started = Instant::now();
-        let control_service = loop {
-            match services::control(&node, inst, Access::Create) {
-                Ok(s) => break s,
-                Err(IpcError::ServiceExists { .. }) => {
-                    let other_alive =
-                        rulesim_ipc::other_live_node(&cfg, &names::server_node(inst), node.id());
-                    if other_alive || started.elapsed() >= Duration::from_secs(3) {
-                        return Err(ServeError::AlreadyRunning(inst.to_string()));
-                    }
-                    rulesim_ipc::cleanup_instance(&cfg, inst);
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                Err(e) => return Err(e.into()),
-            }
-        };
+        let control_service = rulesim_ipc::control::create_control_service(&cfg, &node, inst)?
+            .ok_or_else(|| ServeError::AlreadyRunning(inst.to_string()))?;
         let control = services::slice_server(&control_service, CONTROL_SLICE_LEN)?;
         // open_or_create: a planner of a crashed server may still hold these services while
         // it waits out its server timeout; it then simply serves the new server

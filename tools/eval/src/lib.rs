@@ -2,15 +2,19 @@
 //!
 //! Owns: the jobs of a batch grid and their shards ([`grid`]), the server/planner process
 //! pairs that run them ([`batch::pair`]), the worker pool that runs a grid and appends one result row
-//! per episode ([`batch`]), the result-row files, CSV and Parquet ([`rows`]), and the report
-//! that merges them into `report.md` and `report.svg` ([`report`]). The planner of a row is a
+//! per episode ([`batch`]), the result-row files, CSV and Parquet ([`rows`]), the report
+//! that merges them into `report.md` and `report.svg` ([`report`]), and the evaluation daemon
+//! that runs submitted grids as jobs on one worker pool ([`daemon`]). The planner of a row is a
 //! [`rulesim_schemas::PlannerSpec`]; the variants (names, labels, order) are a
 //! [`rulesim_schemas::VariantSet`]'s.
 //!
-//! May depend on: `rulesim-schemas`, `rulesim-client` (control requests), `rulesim-server`
-//! (rule sets); never on the world or the planners themselves (episodes run in processes).
+//! May depend on: `rulesim-schemas`, `rulesim-client` (control requests), `rulesim-ipc` (the
+//! daemon's control service), `rulesim-engine` (rule sets), `rulesim-planners` and
+//! `rulesim-mcts` (the checks before a grid runs), `rulesim-world` (the cancel reason); the
+//! episodes themselves run in server and planner processes.
 
 pub mod batch;
+pub mod daemon;
 pub mod grid;
 pub mod report;
 pub mod rows;

@@ -18,6 +18,7 @@ mod batch;
 mod bench;
 mod episode;
 mod experiment;
+mod jobs;
 mod map;
 mod plan;
 mod planner;
@@ -82,6 +83,11 @@ enum Command {
     Map(map::Args),
     /// The MCTS variants (bundled and of --variants files), checked against a rule set.
     Variants(variants::Args),
+    /// Run the evaluation daemon: it takes grids as jobs and runs them on its worker pool,
+    /// keeping everything in its data folder (resumes after any crash).
+    Evald(jobs::EvaldArgs),
+    /// Evaluation jobs of a running daemon: submit, list, status, wait, cancel, report.
+    Jobs(jobs::JobsArgs),
 }
 
 fn main() -> ExitCode {
@@ -120,6 +126,8 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Bench(a) => bench::command(a),
         Command::Map(a) => map::command(a),
         Command::Variants(a) => variants::command(a),
+        Command::Evald(a) => jobs::evald(a),
+        Command::Jobs(a) => jobs::jobs(a),
     }
 }
 

@@ -92,7 +92,7 @@ fn log_line(line: &str) {
 }
 
 /// A duration in seconds as `1h02m03s` / `2m03s` / `3s` (`?` when unknown).
-fn hms(s: f64) -> String {
+pub fn hms(s: f64) -> String {
     if !s.is_finite() {
         return "?".into();
     }
