@@ -29,18 +29,18 @@ use crate::scenario::BehaviorSpec;
 
 /// Version of the wire layout; every fixed-size message and every bincode message carries it.
 /// Bump it on any change of a layout, a type name or a bincode message.
-pub const WIRE_SCHEMA_VERSION: u32 = 7;
+pub const WIRE_SCHEMA_VERSION: u32 = 8;
 /// Maximum number of other agents in a [`Snapshot`] (the nearest ones to the ego).
 pub const MAX_AGENTS: usize = 32;
 /// Maximum number of rules whose violation counts a [`Snapshot`] carries.
 pub const MAX_RULES: usize = 16;
 
 /// iceoryx2 type name of [`Snapshot`].
-pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v7";
+pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v8";
 /// iceoryx2 type name of [`AgentState`].
-pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v7";
+pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v8";
 /// iceoryx2 type name of [`Action`].
-pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v7";
+pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v8";
 
 /// `Snapshot::status`: the episode is running.
 pub const STATUS_RUNNING: u32 = 0;
@@ -58,7 +58,7 @@ pub const NO_INDEX: u32 = u32::MAX;
 #[cfg_attr(
     feature = "zero-copy",
     derive(ZeroCopySend),
-    type_name("rulesim::AgentState.v7")
+    type_name("rulesim::AgentState.v8")
 )]
 #[repr(C)]
 pub struct AgentState {
@@ -97,7 +97,7 @@ pub struct AgentState {
 #[cfg_attr(
     feature = "zero-copy",
     derive(ZeroCopySend),
-    type_name("rulesim::Snapshot.v7")
+    type_name("rulesim::Snapshot.v8")
 )]
 #[repr(C)]
 pub struct Snapshot {
@@ -313,7 +313,7 @@ pub const REASON_BYTES: usize = 200;
 #[cfg_attr(
     feature = "zero-copy",
     derive(ZeroCopySend),
-    type_name("rulesim::Action.v7")
+    type_name("rulesim::Action.v8")
 )]
 #[repr(C)]
 pub struct Action {

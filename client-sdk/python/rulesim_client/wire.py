@@ -9,7 +9,7 @@ from typing import Any
 
 from .bincode import Reader, Writer
 
-WIRE_SCHEMA_VERSION = 7
+WIRE_SCHEMA_VERSION = 8
 MAX_AGENTS = 32
 MAX_RULES = 16
 
@@ -62,7 +62,7 @@ class AgentState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::AgentState.v7"
+        return "rulesim::AgentState.v8"
 
 
 class Snapshot(ctypes.Structure):
@@ -89,7 +89,7 @@ class Snapshot(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Snapshot.v7"
+        return "rulesim::Snapshot.v8"
 
 
 class Action(ctypes.Structure):
@@ -112,7 +112,7 @@ class Action(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Action.v7"
+        return "rulesim::Action.v8"
 
 
 def others(snapshot: Snapshot) -> "list[AgentState]":
