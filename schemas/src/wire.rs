@@ -631,6 +631,9 @@ pub struct JobSubmission {
     pub variants: Vec<String>,
     /// Search threads of each MCTS planner process (1: the single tree).
     pub threads: u32,
+    /// The slice of the grid to run, `INDEX/COUNT` as `rulesim batch --shard` (`None`: all;
+    /// several daemons on shards of one grid, whose rows `rulesim report` merges).
+    pub shard: Option<String>,
 }
 
 /// Where a job is (JSON: its [`JobState::name`]; bincode: its index).

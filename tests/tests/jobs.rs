@@ -160,11 +160,23 @@ fn jobs_give_the_rows_of_batch_and_a_killed_daemon_resumes_them() {
     }
     let job_rows = |id: &str| {
         let s = jobs_json(&ipc, &["--daemon", inst, "status", id]);
-        assert!(s["results"].as_str().unwrap().starts_with(data.to_str().unwrap()), "{s}");
+        assert!(
+            s["results"]
+                .as_str()
+                .unwrap()
+                .starts_with(data.to_str().unwrap()),
+            "{s}"
+        );
         rows(Path::new(s["results"].as_str().unwrap()))
     };
-    assert_eq!(job_rows("1"), batch_rows(&ipc, &a, &ipc.dir.join("batch-a")));
-    assert_eq!(job_rows("2"), batch_rows(&ipc, &b, &ipc.dir.join("batch-b")));
+    assert_eq!(
+        job_rows("1"),
+        batch_rows(&ipc, &a, &ipc.dir.join("batch-a"))
+    );
+    assert_eq!(
+        job_rows("2"),
+        batch_rows(&ipc, &b, &ipc.dir.join("batch-b"))
+    );
     let list = jobs_json(&ipc, &["--daemon", inst, "list"]);
     assert_eq!(list.as_array().unwrap().len(), 2);
     let o = ipc.run("shutdown", &["shutdown", "--instance", inst], T);
@@ -287,7 +299,8 @@ fn the_python_jobs_client_submits_follows_and_waits() {
          j = c.submit({g:?})\n\
          w = c.wait(j['id'], timeout=120)\n\
          try:\n    c.cancel(j['id'])\n    refused = ''\nexcept JobRefused as e:\n    refused = str(e)\n\
-         print(json.dumps({{'submitted': j, 'done': w, 'list': c.list(), 'refused': refused}}))\n"
+         s = c.wait(c.submit({g:?}, shard='1/2')['id'], timeout=120)\n\
+         print(json.dumps({{'submitted': j, 'done': w, 'list': c.list(), 'refused': refused, 'shard': s}}))\n"
     );
     let py = rulesim_e2e::python();
     let mut p = ipc.spawn_program("py-jobs", &py, &["-c", &script]);
@@ -296,7 +309,18 @@ fn the_python_jobs_client_submits_follows_and_waits() {
     assert_eq!(r["submitted"]["state"], "queued", "{r}");
     assert_eq!(r["done"]["state"], "done", "{r}");
     assert_eq!(r["done"]["done"], 12, "{r}");
-    assert_eq!(r["list"].as_array().unwrap().len(), 1, "{r}");
+    assert_eq!(r["list"].as_array().unwrap().len(), 2, "{r}");
+    // a shard of the grid: half its episodes, in the shard's results file
+    assert_eq!(r["shard"]["state"], "done", "{r}");
+    assert_eq!(r["shard"]["episodes"], 6, "{r}");
+    assert_eq!(r["shard"]["done"], 6, "{r}");
+    assert!(
+        r["shard"]["results"]
+            .as_str()
+            .unwrap()
+            .ends_with("out/results-shard-1-of-2.csv"),
+        "{r}"
+    );
     assert!(
         r["refused"].as_str().unwrap().contains("already done"),
         "{r}"

@@ -5,6 +5,12 @@
 #   rulesim report /results/results-shard-*.csv --out /results
 # A pod that is restarted resumes its shard (finished rows are skipped).
 #
+# Evaluation daemons instead: a StatefulSet of N pods, each running
+#   rulesim evald --instance evald --data-dir /data   (a volume of its own per pod)
+# and shard i of a grid submitted inside pod i (`kubectl exec`):
+#   rulesim jobs submit grids/paper.toml --shard i/N --daemon evald
+# (the daemon's control service is shared memory: submit from inside the pod).
+#
 # Build an image with the rulesim binary and the scenario sets, e.g.
 #   FROM debian:bookworm-slim
 #   COPY target/release/rulesim /usr/local/bin/rulesim

@@ -74,10 +74,13 @@ class JobsClient:
         return dict(value)
 
     def submit(self, grid: str, sets: Sequence[str] = (), variants: Sequence[str] = (),
-               threads: int = 1, cwd: Optional[str] = None) -> Dict[str, Any]:
-        """Queues a grid file (checked and copied by the daemon now); the new job."""
+               threads: int = 1, cwd: Optional[str] = None,
+               shard: Optional[str] = None) -> Dict[str, Any]:
+        """Queues a grid file (checked and copied by the daemon now; `shard` "i/n" runs a
+        slice of it); the new job."""
         w = Writer().varint(_SUBMIT_JOB).string(grid).string(cwd or os.getcwd())
         _strings(_strings(w, list(sets)), list(variants)).varint(threads)
+        w.option(shard, w.string)
         return self._job(w.finish(), "the job submission")
 
     def list(self) -> List[Dict[str, Any]]:

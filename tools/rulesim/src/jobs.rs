@@ -65,6 +65,10 @@ enum JobsCommand {
         /// Search threads of each MCTS planner process.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
         threads: u32,
+        /// Run the slice INDEX/COUNT of the grid (several daemons on shards of one grid; merge
+        /// their rows with `rulesim report`).
+        #[arg(long)]
+        shard: Option<String>,
     },
     /// Every job, oldest first.
     List,
@@ -130,6 +134,7 @@ pub fn jobs(a: JobsArgs) -> Result<()> {
             sets,
             variants,
             threads,
+            shard,
         } => {
             let cwd = std::env::current_dir().context("cannot read the working folder")?;
             let j = job(ControlRequest::SubmitJob(JobSubmission {
@@ -138,6 +143,7 @@ pub fn jobs(a: JobsArgs) -> Result<()> {
                 sets,
                 variants: variants.iter().map(|v| v.display().to_string()).collect(),
                 threads,
+                shard,
             }))?;
             if a.json {
                 show(&j)

@@ -39,7 +39,7 @@ use rulesim_schemas::wire::{
 };
 
 use crate::batch::{BatchControl, BatchError, BatchOptions, Progress, run_grid_file};
-use crate::grid::{GridError, Shard};
+use crate::grid::GridError;
 pub use store::{JobRecord, Store};
 
 /// Why the daemon could not start or a request could not be served.
@@ -361,7 +361,7 @@ fn run_job(
         exe: opts.exe.clone(),
         out: out.clone(),
         workers: opts.workers.max(1),
-        shard: Shard::ALL,
+        shard: r.shard(),
         record: false,
         fault_first: None,
         planner_threads: r.threads,

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use super::DaemonError;
 use crate::batch::{check_grid, read_grid};
-use crate::grid::grid_variants;
+use crate::grid::{Shard, grid_variants, shard_jobs};
 
 /// What the daemon keeps of a job (`job.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,10 +39,23 @@ pub struct JobRecord {
     pub variants: Vec<String>,
     /// Search threads per MCTS planner process.
     pub threads: u32,
-    /// Episodes of the grid.
+    /// The slice of the grid it runs (`None`: all of it).
+    #[serde(default)]
+    pub shard: Option<String>,
+    /// Episodes of the grid (of its shard).
     pub episodes: u64,
     /// Why it failed.
     pub error: Option<String>,
+}
+
+impl JobRecord {
+    /// The slice of the grid it runs.
+    pub fn shard(&self) -> Shard {
+        self.shard
+            .as_deref()
+            .and_then(|s| Shard::parse(s).ok())
+            .unwrap_or(Shard::ALL)
+    }
 }
 
 /// The data folder of one daemon, locked while it is open.
@@ -161,8 +174,14 @@ impl Store {
         let variants: Vec<PathBuf> = s.variants.iter().map(|v| abs(v)).collect();
         let (grid, base) = read_grid(&grid_path)?;
         check_grid(&grid, &grid_path, &base, &s.sets, &variants)?;
+        let shard = s
+            .shard
+            .as_deref()
+            .map(Shard::parse)
+            .transpose()?
+            .unwrap_or(Shard::ALL);
         let set = grid_variants(&grid, &base, &variants)?;
-        let episodes = crate::grid::jobs(&grid, &base, &set)?.len() as u64;
+        let episodes = shard_jobs(crate::grid::jobs(&grid, &base, &set)?, shard).len() as u64;
 
         // the grid and what it reads: its rule set, variants files, every scenario of its sets
         // (all of them: `limit` picks among them) and every scenario's map
@@ -225,6 +244,7 @@ impl Store {
                 .map(|v| rel(&canon(v)).display().to_string())
                 .collect(),
             threads: s.threads.max(1),
+            shard: s.shard.clone(),
             episodes,
             error: None,
         };
@@ -240,7 +260,9 @@ impl Store {
     /// What the wire reports of a job: its record, its rows so far, and the rate of this run.
     pub fn info(&self, r: &JobRecord, rate_per_min: Option<f64>) -> JobInfo {
         let folder = self.folder(r.id);
-        let csv = folder.join("out").join("results.csv");
+        let csv = folder
+            .join("out")
+            .join(format!("results{}.csv", r.shard().suffix()));
         let (done, failed) = crate::rows::read_csv_file(&csv)
             .map(|f| {
                 let failed = f.rows.iter().filter(|r| r.status == "failed").count();
@@ -248,6 +270,7 @@ impl Store {
             })
             .unwrap_or((0, 0));
         let report = folder.join("out").join("report.md");
+        let report = report.is_file().then_some(report);
         let left = r.episodes.saturating_sub(done);
         JobInfo {
             id: r.id,
@@ -262,7 +285,7 @@ impl Store {
                 .filter(|r| *r > 0.0 && left > 0)
                 .map(|r| left as f64 / r * 60.0),
             results: csv.display().to_string(),
-            report: report.is_file().then(|| report.display().to_string()),
+            report: report.map(|r| r.display().to_string()),
             error: r.error.clone(),
         }
     }
