@@ -330,3 +330,45 @@ fn the_python_jobs_client_submits_follows_and_waits() {
     assert_eq!(got, batch_rows(&ipc, &g, &ipc.dir.join("batch")));
     ipc.shutdown(inst, &mut d);
 }
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_file() {
+            std::fs::copy(&p, to.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_job_runs_on_the_snapshot_taken_at_submission() {
+    let ipc = Ipc::new("jobs_snapshot");
+    // a scenario set of our own, named by an absolute path, with the maps it reads
+    let sc = ipc.dir.join("sc");
+    copy_dir(&root().join("scenarios/hand"), &sc.join("hand"));
+    copy_dir(&root().join("scenarios/maps"), &sc.join("maps"));
+    let g = ipc.dir.join("g.toml");
+    std::fs::write(
+        &g,
+        format!(
+            "format = \"rulesim-grid\"\nversion = 1\nname = \"g\"\nscenario_sets = [\"{}\"]\n\
+             variants = [\"idm\"]\niterations = [1]\nseeds = [3]\n",
+            sc.join("hand").display()
+        ),
+    )
+    .unwrap();
+    let g = g.display().to_string();
+    let want = batch_rows(&ipc, &g, &ipc.dir.join("batch"));
+    let data = ipc.dir.join("data");
+    let inst = "evald-snap";
+    let mut d = evald(&ipc, "evald", inst, &data);
+    let j = jobs_json(&ipc, &["--daemon", inst, "submit", &g]);
+    // the files the job reads are gone right after its submission
+    std::fs::remove_dir_all(&sc).unwrap();
+    let w = jobs_json(&ipc, &["--daemon", inst, "wait", &j["id"].to_string()]);
+    assert_eq!(w["state"], "done", "{w}");
+    assert_eq!(w["failed"], 0, "{w}");
+    assert_eq!(rows(Path::new(w["results"].as_str().unwrap())), want);
+    ipc.shutdown(inst, &mut d);
+}

@@ -139,12 +139,63 @@ impl Shard {
     }
 }
 
+/// The folder a grid's paths are relative to, and where they resolve: the grid file's own
+/// folder, or, for an evaluation daemon's job, its snapshot's copy of it, with the absolute
+/// paths of the grid that lay under the submitter's folder `from` resolved under the snapshot's
+/// `to` (the grid's text, and so its rows' keys, stay as submitted).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GridBase {
+    dir: PathBuf,
+    moved: Option<(PathBuf, PathBuf)>,
+}
+
+impl GridBase {
+    /// Paths relative to `dir`, absolute ones as they are.
+    pub fn new(dir: impl Into<PathBuf>) -> GridBase {
+        GridBase {
+            dir: dir.into(),
+            moved: None,
+        }
+    }
+
+    /// The same, with absolute paths under `from` resolved under `to`.
+    pub fn moved(self, from: impl Into<PathBuf>, to: impl Into<PathBuf>) -> GridBase {
+        GridBase {
+            moved: Some((from.into(), to.into())),
+            ..self
+        }
+    }
+
+    /// The folder relative paths are relative to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// A path the grid names, resolved.
+    pub fn join(&self, p: impl AsRef<Path>) -> PathBuf {
+        let p = p.as_ref();
+        match &self.moved {
+            Some((from, to)) if p.is_absolute() => match p.strip_prefix(from) {
+                Ok(rest) => to.join(rest),
+                Err(_) => p.to_path_buf(),
+            },
+            _ => self.dir.join(p),
+        }
+    }
+}
+
+impl From<PathBuf> for GridBase {
+    fn from(dir: PathBuf) -> GridBase {
+        GridBase::new(dir)
+    }
+}
+
 /// The variants a grid's planners are named from: the bundled ones, the grid's
 /// `variants_file` (relative to `base`, the grid file's folder), then the `extra` files (the
 /// command line's `--variants`).
 pub fn grid_variants(
     grid: &GridFile,
-    base: &Path,
+    base: &GridBase,
     extra: &[PathBuf],
 ) -> Result<VariantSet, GridError> {
     let files: Vec<PathBuf> = grid
@@ -158,7 +209,11 @@ pub fn grid_variants(
 
 /// The jobs of a grid (paths relative to `base`, the grid file's folder), in the fixed order;
 /// its planner names are those of `variants` (or `idm`, `constant`).
-pub fn jobs(grid: &GridFile, base: &Path, variants: &VariantSet) -> Result<Vec<Job>, GridError> {
+pub fn jobs(
+    grid: &GridFile,
+    base: &GridBase,
+    variants: &VariantSet,
+) -> Result<Vec<Job>, GridError> {
     for v in &grid.variants {
         PlannerSpec::from_grid(v, 1, variants)?;
     }
@@ -266,9 +321,9 @@ mod tests {
         assert_eq!(pick(files.clone(), 12, true), files);
         // on the bundled hand set: first and spread differ, both give distinct scenarios
         let mut g = grid(&["scenarios/hand"], Some(3));
-        let first = jobs(&g, &root(), VariantSet::bundled()).unwrap();
+        let first = jobs(&g, &GridBase::new(root()), VariantSet::bundled()).unwrap();
         g.spread = true;
-        let spread = jobs(&g, &root(), VariantSet::bundled()).unwrap();
+        let spread = jobs(&g, &GridBase::new(root()), VariantSet::bundled()).unwrap();
         assert_eq!(first.len(), spread.len());
         assert_eq!(first[0].file, spread[0].file);
         assert_ne!(first.last().unwrap().file, spread.last().unwrap().file);
@@ -284,7 +339,7 @@ mod tests {
     fn jobs_are_ordered_unique_and_shards_partition_them() {
         let all = jobs(
             &grid(&["scenarios/hand"], Some(4)),
-            &root(),
+            &GridBase::new(root()),
             VariantSet::bundled(),
         )
         .unwrap();
@@ -313,13 +368,13 @@ mod tests {
     fn bad_grids_and_shards_are_explained() {
         let mut g = grid(&["scenarios/hand"], None);
         g.variants.push("sa-lexx".into());
-        let e = jobs(&g, &root(), VariantSet::bundled())
+        let e = jobs(&g, &GridBase::new(root()), VariantSet::bundled())
             .unwrap_err()
             .to_string();
         assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
         let e = jobs(
             &grid(&["scenarios/nope"], None),
-            &root(),
+            &GridBase::new(root()),
             VariantSet::bundled(),
         )
         .unwrap_err()

@@ -10,7 +10,7 @@ use super::*;
 pub fn check_grid(
     grid: &GridFile,
     path: &Path,
-    base: &Path,
+    base: &GridBase,
     sets: &[String],
     variants: &[PathBuf],
 ) -> Result<(), BatchError> {

@@ -48,7 +48,7 @@ use rulesim_schemas::batch::{
 use rulesim_schemas::wire::EpisodeRequest;
 use rulesim_schemas::{EpisodeResult, FormatError, Outcome, PlannerSpecError, SourceText};
 
-use crate::grid::{GridError, Job, Shard, grid_variants, jobs, shard_jobs};
+use crate::grid::{GridBase, GridError, Job, Shard, grid_variants, jobs, shard_jobs};
 use crate::rows::{CsvAppender, RowsError, read_csv_file, rewrite_csv, write_parquet};
 use pair::{Pair, PairError, RequestError, request_episode};
 
@@ -343,14 +343,14 @@ pub fn run_grid_file(
 }
 
 /// Reads and parses a grid file; returns it with the folder its paths are relative to.
-pub fn read_grid(grid: &Path) -> Result<(GridFile, PathBuf), BatchError> {
+pub fn read_grid(grid: &Path) -> Result<(GridFile, GridBase), BatchError> {
     let text = rulesim_schemas::input::read_text(grid, rulesim_schemas::input::MAX_TEXT_BYTES)
         .map_err(|cause| BatchError::ReadGrid {
             path: grid.display().to_string(),
             cause,
         })?;
     let parsed = GridFile::parse(&SourceText::new(grid.display().to_string(), text))?;
-    let base = grid.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let base = GridBase::new(grid.parent().unwrap_or(Path::new(".")));
     Ok((parsed, base))
 }
 
@@ -363,7 +363,7 @@ pub fn planner_sets(grid: &GridFile, extra: &[String]) -> Vec<String> {
 /// Runs (or resumes) a batch of a parsed grid whose paths are relative to `base`.
 pub fn run_grid(
     grid: &GridFile,
-    base: &Path,
+    base: &GridBase,
     opts: &BatchOptions,
     progress: &dyn Progress,
 ) -> Result<BatchSummary, BatchError> {

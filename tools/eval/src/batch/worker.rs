@@ -40,17 +40,23 @@ impl Pool<'_> {
     ) -> Result<(usize, usize), BatchError> {
         let workers = self.opts.workers.max(1);
         let (mut ran, mut failed) = (0, 0);
+        // the workers' spans are children of the caller's (a daemon's job id is in every line)
+        let parent = tracing::Span::current();
         std::thread::scope(|scope| {
             let (tx, rx) = mpsc::channel::<(BatchRow, f64)>();
             let handles: Vec<_> = (0..workers)
                 .map(|w| {
                     let tx = tx.clone();
+                    let parent = parent.clone();
                     let fault = if w == 0 {
                         self.opts.fault_first.clone()
                     } else {
                         None
                     };
-                    scope.spawn(move || Worker::new(self, fault).run(w, &tx))
+                    scope.spawn(move || {
+                        let _job = parent.enter();
+                        Worker::new(self, fault).run(w, &tx)
+                    })
                 })
                 .collect();
             drop(tx);

@@ -38,7 +38,7 @@ use rulesim_schemas::wire::{
     ControlReply, ControlRequest, JobState, ServerStatus, WIRE_SCHEMA_VERSION,
 };
 
-use crate::batch::{BatchControl, BatchError, BatchOptions, Progress, run_grid_file};
+use crate::batch::{BatchControl, BatchError, BatchOptions, Progress, read_grid, run_grid};
 use crate::grid::GridError;
 pub use store::{JobRecord, Store};
 
@@ -370,7 +370,10 @@ fn run_job(
         control: Some(control.clone()),
     };
     tracing::info!(episodes = r.episodes, "job runs");
-    let summary = run_grid_file(&folder.join(&r.input_grid), &batch, progress)?;
+    // the grid as submitted, its absolute paths resolved into the snapshot
+    let (grid, base) = read_grid(&folder.join(&r.input_grid))?;
+    let base = base.moved(&r.input_root, folder.join("input"));
+    let summary = run_grid(&grid, &base, &batch, progress)?;
     if control.stopped() {
         return Ok(());
     }

@@ -4,7 +4,8 @@
 //! ```text
 //! DIR/evald.lock             held while a daemon runs on DIR (a second one is refused)
 //! DIR/jobs/000001/job.json   the job's record (state, what was submitted, episodes)
-//! DIR/jobs/000001/input/...  the grid and every file it reads, at their relative places
+//! DIR/jobs/000001/input/...  the grid and every file it reads, at their places relative to
+//!                            the deepest folder holding them all (`JobRecord::input_root`)
 //! DIR/jobs/000001/out/...    results.csv, results.parquet, results.settings.json, report.*
 //! ```
 
@@ -33,6 +34,9 @@ pub struct JobRecord {
     pub grid: String,
     /// The snapshot's grid file, relative to the job's folder.
     pub input_grid: String,
+    /// The submitter's folder the snapshot (`input/`) is a copy of: the grid's absolute paths
+    /// under it resolve into the snapshot.
+    pub input_root: String,
     /// MCTS overrides after the grid's own.
     pub sets: Vec<String>,
     /// Added variants files, relative to the job's folder (in the snapshot).
@@ -238,6 +242,7 @@ impl Store {
             state: JobState::Queued,
             grid: grid_path.display().to_string(),
             input_grid: rel(&canon(&grid_path)).display().to_string(),
+            input_root: common.display().to_string(),
             sets: s.sets.clone(),
             variants: variants
                 .iter()
