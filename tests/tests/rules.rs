@@ -354,3 +354,55 @@ fn recordings_carry_the_violation_timeline_and_replay_checks_it() {
     assert_eq!(rep["violations"], 0);
     assert_eq!(rep["truncated"], false);
 }
+
+#[test]
+fn rules_lint_finds_the_zipper_rules_loophole_and_nothing_in_the_others() {
+    let o = rulesim(&["rules", "lint", MERGE]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1, "{text}");
+    assert!(
+        lines[0].starts_with(
+            "scenarios/rules/merge.toml:23: postponable: zipper: keeping merged_ego false"
+        ),
+        "{text}"
+    );
+    assert!(lines[0].contains("liveness part (F merged_ego)"), "{text}");
+    let j = ok_json(&rulesim(&["rules", "lint", MERGE, "--json"]));
+    let rules = j["rules"].as_array().unwrap();
+    assert_eq!(rules.len(), 3);
+    assert_eq!(rules[0]["name"], "zipper");
+    assert_eq!(rules[0]["findings"][0]["kind"], "postponable");
+    assert_eq!(
+        rules[0]["findings"][0]["labels"],
+        serde_json::json!(["merged_ego"])
+    );
+    for r in &rules[1..] {
+        assert_eq!(r["findings"], serde_json::json!([]), "{r}");
+    }
+    // the issue's two examples, and a file that does not parse
+    let d = scratch("rules_lint");
+    let f = d.join("r.toml");
+    std::fs::write(
+        &f,
+        "format = \"rulesim-rules\"\nversion = 1\nname = \"t\"\n\n[[rules]]\nname = \"never_ok\"\n\
+         formula = \"G(sd_front & !sd_front)\"\nweight = -1.0\n\n[[rules]]\nname = \"always_ok\"\n\
+         formula = \"G((merged_ego & !merged_ego) -> collide)\"\nweight = -1.0\n",
+    )
+    .unwrap();
+    let o = rulesim(&["rules", "lint", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("r.toml:6: always_violated: never_ok"),
+        "{text}"
+    );
+    assert!(
+        text.contains("r.toml:11: never_violable: always_ok"),
+        "{text}"
+    );
+    std::fs::write(&f, "format = \"rulesim-rules\"\nversion = 1\nname = \"t\"\n\n[[rules]]\nname = \"x\"\nformula = \"G((\"\nweight = -1.0\n").unwrap();
+    let e = failed(&rulesim(&["rules", "lint", f.to_str().unwrap()]));
+    assert!(e.contains("r.toml:7:"), "{e}");
+}

@@ -26,6 +26,7 @@
 pub mod compile;
 pub mod formula;
 pub mod instances;
+pub mod lint;
 pub mod monitor;
 pub mod parse;
 

@@ -1,5 +1,5 @@
-//! Rule sets on the command line: loading (a file or the bundled merge rules) and
-//! `rulesim rules check FILE`.
+//! Rule sets on the command line: loading (a file or the bundled merge rules),
+//! `rulesim rules check FILE` and `rulesim rules lint FILE` (`rulesim_rules::lint`).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -26,12 +26,71 @@ enum RulesCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Find loopholes from each rule's automaton, before any scenario: rules every trace
+    /// violates or none can, ego labels a planner can dodge by never making them true
+    /// (`postponable`), atoms the automaton never reads. Findings are warnings (exit 0).
+    Lint {
+        /// The rule set file.
+        path: PathBuf,
+        /// Print JSON: {"rules": [{"name", "findings": [{"kind", "labels", "message"}]}]}.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn command(a: Args) -> Result<()> {
     match a.what {
         RulesCommand::Check { path, json } => check(&path, json),
+        RulesCommand::Lint { path, json } => lint(&path, json),
     }
+}
+
+/// `rulesim rules lint FILE`: one line per finding with the rule's file:line.
+fn lint(path: &Path, json: bool) -> Result<()> {
+    let _span = tracing::info_span!("rules_lint", path = %path.display()).entered();
+    let book = load(path)?;
+    let text = &book.source().text;
+    // the line of a rule's `name = "..."` in its file
+    let line_of = |name: &str| {
+        let needle = format!("\"{name}\"");
+        text.lines()
+            .position(|l| l.trim_start().starts_with("name") && l.contains(&needle))
+            .map(|i| i + 1)
+    };
+    let mut rules = Vec::new();
+    let mut lines = Vec::new();
+    for r in book.rules() {
+        let findings = rulesim_rules::lint::lint(r.name(), r.rule.dfa());
+        let at = match line_of(r.name()) {
+            Some(n) => format!("{}:{n}", path.display()),
+            None => path.display().to_string(),
+        };
+        for f in &findings {
+            lines.push(format!("{at}: {}: {}", f.kind.name(), f.message));
+        }
+        rules.push(serde_json::json!({
+            "name": r.name(),
+            "findings": findings.iter().map(|f| serde_json::json!({
+                "kind": f.kind.name(),
+                "labels": f.labels,
+                "message": f.message,
+            })).collect::<Vec<_>>(),
+        }));
+    }
+    if json {
+        return out(&serde_json::json!({ "rules": rules }).to_string());
+    }
+    if lines.is_empty() {
+        return out(&format!(
+            "{}: no findings in {} rules",
+            path.display(),
+            rules.len()
+        ));
+    }
+    for l in &lines {
+        out(l)?;
+    }
+    Ok(())
 }
 
 /// Loads a rule set file.
@@ -94,10 +153,11 @@ fn check(path: &Path, json: bool) -> Result<()> {
         return Ok(());
     }
     out(&format!(
-        "{}: rule set '{}' is valid, {} rules",
+        "{}: rule set '{}' is valid, {} rules (loopholes: rulesim rules lint {})",
         path.display(),
         book.name(),
-        reports.len()
+        reports.len(),
+        path.display()
     ))?;
     for r in &reports {
         out(&format!(
