@@ -406,3 +406,82 @@ fn rules_lint_finds_the_zipper_rules_loophole_and_nothing_in_the_others() {
     let e = failed(&rulesim(&["rules", "lint", f.to_str().unwrap()]));
     assert!(e.contains("r.toml:7:"), "{e}");
 }
+
+#[test]
+fn rules_lint_counts_what_a_scenario_set_activates_violates_and_leaves_pending() {
+    let d = scratch("rules_lint_coverage");
+    let f = d.join("r.toml");
+    let merge = std::fs::read_to_string(rulesim_e2e::root().join(MERGE)).unwrap();
+    // a rule idm never exercises: it keeps its lane
+    std::fs::write(
+        &f,
+        format!(
+            "{merge}\n[[rules]]\nname = \"calm_change\"\nformula = \"G !(collide & lane_change)\"\nweight = -1.0\n"
+        ),
+    )
+    .unwrap();
+    let j = ok_json(&rulesim(&[
+        "rules",
+        "lint",
+        f.to_str().unwrap(),
+        "--scenarios",
+        "scenarios/hand",
+        "--json",
+    ]));
+    // the violations as `rulesim run` counts them, episode by episode
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        "scenarios/hand",
+        "--in-process",
+        "--json",
+        "--rules",
+        f.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let results: Vec<serde_json::Value> = stdout(&o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(results.len(), hand_scenario_count());
+    for r in j["rules"].as_array().unwrap() {
+        let name = r["name"].as_str().unwrap();
+        let c = &r["coverage"];
+        let violated = results
+            .iter()
+            .filter(|x| x["violations"][name].as_u64().unwrap_or(0) > 0)
+            .count() as u64;
+        assert_eq!(
+            c["episodes"].as_u64(),
+            Some(hand_scenario_count() as u64),
+            "{r}"
+        );
+        assert_eq!(c["violated"].as_u64(), Some(violated), "{name}: {r}");
+        assert!(c["activated"].as_u64() >= Some(violated), "{r}");
+    }
+    let by = |n: &str| {
+        j["rules"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == n)
+            .unwrap()["coverage"]
+            .clone()
+    };
+    assert!(
+        by("zipper")["activated"].as_u64().unwrap() > by("zipper")["violated"].as_u64().unwrap()
+    );
+    assert_eq!(by("calm_change")["activated"], 0);
+    let o = rulesim(&[
+        "rules",
+        "lint",
+        f.to_str().unwrap(),
+        "--scenarios",
+        "scenarios/hand",
+    ]);
+    let text = stdout(&o);
+    assert!(
+        text.contains("coverage: calm_change activated in 0 of 12 episodes of scenarios/hand, violated in 0, pending at the end in 0: never activated, this set does not test it"),
+        "{text}"
+    );
+}

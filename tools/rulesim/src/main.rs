@@ -16,6 +16,7 @@
 
 mod batch;
 mod bench;
+mod coverage;
 mod episode;
 mod experiment;
 mod jobs;

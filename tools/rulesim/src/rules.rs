@@ -32,23 +32,53 @@ enum RulesCommand {
     Lint {
         /// The rule set file.
         path: PathBuf,
-        /// Print JSON: {"rules": [{"name", "findings": [{"kind", "labels", "message"}]}]}.
+        /// Print JSON: {"rules": [{"name", "findings": [{"kind", "labels", "message"}]}]}
+        /// (with --scenarios, each rule also has "coverage").
         #[arg(long)]
         json: bool,
+        /// Also run every scenario of this folder (in this process, in parallel) and report
+        /// per rule in how many episodes it was activated, violated, and pending at the end.
+        #[arg(long, value_name = "DIR")]
+        scenarios: Option<PathBuf>,
+        /// The ego's planner for --scenarios (as `rulesim run --planner`).
+        #[arg(long, default_value = "idm")]
+        planner: rulesim_schemas::PlannerSpec,
     },
 }
 
 pub fn command(a: Args) -> Result<()> {
     match a.what {
         RulesCommand::Check { path, json } => check(&path, json),
-        RulesCommand::Lint { path, json } => lint(&path, json),
+        RulesCommand::Lint {
+            path,
+            json,
+            scenarios,
+            planner,
+        } => lint(&path, json, scenarios.as_deref(), &planner),
     }
 }
 
 /// `rulesim rules lint FILE`: one line per finding with the rule's file:line.
-fn lint(path: &Path, json: bool) -> Result<()> {
+fn lint(
+    path: &Path,
+    json: bool,
+    scenarios: Option<&Path>,
+    planner: &rulesim_schemas::PlannerSpec,
+) -> Result<()> {
     let _span = tracing::info_span!("rules_lint", path = %path.display()).entered();
     let book = load(path)?;
+    if let rulesim_schemas::PlannerSpec::Mcts(m) = planner {
+        rulesim_planners::check_mcts(m, Some(&book))?;
+    }
+    let coverage = match scenarios {
+        Some(dir) => Some(crate::coverage::coverage(
+            &book,
+            dir,
+            planner,
+            crate::progress::cores(),
+        )?),
+        None => None,
+    };
     let text = &book.source().text;
     // the line of a rule's `name = "..."` in its file
     let line_of = |name: &str| {
@@ -68,14 +98,33 @@ fn lint(path: &Path, json: bool) -> Result<()> {
         for f in &findings {
             lines.push(format!("{at}: {}: {}", f.kind.name(), f.message));
         }
-        rules.push(serde_json::json!({
+        let mut rule = serde_json::json!({
             "name": r.name(),
             "findings": findings.iter().map(|f| serde_json::json!({
                 "kind": f.kind.name(),
                 "labels": f.labels,
                 "message": f.message,
             })).collect::<Vec<_>>(),
-        }));
+        });
+        if let (Some(cov), Some(dir)) = (&coverage, scenarios) {
+            let c = &cov[rules.len()];
+            rule["coverage"] = serde_json::to_value(c)?;
+            lines.push(format!(
+                "{at}: coverage: {} activated in {} of {} episodes of {}, violated in {}, pending at the end in {}{}",
+                r.name(),
+                c.activated,
+                c.episodes,
+                dir.display(),
+                c.violated,
+                c.pending,
+                if c.activated == 0 {
+                    ": never activated, this set does not test it"
+                } else {
+                    ""
+                }
+            ));
+        }
+        rules.push(rule);
     }
     if json {
         return out(&serde_json::json!({ "rules": rules }).to_string());
