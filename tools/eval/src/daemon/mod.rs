@@ -67,6 +67,14 @@ pub enum DaemonError {
     /// No job has this id.
     #[error("no job {0}")]
     NoJob(u64),
+    /// The job has ended: nothing to cancel.
+    #[error("job {id} is already {state}: nothing to cancel")]
+    Finished {
+        /// The job.
+        id: u64,
+        /// Its state's name.
+        state: &'static str,
+    },
     /// A job's record does not parse.
     #[error("{path}: {message}")]
     Record {
@@ -269,9 +277,9 @@ fn cancel(store: &Store, shared: &Mutex<Shared>, id: u64) -> Result<JobRecord, D
     let mut s = shared.lock().map_err(|_| DaemonError::NoJob(id))?;
     let mut r = store.load(id)?;
     if r.state.is_final() {
-        return Err(DaemonError::Record {
-            path: format!("job {id}"),
-            message: format!("already {}: nothing to cancel", r.state.name()),
+        return Err(DaemonError::Finished {
+            id,
+            state: r.state.name(),
         });
     }
     match s.running.as_mut().filter(|x| x.id == id) {
@@ -314,8 +322,11 @@ fn run_jobs(store: &Store, shared: &Mutex<Shared>, opts: &DaemonOptions) {
                     (r, control, progress)
                 }),
                 Err(e) => {
-                    tracing::error!("cannot list the jobs: {e}");
-                    None
+                    // a job's record is unreadable (edited by hand?): say so now and then
+                    tracing::error!("cannot list the jobs: {e}; retrying in 5 s");
+                    drop(s);
+                    std::thread::sleep(Duration::from_secs(5));
+                    continue;
                 }
             }
         };
