@@ -5,7 +5,7 @@
 //! obligation (neither back in the initial state nor dead). A rule the set never activates is
 //! not tested by it.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::Mutex;
 
@@ -70,15 +70,7 @@ pub fn coverage(
     planner: &PlannerSpec,
     workers: usize,
 ) -> Result<Vec<Coverage>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot list {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        anyhow::bail!("{} holds no *.toml scenario files", dir.display());
-    }
+    let files = crate::run::scenario_files(dir)?;
     let n = book.rules().len();
     let total = Mutex::new(vec![Coverage::default(); n]);
     let next = std::sync::atomic::AtomicUsize::new(0);

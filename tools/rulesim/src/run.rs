@@ -226,15 +226,7 @@ impl Runner {
     /// recording goes to `DIR/<scenario file stem>.rsrec`. Prints one result per scenario and,
     /// without `--json`, a closing tally.
     fn folder(&mut self, dir: &Path, record: Option<&Path>, json: bool, wire: bool) -> Result<()> {
-        let mut files: Vec<_> = std::fs::read_dir(dir)
-            .with_context(|| format!("cannot list {}", dir.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-            .collect();
-        files.sort();
-        if files.is_empty() {
-            anyhow::bail!("{} holds no *.toml scenario files", dir.display());
-        }
+        let files = scenario_files(dir)?;
         if wire {
             self.start_pair(&record_dir(record)?)?;
         }
@@ -340,4 +332,18 @@ pub fn summary(r: &EpisodeResult) -> String {
         s.push_str(&format!(", recording {p}"));
     }
     s
+}
+
+/// The `*.toml` scenario files of a folder, sorted by name; none is an error.
+pub fn scenario_files(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        anyhow::bail!("{} holds no *.toml scenario files", dir.display());
+    }
+    Ok(files)
 }
