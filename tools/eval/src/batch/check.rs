@@ -6,14 +6,15 @@ use super::*;
 /// Checks a parsed grid (`path`: its file, for messages; `base`: the folder its paths are
 /// relative to) with the command line's overrides `sets` and added variants files: its rule
 /// set loads, its own `planner_set` is a set of MCTS parameters, its variants exist, and every
-/// MCTS variant (and every added one) names only rules of the rule set.
+/// MCTS variant (and every added one) names only rules of the rule set. Returns the grid's
+/// jobs (all shards), enumerated on the way.
 pub fn check_grid(
     grid: &GridFile,
     path: &Path,
     base: &GridBase,
     sets: &[String],
     variants: &[PathBuf],
-) -> Result<(), BatchError> {
+) -> Result<Vec<Job>, BatchError> {
     let book = match &grid.rules {
         Some(r) => rulesim_engine::load_rules(&base.join(r))?,
         None => rulesim_engine::bundled_rules()?,
@@ -27,7 +28,7 @@ pub fn check_grid(
         }
     })?;
     let set = grid_variants(grid, base, variants)?;
-    jobs(grid, base, &set)?;
+    let all = jobs(grid, base, &set)?;
     rulesim_planners::check_batch_planners(&set, &grid.variants, &book, &planner_sets(grid, sets))?;
-    Ok(())
+    Ok(all)
 }

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use super::DaemonError;
 use crate::batch::{check_grid, read_grid};
-use crate::grid::{Shard, grid_variants, shard_jobs};
+use crate::grid::{Shard, shard_jobs};
 
 /// What the daemon keeps of a job (`job.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -177,15 +177,14 @@ impl Store {
         let grid_path = abs(&s.grid);
         let variants: Vec<PathBuf> = s.variants.iter().map(|v| abs(v)).collect();
         let (grid, base) = read_grid(&grid_path)?;
-        check_grid(&grid, &grid_path, &base, &s.sets, &variants)?;
+        let all = check_grid(&grid, &grid_path, &base, &s.sets, &variants)?;
         let shard = s
             .shard
             .as_deref()
             .map(Shard::parse)
             .transpose()?
             .unwrap_or(Shard::ALL);
-        let set = grid_variants(&grid, &base, &variants)?;
-        let episodes = shard_jobs(crate::grid::jobs(&grid, &base, &set)?, shard).len() as u64;
+        let episodes = shard_jobs(all, shard).len() as u64;
 
         // the grid and what it reads: its rule set, variants files, every scenario of its sets
         // (all of them: `limit` picks among them) and every scenario's map
