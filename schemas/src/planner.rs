@@ -40,6 +40,10 @@ pub struct MctsSpec {
     pub sets: Vec<String>,
     /// Variants files (format `rulesim-variants`) whose variants are added to the bundled ones.
     pub variants: Vec<PathBuf>,
+    /// The rule set this planner optimises (format `rulesim-rules`); `None`: the episode's,
+    /// the one its evaluators count (`rulesim study` plans with one set and evaluates with
+    /// another). A variant's rule elements name rules of this set.
+    pub rules: Option<PathBuf>,
 }
 
 impl MctsSpec {
@@ -55,6 +59,7 @@ impl MctsSpec {
             config: None,
             sets: Vec::new(),
             variants: Vec::new(),
+            rules: None,
         }
     }
 
@@ -227,6 +232,9 @@ impl PlannerSpec {
                 }
                 for s in &m.sets {
                     v.extend(["--set".into(), s.clone()]);
+                }
+                if let Some(r) = &m.rules {
+                    v.extend(["--planner-rules".into(), absolute(r)?]);
                 }
             }
         }

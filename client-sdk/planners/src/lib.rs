@@ -19,6 +19,6 @@ pub mod registry;
 
 pub use mirror::{Factory, MirrorPlanner};
 pub use registry::{
-    RegistryError, check_batch_planners, check_mcts, mcts_config, planner_process, policy,
-    script_policy, search_iterations, variant_set,
+    RegistryError, check_batch_planners, check_mcts, mcts_config, planner_process, planner_rules,
+    policy, script_policy, search_iterations, variant_set,
 };

@@ -15,17 +15,17 @@ use rulesim_world::episode::{
     ConstantPlanner, HeaderEpisode, IdmPlanner, MobilPlanner, ScriptPlanner,
 };
 use rulesim_world::map::Polygon;
-use rulesim_world::{Policy, RuleBook};
+use rulesim_world::{Policy, RuleBook, RuleSetError};
 
 use crate::mirror::{Factory, MirrorPlanner};
 
 /// Why a planner description does not give a planner.
 #[derive(Debug, thiserror::Error)]
 pub enum RegistryError {
-    /// An MCTS config file or an action script cannot be read.
+    /// An MCTS config file, an action script or a planner's rule set cannot be read.
     #[error("cannot read {what} {path}: {source}")]
     Read {
-        /// "MCTS config" or "action script".
+        /// "MCTS config", "action script" or "planner rule set".
         what: &'static str,
         /// The file.
         path: PathBuf,
@@ -47,6 +47,9 @@ pub enum RegistryError {
     /// An action script does not parse.
     #[error(transparent)]
     Script(#[from] FormatError),
+    /// The rule set an MCTS planner optimises (`--planner-rules`) is refused.
+    #[error("the planner's rule set: {0}")]
+    PlannerRules(#[from] RuleSetError),
     /// A batch's `--set` names a parameter the batch decides itself.
     #[error("--set {set}: {why}")]
     BatchSet {
@@ -91,11 +94,28 @@ pub fn mcts_config(m: &MctsSpec) -> Result<MctsConfig, RegistryError> {
     Ok(cfg.with_budget(m.iterations, m.threads)?)
 }
 
+/// The rule set an MCTS description optimises instead of the episode's (`MctsSpec::rules`),
+/// read and compiled; `None` when it plans with the episode's.
+pub fn planner_rules(m: &MctsSpec) -> Result<Option<Arc<RuleBook>>, RegistryError> {
+    let Some(p) = &m.rules else {
+        return Ok(None);
+    };
+    let text = read_text(p, MAX_TEXT_BYTES).map_err(|source| RegistryError::Read {
+        what: "planner rule set",
+        path: p.clone(),
+        source,
+    })?;
+    let src = SourceText::new(p.display().to_string(), text);
+    Ok(Some(Arc::new(RuleBook::load(&src)?)))
+}
+
 /// The variant an MCTS description runs, checked: its name is a variant's, and it and every
 /// added variant name only rules of `book` (`None`: no rules). What a planner process would
 /// refuse, said before any process starts.
 pub fn check_mcts(m: &MctsSpec, book: Option<&RuleBook>) -> Result<VariantDef, RegistryError> {
     mcts_config(m)?;
+    let own = planner_rules(m)?;
+    let book = own.as_deref().or(book);
     let set = variant_set(m)?;
     for v in set.added_variants() {
         rulesim_mcts::drive::element_rules(v, book)?;
@@ -173,7 +193,7 @@ pub fn policy(
         PlannerSpec::Mcts(m) => Box::new(MctsPlanner::new(
             mcts_config(m)?,
             variant_set(m)?.get(m.variant())?,
-            rules,
+            planner_rules(m)?.or(rules),
             goal.clone(),
         )?),
     })
@@ -208,13 +228,23 @@ pub fn planner_process(spec: &PlannerSpec) -> Result<MirrorPlanner, RegistryErro
         PlannerSpec::Mcts(m) => {
             let cfg = mcts_config(m)?;
             let variant = variant_set(m)?.get(m.variant())?.clone();
+            let own = planner_rules(m)?;
+            let name = match &own {
+                None => format!("mcts:{}:{}", variant.name, cfg.iterations),
+                Some(b) => format!(
+                    "mcts:{}:{} rules={}",
+                    variant.name,
+                    cfg.iterations,
+                    b.name()
+                ),
+            };
             (
-                format!("mcts:{}:{}", variant.name, cfg.iterations),
+                name,
                 Box::new(move |copy: &HeaderEpisode| {
                     MctsPlanner::new(
                         cfg.clone(),
                         &variant,
-                        copy.rules.clone(),
+                        own.clone().or_else(|| copy.rules.clone()),
                         copy.episode.goal().clone(),
                     )
                     .map(boxed)

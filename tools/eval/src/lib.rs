@@ -3,8 +3,9 @@
 //! Owns: the jobs of a batch grid and their shards ([`grid`]), the server/planner process
 //! pairs that run them ([`batch::pair`]), the worker pool that runs a grid and appends one result row
 //! per episode ([`batch`]), the result-row files, CSV and Parquet ([`rows`]), the report
-//! that merges them into `report.md` and `report.svg` ([`report`]), and the evaluation daemon
-//! that runs submitted grids as jobs on one worker pool ([`daemon`]). The planner of a row is a
+//! that merges them into `report.md` and `report.svg` ([`report`]), the evaluation daemon
+//! that runs submitted grids as jobs on one worker pool ([`daemon`]), and the rule-set study
+//! that runs one grid per planner rule set and compares them side by side ([`study`]). The planner of a row is a
 //! [`rulesim_schemas::PlannerSpec`]; the variants (names, labels, order) are a
 //! [`rulesim_schemas::VariantSet`]'s.
 //!
@@ -18,6 +19,7 @@ pub mod daemon;
 pub mod grid;
 pub mod report;
 pub mod rows;
+pub mod study;
 
 pub use batch::pair::{ChildGuard, Pair, PairError, RequestError, request_episode};
 pub use batch::{
@@ -28,4 +30,8 @@ pub use grid::{GridBase, GridError, Job, Shard, grid_variants, jobs, shard_jobs}
 pub use rows::{
     CsvAppender, ResultsFile, RowsError, read_csv, read_parquet, read_results, read_rows,
     write_parquet,
+};
+pub use study::{
+    PreparedStudy, StudyError, StudyOptions, StudySet, StudySummary, StudyWritten, prepare_study,
+    run_study, write_study,
 };

@@ -35,6 +35,10 @@ pub struct Args {
     /// the grid's `variants_file` (repeatable), for the grid's `variants` to name.
     #[arg(long = "variants", value_name = "FILE")]
     variants: Vec<PathBuf>,
+    /// The rule set every MCTS planner optimises instead of the grid's (the grid's still
+    /// counts the violations): plan with one formalisation, evaluate with another.
+    #[arg(long = "planner-rules", value_name = "FILE")]
+    planner_rules: Option<PathBuf>,
     /// Run the slice INDEX/COUNT of the grid.
     #[arg(long, conflicts_with = "shards")]
     shard: Option<String>,
@@ -61,7 +65,14 @@ pub fn command(a: Args) -> Result<()> {
     // the grid's MCTS variants against its rule set with the overrides, before anything runs
     let _span = tracing::info_span!("batch", grid = %a.grid.display()).entered();
     let (grid, base) = read_grid(&a.grid)?;
-    rulesim_eval::check_grid(&grid, &a.grid, &base, &a.sets, &a.variants)?;
+    rulesim_eval::check_grid(
+        &grid,
+        &a.grid,
+        &base,
+        &a.sets,
+        &a.variants,
+        a.planner_rules.as_deref(),
+    )?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: a.out,
@@ -72,6 +83,7 @@ pub fn command(a: Args) -> Result<()> {
         planner_threads: a.threads,
         planner_sets: a.sets.clone(),
         variants: a.variants.clone(),
+        planner_rules: a.planner_rules.clone(),
         control: None,
     };
     let bar = BatchBar::new(!a.json);

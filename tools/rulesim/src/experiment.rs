@@ -95,7 +95,7 @@ pub fn command(a: Args) -> Result<()> {
         // the recording's vehicles become egos in time order: spread the subset over it
         grid.spread = true;
     }
-    rulesim_eval::check_grid(&grid, &grid_file, &base, &a.sets, &a.variants)?;
+    rulesim_eval::check_grid(&grid, &grid_file, &base, &a.sets, &a.variants, None)?;
     let opts = BatchOptions {
         exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
         out: out_dir.clone(),
@@ -106,6 +106,7 @@ pub fn command(a: Args) -> Result<()> {
         planner_threads: a.threads,
         planner_sets: a.sets.clone(),
         variants: a.variants.clone(),
+        planner_rules: None,
         control: None,
     };
     let bar = BatchBar::new(true);

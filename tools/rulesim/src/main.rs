@@ -32,6 +32,7 @@ mod scenarios;
 mod serve;
 mod shutdown;
 mod status;
+mod study;
 mod variants;
 
 use std::io::Write;
@@ -76,6 +77,9 @@ enum Command {
     Batch(batch::Args),
     /// Rule set tools.
     Rules(rules::Args),
+    /// Compare rule sets: one grid planned once per rule set, every episode evaluated with one
+    /// set, a side-by-side report (study.md, study.svg) under results/study/ (resumable).
+    Study(study::Args),
     /// Synthetic recordings (INTERACTION track format) and scenarios built from recordings.
     Scenarios(scenarios::Args),
     /// Quick benchmarks (the criterion suites are the reference).
@@ -123,6 +127,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Experiment(a) => experiment::command(a),
         Command::Batch(a) => batch::command(a),
         Command::Rules(a) => rules::command(a),
+        Command::Study(a) => study::command(a),
         Command::Scenarios(a) => scenarios::command(a),
         Command::Bench(a) => bench::command(a),
         Command::Map(a) => map::command(a),

@@ -34,6 +34,10 @@ pub struct PlannerArgs {
     /// number only); wins over --set threads=N and the config file.
     #[arg(long)]
     pub threads: Option<u32>,
+    /// The rule set an MCTS planner optimises instead of the episode's (whose rules the
+    /// evaluators count): plan with one formalisation, evaluate with another.
+    #[arg(long = "planner-rules", value_name = "FILE")]
+    pub planner_rules: Option<PathBuf>,
 }
 
 impl PlannerArgs {
@@ -46,8 +50,18 @@ impl PlannerArgs {
             self.sets.clone(),
             self.variants.clone(),
         )?;
-        if let PlannerSpec::Mcts(m) = &mut spec {
-            m.threads = self.threads;
+        match &mut spec {
+            PlannerSpec::Mcts(m) => {
+                m.threads = self.threads;
+                m.rules = self.planner_rules.clone();
+            }
+            _ if self.planner_rules.is_some() => {
+                anyhow::bail!(
+                    "--planner-rules: only an MCTS planner optimises rules, not '{}'",
+                    self.planner
+                )
+            }
+            _ => {}
         }
         Ok(spec)
     }

@@ -6,7 +6,8 @@ use super::*;
 /// Checks a parsed grid (`path`: its file, for messages; `base`: the folder its paths are
 /// relative to) with the command line's overrides `sets` and added variants files: its rule
 /// set loads, its own `planner_set` is a set of MCTS parameters, its variants exist, and every
-/// MCTS variant (and every added one) names only rules of the rule set. Returns the grid's
+/// MCTS variant (and every added one) names only rules of the rule set the planners optimise
+/// (`planner_rules` when given, which must load too, else the grid's). Returns the grid's
 /// jobs (all shards), enumerated on the way.
 pub fn check_grid(
     grid: &GridFile,
@@ -14,10 +15,15 @@ pub fn check_grid(
     base: &GridBase,
     sets: &[String],
     variants: &[PathBuf],
+    planner_rules: Option<&Path>,
 ) -> Result<Vec<Job>, BatchError> {
     let book = match &grid.rules {
         Some(r) => rulesim_engine::load_rules(&base.join(r))?,
         None => rulesim_engine::bundled_rules()?,
+    };
+    let book = match planner_rules {
+        Some(p) => rulesim_engine::load_rules(p)?,
+        None => book,
     };
     // the grid's own values first, so that a bad one names the grid file (the rules they
     // need are checked with the command line's, which may override them)

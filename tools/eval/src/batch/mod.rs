@@ -84,6 +84,10 @@ pub struct BatchOptions {
     /// Variants files added to the bundled variants and the grid's `variants_file` (the
     /// command line's `--variants`); every MCTS planner process gets them too.
     pub variants: Vec<PathBuf>,
+    /// The rule set every MCTS planner optimises instead of the grid's (`rulesim study`: plan
+    /// with one formalisation, evaluate with the grid's); `None`: the grid's. Kept in the
+    /// settings file: a resume with another is refused ([`BatchError::PlannerRulesDiffer`]).
+    pub planner_rules: Option<PathBuf>,
     /// Stops the batch from outside (an evaluation daemon's cancel): `None` for a batch that
     /// runs to its end.
     pub control: Option<std::sync::Arc<BatchControl>>,
@@ -265,6 +269,18 @@ pub enum BatchError {
         /// The grid's.
         requested: String,
     },
+    /// The results to resume were planned with another rule set.
+    #[error(
+        "{csv} holds results planned with the rule set [{recorded}], this run plans with [{requested}]: resume them with the same planner rules, or choose another --out"
+    )]
+    PlannerRulesDiffer {
+        /// The results file.
+        csv: String,
+        /// Its rows' planner rule set file (empty: the grid's).
+        recorded: String,
+        /// This run's.
+        requested: String,
+    },
     /// The grid's rule set names a rule twice (a rule set file refuses that itself).
     #[error(transparent)]
     Layout(#[from] LayoutError),
@@ -408,6 +424,15 @@ pub fn run_grid(
             planner_threads: opts.planner_threads,
             planner_sets: opts.planner_sets.clone(),
             variants_files,
+            planner_rules: opts
+                .planner_rules
+                .as_deref()
+                .map(|p| {
+                    std::path::absolute(p)
+                        .map(|a| a.display().to_string())
+                        .map_err(io(format!("cannot resolve {}", p.display())))
+                })
+                .transpose()?,
         },
     )?;
     // only now that the settings match: an upgraded file is not given back to an older rulesim

@@ -16,6 +16,10 @@ pub(super) struct BatchSettings {
     /// command line's `--variants`), absolute; absent: none, or a file from before the record.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub(super) variants_files: Vec<String>,
+    /// The rule set the MCTS planners optimised instead of the grid's, absolute (absent: the
+    /// grid's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) planner_rules: Option<String>,
 }
 
 /// The planner settings recorded beside a results file (`results*.csv` or `.parquet`), as a
@@ -34,7 +38,7 @@ pub(crate) fn settings_sentence(results: &Path) -> Option<String> {
                         .join(", ")
                 };
                 format!(
-                    "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}{}.",
+                    "Planner settings of `{name}`: {} search thread(s) per MCTS planner; {}{}{}.",
                     s.planner_threads,
                     if s.planner_sets.is_empty() {
                         "the MCTS defaults".to_string()
@@ -45,6 +49,10 @@ pub(crate) fn settings_sentence(results: &Path) -> Option<String> {
                         String::new()
                     } else {
                         format!("; variants files {}", listed(&s.variants_files))
+                    },
+                    match &s.planner_rules {
+                        None => String::new(),
+                        Some(r) => format!("; planning with the rule set `{r}`"),
                     }
                 )
             }
@@ -96,6 +104,7 @@ pub(super) fn check_settings(
             planner_threads: 1,
             planner_sets: Vec::new(),
             variants_files: Vec::new(),
+            planner_rules: None,
         });
         if recorded.planner_threads != threads.max(1) {
             return Err(BatchError::ThreadsDiffer {
@@ -116,6 +125,13 @@ pub(super) fn check_settings(
                 csv: csv.display().to_string(),
                 recorded: recorded.variants_files.join(", "),
                 requested: now.variants_files.join(", "),
+            });
+        }
+        if recorded.planner_rules != now.planner_rules {
+            return Err(BatchError::PlannerRulesDiffer {
+                csv: csv.display().to_string(),
+                recorded: recorded.planner_rules.unwrap_or_default(),
+                requested: now.planner_rules.clone().unwrap_or_default(),
             });
         }
     }

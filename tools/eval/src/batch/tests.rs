@@ -68,6 +68,7 @@ fn ours(threads: u32, sets: &[String]) -> BatchSettings {
         planner_threads: threads,
         planner_sets: sets.to_vec(),
         variants_files: Vec::new(),
+        planner_rules: None,
     }
 }
 
@@ -154,6 +155,29 @@ fn resuming_with_another_thread_count_is_refused() {
         e.contains("made with the variants files [/g/v.toml], this run has []: rerun with the same grid variants_file and --variants"),
         "{e}"
     );
+    // the planner's own rule set is recorded and must match, both ways
+    let planning = |r: Option<&str>| BatchSettings {
+        planner_rules: r.map(str::to_string),
+        ..ours(2, &[])
+    };
+    check_settings(&csv, false, &planning(Some("/s/lapse.toml"))).unwrap();
+    assert!(
+        settings_sentence(&csv)
+            .unwrap()
+            .ends_with("planning with the rule set `/s/lapse.toml`."),
+        "{:?}",
+        settings_sentence(&csv)
+    );
+    assert!(check_settings(&csv, true, &planning(Some("/s/lapse.toml"))).is_ok());
+    let e = check_settings(&csv, true, &planning(None))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("planned with the rule set [/s/lapse.toml], this run plans with []"),
+        "{e}"
+    );
+    check_settings(&csv, false, &planning(None)).unwrap();
+    assert!(check_settings(&csv, true, &planning(Some("/s/lapse.toml"))).is_err());
     std::fs::write(&settings, "{\"planner_threads\": \"x\"}").unwrap();
     let e = check_settings(&csv, true, &ours(2, &[]))
         .unwrap_err()

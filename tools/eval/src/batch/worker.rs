@@ -135,6 +135,7 @@ impl<'a> Worker<'a> {
             let threads = self.pool.opts.planner_threads;
             m.threads = (threads > 1).then_some(threads);
             m.sets.extend(self.pool.opts.planner_sets.iter().cloned());
+            m.rules = self.pool.opts.planner_rules.clone();
         }
         let mut args = spec.plan_args()?;
         if let Some(f) = self.fault.take() {

@@ -378,6 +378,7 @@ fn run_job(
         planner_threads: r.threads,
         planner_sets: r.sets.clone(),
         variants: r.variants.iter().map(|v| folder.join(v)).collect(),
+        planner_rules: None,
         control: Some(control.clone()),
     };
     tracing::info!(episodes = r.episodes, "job runs");

@@ -177,7 +177,7 @@ impl Store {
         let grid_path = abs(&s.grid);
         let variants: Vec<PathBuf> = s.variants.iter().map(|v| abs(v)).collect();
         let (grid, base) = read_grid(&grid_path)?;
-        let all = check_grid(&grid, &grid_path, &base, &s.sets, &variants)?;
+        let all = check_grid(&grid, &grid_path, &base, &s.sets, &variants, None)?;
         let shard = s
             .shard
             .as_deref()

@@ -30,7 +30,7 @@ pub fn label(variant: &str) -> String {
 }
 
 /// Sort key: bundled variants in the paper's order, then others by name.
-fn variant_rank(variant: &str) -> (usize, String) {
+pub(crate) fn variant_rank(variant: &str) -> (usize, String) {
     VariantSet::bundled().rank(variant)
 }
 

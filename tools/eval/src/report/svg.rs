@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use super::{GroupStats, metrics};
+use super::{GroupStats, Share, metrics};
 
 /// XML text escaping.
 fn esc(s: &str) -> String {
@@ -13,14 +13,19 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// Bar colours per budget rank: light to dark blue.
+/// Bar colours per series rank: light to dark blue up to four series, a categorical palette
+/// beyond.
 fn shade(i: usize, n: usize) -> &'static str {
     const RAMP: &[&str] = &["#9ecae1", "#4292c6", "#08519c", "#08306b"];
     const TWO: &[&str] = &["#9ecae1", "#08519c"];
+    const MANY: &[&str] = &[
+        "#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7",
+    ];
     match n {
         1 => "#4292c6",
         2 => TWO[i.min(1)],
-        _ => RAMP[i.min(RAMP.len() - 1)],
+        3 | 4 => RAMP[i.min(RAMP.len() - 1)],
+        _ => MANY[i % MANY.len()],
     }
 }
 
@@ -40,16 +45,71 @@ pub fn svg(stats: &[GroupStats]) -> String {
         }
     }
     budgets.sort_unstable();
-    let nv = variants.len().max(1) as f64;
-    let nb = budgets.len().max(1) as f64;
-    let (pw, ph) = (600.0, 330.0); // panel size
-    let (ml, mr, mt, mb) = (56.0, 12.0, 34.0, 78.0); // plot margins inside a panel
-    let (top, gap) = (56.0, 16.0);
     // every group has the same shares (the report's rules)
     let panels: Vec<String> = stats.first().map_or_else(
         || vec!["Collision".into(), "Success".into()],
         |g| metrics(g).into_iter().map(|(t, _)| t).collect(),
     );
+    let groups: Vec<BarGroup> = variants
+        .iter()
+        .map(|(v, label)| BarGroup {
+            label: label.clone(),
+            bars: budgets
+                .iter()
+                .map(|b| {
+                    stats
+                        .iter()
+                        .find(|g| &g.variant == v && g.iterations == *b)
+                        .map(|g| metrics(g).into_iter().map(|(_, m)| m).collect())
+                })
+                .collect(),
+        })
+        .collect();
+    let legend: Vec<String> = budgets.iter().map(|b| format!("{b} iterations")).collect();
+    let n_ok: usize = stats.iter().map(|g| g.ok).sum();
+    bar_figure(&BarFigure {
+        title: "Share of episodes per variant and iteration budget (95 % Wilson CI)",
+        legend: &legend,
+        panels: &panels,
+        groups: &groups,
+        footer: &format!(
+            "Bars: share of the episodes that ran (status ok; {n_ok} in all); whiskers: 95 % Wilson score interval."
+        ),
+    })
+}
+
+/// One group of bars on the x axis of every panel: its label and, per series of the legend,
+/// that series' share in each panel (`None`: the series has no bar in this group).
+pub struct BarGroup {
+    /// The label under the group.
+    pub label: String,
+    /// Per series, the shares in panel order.
+    pub bars: Vec<Option<Vec<Share>>>,
+}
+
+/// A figure of grouped bars with 95 % whiskers, one panel per share.
+pub struct BarFigure<'a> {
+    /// The title line.
+    pub title: &'a str,
+    /// The series, one bar per group each, shaded in this order.
+    pub legend: &'a [String],
+    /// The panels' titles.
+    pub panels: &'a [String],
+    /// The groups, left to right.
+    pub groups: &'a [BarGroup],
+    /// The line under the panels.
+    pub footer: &'a str,
+}
+
+/// Draws a [`BarFigure`]: panels row by row (two a row up to four panels, else three), every
+/// bar a `<rect class="bar">` with its share as a tooltip, every whisker a `<g class="whisker">`.
+pub fn bar_figure(f: &BarFigure<'_>) -> String {
+    let (panels, groups) = (f.panels, f.groups);
+    let nv = groups.len().max(1) as f64;
+    let nb = f.legend.len().max(1) as f64;
+    let (pw, ph) = (600.0, 330.0); // panel size
+    let (ml, mr, mt, mb) = (56.0, 12.0, 34.0, 78.0); // plot margins inside a panel
+    let (top, gap) = (56.0, 16.0);
     let cols = if panels.len() <= 4 { 2 } else { 3 };
     let rows = panels.len().div_ceil(cols);
     let width = cols as f64 * pw + (cols + 1) as f64 * gap;
@@ -65,20 +125,22 @@ pub fn svg(stats: &[GroupStats]) -> String {
     );
     let _ = writeln!(
         s,
-        r##"<text x="{gap}" y="24" font-size="16" font-weight="bold">Share of episodes per variant and iteration budget (95 % Wilson CI)</text>"##
+        r##"<text x="{gap}" y="24" font-size="16" font-weight="bold">{}</text>"##,
+        esc(f.title)
     );
     // legend
     let mut lx = gap;
-    for (i, b) in budgets.iter().enumerate() {
+    for (i, b) in f.legend.iter().enumerate() {
         let _ = writeln!(
             s,
-            r##"<rect class="legend" x="{lx}" y="36" width="14" height="14" fill="{}" stroke="#333" stroke-width="0.5"/><text x="{}" y="47">{b} iterations</text>"##,
-            shade(i, budgets.len()),
-            lx + 20.0
+            r##"<rect class="legend" x="{lx}" y="36" width="14" height="14" fill="{}" stroke="#333" stroke-width="0.5"/><text x="{}" y="47">{}</text>"##,
+            shade(i, f.legend.len()),
+            lx + 20.0,
+            esc(b)
         );
-        lx += 130.0;
+        lx += 30.0 + 7.0 * b.chars().count() as f64;
     }
-    if stats.is_empty() {
+    if groups.is_empty() {
         let _ = writeln!(
             s,
             r##"<text x="{}" y="{}" text-anchor="middle">no episodes</text>"##,
@@ -119,7 +181,8 @@ pub fn svg(stats: &[GroupStats]) -> String {
         );
         let gw = w / nv;
         let bw = (gw * 0.8 / nb).min(34.0);
-        for (vi, (v, label)) in variants.iter().enumerate() {
+        for (vi, group) in groups.iter().enumerate() {
+            let label = &group.label;
             let cx = x0 + (vi as f64 + 0.5) * gw;
             let lx = cx;
             let ly = y0 + h + 14.0;
@@ -128,11 +191,13 @@ pub fn svg(stats: &[GroupStats]) -> String {
                 r##"<text x="{lx:.1}" y="{ly:.1}" text-anchor="end" transform="rotate(-30 {lx:.1} {ly:.1})">{}</text>"##,
                 esc(label)
             );
-            for (bi, b) in budgets.iter().enumerate() {
-                let Some(g) = stats.iter().find(|g| &g.variant == v && g.iterations == *b) else {
-                    continue;
-                };
-                let Some(&(_, m)) = metrics(g).get(pi) else {
+            for (bi, b) in f.legend.iter().enumerate() {
+                let Some(&m) = group
+                    .bars
+                    .get(bi)
+                    .and_then(Option::as_ref)
+                    .and_then(|v| v.get(pi))
+                else {
                     continue;
                 };
                 if m.n == 0 {
@@ -142,11 +207,12 @@ pub fn svg(stats: &[GroupStats]) -> String {
                 let bh = m.p * h;
                 let _ = writeln!(
                     s,
-                    r##"<rect class="bar" x="{bx:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="{}" stroke="#333" stroke-width="0.5"><title>{} {b}: {} ({}/{})</title></rect>"##,
+                    r##"<rect class="bar" x="{bx:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="{}" stroke="#333" stroke-width="0.5"><title>{} {}: {} ({}/{})</title></rect>"##,
                     y0 + h - bh,
                     bw - 1.0,
-                    shade(bi, budgets.len()),
+                    shade(bi, f.legend.len()),
                     esc(label),
+                    esc(b),
                     esc(&m.display()),
                     m.k,
                     m.n
@@ -166,11 +232,11 @@ pub fn svg(stats: &[GroupStats]) -> String {
         }
         let _ = writeln!(s, "</g>");
     }
-    let n_ok: usize = stats.iter().map(|g| g.ok).sum();
     let _ = writeln!(
         s,
-        r##"<text x="{gap}" y="{:.1}" fill="#444">Bars: share of the episodes that ran (status ok; {n_ok} in all); whiskers: 95 % Wilson score interval.</text>"##,
-        height - 10.0
+        r##"<text x="{gap}" y="{:.1}" fill="#444">{}</text>"##,
+        height - 10.0,
+        esc(f.footer)
     );
     s.push_str("</svg>\n");
     s
