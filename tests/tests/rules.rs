@@ -381,6 +381,7 @@ fn rules_lint_finds_the_zipper_rules_loophole_and_nothing_in_the_others() {
     for r in &rules[1..] {
         assert_eq!(r["findings"], serde_json::json!([]), "{r}");
     }
+    assert_eq!(j["findings"], serde_json::json!([]), "{j}");
     // the issue's two examples, and a file that does not parse
     let d = scratch("rules_lint");
     let f = d.join("r.toml");
@@ -401,6 +402,34 @@ fn rules_lint_finds_the_zipper_rules_loophole_and_nothing_in_the_others() {
     assert!(
         text.contains("r.toml:11: never_violable: always_ok"),
         "{text}"
+    );
+    // label parameters nothing reads: set-wide (no rule reads it) and a rule's own
+    std::fs::write(
+        &f,
+        "format = \"rulesim-rules\"\nversion = 1\nname = \"t\"\n[labels]\nnear_distance_m = 5.0\n\
+         [[rules]]\nname = \"sd\"\nformula = \"G sd_front\"\n\
+         labels = { lane_end_distance_m = 40.0, sd_reaction_time_s = 2.0 }\n",
+    )
+    .unwrap();
+    let o = rulesim(&["rules", "lint", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert_eq!(
+        text.trim_end(),
+        format!(
+            "{0}:5:19: unused_parameter: the rule set's [labels] sets `near_distance_m`, which no label of any rule reads (it is read by near)\n\
+             {0}:9:34: unused_parameter: rule 'sd' sets `lane_end_distance_m`, which no label of the rule reads (it is read by at_lane_end)",
+            f.display()
+        ),
+        "{text}"
+    );
+    let j = ok_json(&rulesim(&["rules", "lint", f.to_str().unwrap(), "--json"]));
+    assert_eq!(j["findings"][0]["kind"], "unused_parameter");
+    assert_eq!(j["findings"][0]["labels"], serde_json::json!(["near"]));
+    assert_eq!(j["rules"][0]["findings"][0]["kind"], "unused_parameter");
+    assert_eq!(
+        j["rules"][0]["findings"][0]["labels"],
+        serde_json::json!(["at_lane_end"])
     );
     std::fs::write(&f, "format = \"rulesim-rules\"\nversion = 1\nname = \"t\"\n\n[[rules]]\nname = \"x\"\nformula = \"G((\"\nweight = -1.0\n").unwrap();
     let e = failed(&rulesim(&["rules", "lint", f.to_str().unwrap()]));

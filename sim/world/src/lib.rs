@@ -74,7 +74,7 @@ pub mod generation {
 
 pub use episode_loop::{Episode, EpisodeLimits, Policy, StepReport};
 pub use labels::{Label, LabelFrame};
-pub use ltl::{LtlEvaluators, RuleBook, RuleSetError};
+pub use ltl::{LtlEvaluators, RuleBook, RuleSetError, UnusedParameter};
 pub use road::Road;
 pub use scenario::{ScenarioError, build_episode};
 pub use world::{AgentId, Vehicle, VehicleState, World};

@@ -136,7 +136,65 @@ fn find_word(text: &str, word: &str) -> usize {
     0
 }
 
+/// A label parameter a rule set file sets that no label of the rules it applies to reads: a
+/// leftover, or a parameter meant for another rule (`rulesim rules lint`'s `unused_parameter`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnusedParameter {
+    /// The rule whose `labels` set it; `None` for the set's `[labels]` (then no rule reads it).
+    pub rule: Option<String>,
+    /// The parameter.
+    pub name: String,
+    /// Where it is set: `file:line:col`.
+    pub at: String,
+    /// The labels that read it.
+    pub read_by: Vec<&'static str>,
+}
+
 impl RuleBook {
+    /// The label parameters the file sets that no label of their rules reads, set-wide ones
+    /// first, in file order.
+    pub fn unused_parameters(&self) -> Vec<UnusedParameter> {
+        let Ok(file) = RuleSetFile::parse(&self.source) else {
+            return Vec::new(); // a book is only made from a file that parses
+        };
+        let read_by = |param: &str| -> Vec<&'static str> {
+            crate::labels::LABELS
+                .iter()
+                .filter(|d| d.params.iter().any(|p| p.name == param))
+                .map(|d| d.name)
+                .collect()
+        };
+        let reads = |r: &BoundRule, param: &str| {
+            r.atoms
+                .iter()
+                .any(|(l, _)| l.def().params.iter().any(|p| p.name == param))
+        };
+        let mut out = Vec::new();
+        for (name, _, span) in file.labels.iter() {
+            if !self.rules.iter().any(|r| reads(r, name)) {
+                out.push(UnusedParameter {
+                    rule: None,
+                    name: name.to_string(),
+                    at: self.source.locate(Some(&span)),
+                    read_by: read_by(name),
+                });
+            }
+        }
+        for (spec, r) in file.rules.iter().zip(&self.rules) {
+            for (name, _, span) in spec.labels.iter() {
+                if !reads(r, name) {
+                    out.push(UnusedParameter {
+                        rule: Some(spec.name.clone()),
+                        name: name.to_string(),
+                        at: self.source.locate(Some(&span)),
+                        read_by: read_by(name),
+                    });
+                }
+            }
+        }
+        out
+    }
+
     /// Parses, checks and compiles a rule set file.
     pub fn load(src: &SourceText) -> Result<RuleBook, RuleSetError> {
         let file = RuleSetFile::parse(src)?;
@@ -491,6 +549,35 @@ mod tests {
             ),
             "{e}"
         );
+    }
+
+    #[test]
+    fn parameters_no_label_of_their_rules_reads_are_found() {
+        let t = format!(
+            "{}[labels]\nnear_distance_m = 5.0\nsd_reaction_time_s = 1.5\n\
+             [[rules]]\nname = \"sd\"\nformula = \"G sd_front\"\n\
+             labels = {{ lane_end_distance_m = 40.0, sd_decel_ego = -6.0 }}\n",
+            set("")
+        );
+        let u = RuleBook::load(&src(&t)).unwrap().unused_parameters();
+        let got: Vec<(Option<&str>, &str, &str)> = u
+            .iter()
+            .map(|u| (u.rule.as_deref(), u.name.as_str(), u.at.as_str()))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (None, "near_distance_m", "r.toml:5:19"),
+                (Some("sd"), "lane_end_distance_m", "r.toml:10:34"),
+            ]
+        );
+        assert_eq!(u[0].read_by, vec!["near"]);
+        // the bundled merge rules set only what their labels read
+        let merge = SourceText::new(
+            "merge.toml",
+            include_str!("../../../scenarios/rules/merge.toml"),
+        );
+        assert_eq!(RuleBook::load(&merge).unwrap().unused_parameters(), vec![]);
     }
 
     #[test]

@@ -89,6 +89,37 @@ fn lint(
     };
     let mut rules = Vec::new();
     let mut lines = Vec::new();
+    let unused = book.unused_parameters();
+    let unused_json = |u: &rulesim_world::UnusedParameter| {
+        let whose = match &u.rule {
+            Some(r) => format!("rule '{r}'"),
+            None => "the rule set's [labels]".to_string(),
+        };
+        let message = format!(
+            "{whose} sets `{}`, which no label of {} reads (it is read by {})",
+            u.name,
+            if u.rule.is_some() {
+                "the rule"
+            } else {
+                "any rule"
+            },
+            u.read_by.join(", ")
+        );
+        (
+            format!("{}: unused_parameter: {message}", u.at),
+            serde_json::json!({
+                "kind": "unused_parameter",
+                "labels": u.read_by,
+                "message": message,
+            }),
+        )
+    };
+    let mut set_findings = Vec::new();
+    for u in unused.iter().filter(|u| u.rule.is_none()) {
+        let (line, j) = unused_json(u);
+        lines.push(line);
+        set_findings.push(j);
+    }
     for r in book.rules() {
         let findings = rulesim_rules::lint::lint(r.name(), r.rule.dfa());
         let at = match line_of(r.name()) {
@@ -98,13 +129,27 @@ fn lint(
         for f in &findings {
             lines.push(format!("{at}: {}: {}", f.kind.name(), f.message));
         }
+        let mut listed: Vec<serde_json::Value> = findings
+            .iter()
+            .map(|f| {
+                serde_json::json!({
+                    "kind": f.kind.name(),
+                    "labels": f.labels,
+                    "message": f.message,
+                })
+            })
+            .collect();
+        for u in unused
+            .iter()
+            .filter(|u| u.rule.as_deref() == Some(r.name()))
+        {
+            let (line, j) = unused_json(u);
+            lines.push(line);
+            listed.push(j);
+        }
         let mut rule = serde_json::json!({
             "name": r.name(),
-            "findings": findings.iter().map(|f| serde_json::json!({
-                "kind": f.kind.name(),
-                "labels": f.labels,
-                "message": f.message,
-            })).collect::<Vec<_>>(),
+            "findings": listed,
         });
         if let (Some(cov), Some(dir)) = (&coverage, scenarios) {
             let c = &cov[rules.len()];
@@ -127,7 +172,7 @@ fn lint(
         rules.push(rule);
     }
     if json {
-        return out(&serde_json::json!({ "rules": rules }).to_string());
+        return out(&serde_json::json!({ "rules": rules, "findings": set_findings }).to_string());
     }
     if lines.is_empty() {
         return out(&format!(
