@@ -721,10 +721,16 @@ impl LabelFrame {
     /// `lane_change` holds when the ego changed lanes since then, as BARK's label compares the
     /// ego's position with its previous history entry (`lane_change_label_function.cpp`).
     pub fn compute_since(&mut self, w: &World, needs: LabelNeeds, since: CorridorIdx) {
+        self.compute_as(w, needs, w.ego_index(), since);
+    }
+
+    /// [`LabelFrame::compute_since`] from the perspective of the vehicle at index `ei` of
+    /// `w`: its labels as the ego's, the others' (the ego included) relative to it. A
+    /// multi-agent planner's monitors of another planning agent read these.
+    pub fn compute_as(&mut self, w: &World, needs: LabelNeeds, ei: usize, since: CorridorIdx) {
         let road = w.road();
-        let ei = w.ego_index();
         let ego = &w.vehicles()[ei];
-        let ec = w.ego_corridor();
+        let ec = road.corridor_of(w.lane_of(ei));
         let ego_lane = &road.lanes[usize::from(w.lane_of(ei))];
         let merge = road.merge_corridor();
         let merged = |i: usize| merge.map(|(c, ms)| w.frame(i, c).s > ms);

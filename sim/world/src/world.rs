@@ -1055,6 +1055,19 @@ impl World {
 
     /// Advances the world by one step with the ego's action.
     pub fn step(&mut self, action: &EgoAction) -> Result<(), StepError> {
+        self.step_joint(action, &[])
+    }
+
+    /// Advances the world by one step with the ego's action and a macro action for each of
+    /// some other agents (by id; an agent not in the world is ignored): those drive this step
+    /// as the ego drives its macro actions (the same control, their own vehicle parameters)
+    /// instead of by their behavior model; a multi-agent planner's joint action. With no
+    /// others it is [`World::step`], bit for bit.
+    pub fn step_joint(
+        &mut self,
+        action: &EgoAction,
+        others: &[(AgentId, MacroAction)],
+    ) -> Result<(), StepError> {
         let n = self.vehicles.len();
         let ego_i = self.ego_index();
         self.prev_ego_corridor = self.ego_corridor();
@@ -1063,6 +1076,10 @@ impl World {
         for i in 0..n {
             if i == ego_i {
                 let (c, cor) = self.ego_control(i, action)?;
+                self.controls.push(c);
+                self.targets.push((cor, false));
+            } else if let Some(&(_, m)) = others.iter().find(|(id, _)| *id == self.vehicles[i].id) {
+                let (c, cor) = self.ego_control(i, &EgoAction::Macro(m))?;
                 self.controls.push(c);
                 self.targets.push((cor, false));
             } else {

@@ -598,3 +598,46 @@ fn barks_lane_change_targets_need_the_minimum_remaining_corridor() {
     );
     assert!(wants(&under).0);
 }
+
+#[test]
+fn a_joint_step_drives_the_chosen_agents_by_macro_actions_and_no_others_is_a_step() {
+    let text = scenario_text("hand_03_zipper.toml");
+    let mut a = build(&text, 0).unwrap().world().clone();
+    let mut b = a.clone();
+    let keep = EgoAction::Macro(MacroAction::KeepAccel0);
+    for _ in 0..20 {
+        a.step(&keep).unwrap();
+        b.step_joint(&keep, &[]).unwrap();
+        assert_eq!(a.digest(), b.digest(), "no others: World::step bit for bit");
+    }
+    // an agent told to brake hard brakes; the others drive as before
+    let other = a
+        .vehicles()
+        .iter()
+        .find(|v| v.id != a.ego().id && v.state.v > 3.0)
+        .expect("a moving other agent")
+        .id;
+    let mut c = a.clone();
+    let v0 = c.vehicles()[c.index_of(other).unwrap()].state.v;
+    c.step_joint(&keep, &[(other, MacroAction::KeepDecel8)])
+        .unwrap();
+    a.step(&keep).unwrap();
+    let oi = c.index_of(other).unwrap();
+    assert_eq!(c.vehicles()[oi].last_accel, -8.0);
+    assert!(c.vehicles()[oi].state.v < v0 - 1.0, "braked at 8 m/s²");
+    assert_eq!(
+        c.ego().state,
+        a.ego().state,
+        "the ego's own step is unchanged"
+    );
+    // an id not in the world is ignored
+    let mut d = a.clone();
+    let mut e = a.clone();
+    d.step_joint(
+        &keep,
+        &[(rulesim_world::AgentId(9999), MacroAction::KeepDecel8)],
+    )
+    .unwrap();
+    e.step(&keep).unwrap();
+    assert_eq!(d.digest(), e.digest());
+}

@@ -308,3 +308,44 @@ fn sd_rear_is_the_followers_safe_distance() {
     );
     assert!(g.rear().is_none());
 }
+
+#[test]
+fn labels_from_another_agents_perspective() {
+    // ego 1 in the left lane; 2 in the right (ending) lane beside and 6 m ahead of it; 3
+    // ahead of 2 in the right lane
+    let e = world_of(&[
+        (1, 20.0, 0.0, 8.0),
+        (2, 26.0, RIGHT_Y, 8.0),
+        (3, 34.0, RIGHT_Y, 8.0),
+    ]);
+    let w = e.world();
+    let needs = LabelNeeds {
+        distance: true,
+        collide: true,
+        near_limit: f64::INFINITY,
+        follower: true,
+    };
+    // the ego's own perspective is `compute`'s, field for field
+    let mut a = LabelFrame::new();
+    a.compute_as(w, needs, w.ego_index(), w.prev_ego_corridor());
+    let b = frame(&e);
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    // from 2's: 3 is directly in front, the ego (1) is to its left and behind it
+    let i2 = w.index_of(AgentId(2)).unwrap();
+    let mut f = LabelFrame::new();
+    f.compute_as(w, needs, i2, w.vehicles()[i2].corridor);
+    let ids: Vec<u32> = f.agents().iter().map(|a| a.id.get()).collect();
+    assert_eq!(
+        ids,
+        vec![1, 3],
+        "every agent but 2 itself, the ego included"
+    );
+    assert!(get(&f, Label::InDirectFront, 3));
+    assert!(!get(&f, Label::InDirectFront, 1));
+    assert!(get(&f, Label::Left, 1) && !get(&f, Label::Right, 1));
+    assert!(get(&f, Label::Front, 1), "2 is in front of the ego");
+    assert_eq!(f.front().map(|v| v.id), Some(AgentId(3)));
+    assert!(!ego(&f, Label::MergedEgo));
+    // and from the ego's, 2 is to its right and ahead
+    assert!(get(&b, Label::Right, 2) && get(&b, Label::Behind, 2));
+}
