@@ -39,6 +39,14 @@
 //!   Without one an element takes the MCTS config's: `collision_threshold` (default −0.19) for
 //!   `"collision"`, `rule_threshold` (default −0.3) for a rule, +∞ for `"base"`. The last
 //!   element is maximised without a threshold, so it may not have one.
+//! - `agents`: optional, 0 to [`MAX_PLANNING_AGENTS`] (default 0): how many of the other agents
+//!   nearest the ego plan in the tree too (multi-agent search, `rulesim-mcts`' `joint`); 0 is
+//!   the single-agent search, bit for bit.
+//! - `cooperation`: optional, in [0, 1] (default 0): each planning agent's reward is its own
+//!   plus this share of every other planning agent's (the reference's cooperation factor).
+//! - `others`: optional, the other planning agents' reward elements, as `elements` and of the
+//!   same length (the cooperation mixes them element by element); default: the ego's. Their
+//!   thresholds are the MCTS config's.
 //!
 //! Every refusal names the file, line and column.
 
@@ -57,6 +65,8 @@ pub const VARIANTS_FORMAT: &str = "rulesim-variants";
 pub const VARIANTS_VERSION: u32 = 1;
 /// The most reward elements a variant may have (the search's reward vector length).
 pub const MAX_ELEMENTS: usize = 6;
+/// The most other agents that plan in a multi-agent variant's tree (`agents`).
+pub const MAX_PLANNING_AGENTS: u32 = 3;
 /// The name the bundled file's positions are given under.
 pub const BUNDLED_NAME: &str = "scenarios/mcts/variants.toml";
 /// Names a grid gives other planners.
@@ -115,9 +125,22 @@ pub struct VariantDef {
     pub element_at: Vec<Option<LineCol>>,
     /// Where the file writes the name.
     pub name_at: Option<LineCol>,
+    /// The other agents nearest the ego that plan in the tree too (0: single-agent search).
+    pub agents: u32,
+    /// The share of the other planning agents' rewards in each planning agent's reward.
+    pub cooperation: f64,
+    /// The other planning agents' reward elements (`None`: the ego's).
+    pub others: Option<Vec<Element>>,
+    /// Per element of `others`, where the file writes it.
+    pub others_at: Vec<Option<LineCol>>,
 }
 
 impl VariantDef {
+    /// The other planning agents' reward elements: `others`, else the ego's.
+    pub fn others_elements(&self) -> &[Element] {
+        self.others.as_deref().unwrap_or(&self.elements)
+    }
+
     /// The rule names the elements name, with their element index, in element order.
     pub fn rules(&self) -> impl Iterator<Item = (usize, &str)> + '_ {
         self.elements
@@ -140,6 +163,23 @@ impl VariantDef {
     /// Checks that every rule element names a rule of the rule set `set` (its rule names
     /// `rules`): the error is at the first element that does not.
     pub fn check_rules(&self, set: &str, rules: &[&str]) -> Result<(), FormatError> {
+        if let Some(others) = &self.others {
+            for (i, e) in others.iter().enumerate() {
+                if let Element::Rule(r) = e
+                    && !rules.contains(&r.as_str())
+                {
+                    return Err(FormatError {
+                        file: self.file.clone(),
+                        at: self.others_at.get(i).copied().flatten(),
+                        message: format!(
+                            "variant '{}': others' element '{r}' is neither \"collision\", \"base\" nor a rule of rule set '{set}' (rules: {})",
+                            self.name,
+                            rules.join(", ")
+                        ),
+                    });
+                }
+            }
+        }
         for (i, r) in self.rules() {
             if !rules.contains(&r) {
                 return Err(FormatError {
@@ -210,6 +250,12 @@ struct RawVariant {
     elements: Spanned<Vec<Spanned<String>>>,
     #[serde(default)]
     thresholds: BTreeMap<Spanned<String>, Spanned<f64>>,
+    #[serde(default)]
+    agents: Option<Spanned<u32>>,
+    #[serde(default)]
+    cooperation: Option<Spanned<f64>>,
+    #[serde(default)]
+    others: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
 /// Checks a variant name's form (not whether it exists).
@@ -231,6 +277,49 @@ pub fn check_name(name: &str) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// The reward elements of a list (`elements` or `others`), checked: not empty, each once,
+/// `"collision+base"` not with `"collision"` or `"base"`.
+fn parse_elements(
+    name: &str,
+    list: &[Spanned<String>],
+    at: &dyn Fn(std::ops::Range<usize>, String) -> FormatError,
+) -> Result<Vec<Element>, FormatError> {
+    let mut elements = Vec::new();
+    for e in list {
+        let text = e.get_ref();
+        if text.trim().is_empty() {
+            return Err(at(
+                e.span(),
+                format!("variant '{name}': an element may not be empty"),
+            ));
+        }
+        let el = Element::of(text);
+        if elements.contains(&el) {
+            return Err(at(
+                e.span(),
+                format!("variant '{name}': element '{text}' is listed twice"),
+            ));
+        }
+        let scalar_mix = match el {
+            Element::CollisionAndBase => elements
+                .iter()
+                .any(|x| matches!(x, Element::Collision | Element::Base)),
+            Element::Collision | Element::Base => elements.contains(&Element::CollisionAndBase),
+            Element::Rule(_) => false,
+        };
+        if scalar_mix {
+            return Err(at(
+                e.span(),
+                format!(
+                    "variant '{name}': \"collision+base\" already holds r_col and r_base; it cannot be listed with \"collision\" or \"base\""
+                ),
+            ));
+        }
+        elements.push(el);
+    }
+    Ok(elements)
 }
 
 /// Parses one variants file.
@@ -285,39 +374,7 @@ pub fn parse_file(src: &SourceText) -> Result<Vec<VariantDef>, FormatError> {
                 ),
             ));
         }
-        let mut elements = Vec::new();
-        for e in list {
-            let text = e.get_ref();
-            if text.trim().is_empty() {
-                return Err(at(
-                    e.span(),
-                    format!("variant '{name}': an element may not be empty"),
-                ));
-            }
-            let el = Element::of(text);
-            if elements.contains(&el) {
-                return Err(at(
-                    e.span(),
-                    format!("variant '{name}': element '{text}' is listed twice"),
-                ));
-            }
-            let scalar_mix = match el {
-                Element::CollisionAndBase => elements
-                    .iter()
-                    .any(|x| matches!(x, Element::Collision | Element::Base)),
-                Element::Collision | Element::Base => elements.contains(&Element::CollisionAndBase),
-                Element::Rule(_) => false,
-            };
-            if scalar_mix {
-                return Err(at(
-                    e.span(),
-                    format!(
-                        "variant '{name}': \"collision+base\" already holds r_col and r_base; it cannot be listed with \"collision\" or \"base\""
-                    ),
-                ));
-            }
-            elements.push(el);
-        }
+        let elements = parse_elements(name, list, &at)?;
         let mut thresholds = vec![None; elements.len()];
         for (k, t) in &v.thresholds {
             let Some(i) = list.iter().position(|e| e.get_ref() == k.get_ref()) else {
@@ -346,7 +403,74 @@ pub fn parse_file(src: &SourceText) -> Result<Vec<VariantDef>, FormatError> {
             }
             thresholds[i] = Some(*t.get_ref());
         }
+        let agents = match &v.agents {
+            None => 0,
+            Some(a) if *a.get_ref() > MAX_PLANNING_AGENTS => {
+                return Err(at(
+                    a.span(),
+                    format!(
+                        "variant '{name}': agents = {}: at most {MAX_PLANNING_AGENTS} other agents plan in the tree",
+                        a.get_ref()
+                    ),
+                ));
+            }
+            Some(a) => *a.get_ref(),
+        };
+        let cooperation = match &v.cooperation {
+            None => 0.0,
+            Some(c) if !(0.0..=1.0).contains(c.get_ref()) => {
+                return Err(at(
+                    c.span(),
+                    format!(
+                        "variant '{name}': cooperation must be in [0, 1], found {}",
+                        c.get_ref()
+                    ),
+                ));
+            }
+            Some(c) => *c.get_ref(),
+        };
+        let (others, others_at) = match &v.others {
+            None => (None, Vec::new()),
+            Some(o) => {
+                let olist = o.get_ref();
+                if olist.len() != elements.len() {
+                    return Err(at(
+                        o.span(),
+                        format!(
+                            "variant '{name}': others lists {} elements, elements {}: they must be as many (the cooperation mixes them element by element)",
+                            olist.len(),
+                            elements.len()
+                        ),
+                    ));
+                }
+                (
+                    Some(parse_elements(name, olist, &at)?),
+                    olist
+                        .iter()
+                        .map(|e| Some(src.line_col(e.span().start)))
+                        .collect(),
+                )
+            }
+        };
+        if agents == 0 {
+            let stray = [
+                v.cooperation.as_ref().map(|c| ("cooperation", c.span())),
+                v.others.as_ref().map(|o| ("others", o.span())),
+            ];
+            if let Some((key, span)) = stray.into_iter().flatten().next() {
+                return Err(at(
+                    span,
+                    format!(
+                        "variant '{name}': {key} is for multi-agent variants; set agents = 1 to {MAX_PLANNING_AGENTS}"
+                    ),
+                ));
+            }
+        }
         out.push(VariantDef {
+            agents,
+            cooperation,
+            others,
+            others_at,
             name: name.clone(),
             label: v.label.get_ref().clone(),
             elements,

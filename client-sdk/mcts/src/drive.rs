@@ -38,6 +38,8 @@ use rulesim_world::{Policy, RuleBook, World};
 use crate::config::{
     AccelCost, Element, FRESH_NEIGHBOURS, MctsConfig, MonitorSteps, PredictNeighbours, VariantDef,
 };
+use crate::drive_joint::{JointDrive, JointState};
+use crate::joint::JointSearch;
 use crate::search::{
     MAX_ELEMENTS, Model, Rewards, RootTotals, Search, SearchCounts, SearchParams, merged_choice,
     split_iterations, thread_seed,
@@ -70,6 +72,9 @@ pub enum PlannerError {
     /// variants file, line and column of the element).
     #[error("{0}")]
     MissingRule(String),
+    /// A combination of settings the planner cannot run.
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 /// Per reward element of `variant`, the index in `book` of the rule it pays for (`None` for
@@ -193,8 +198,38 @@ impl DriveModel {
         })
     }
 
+    /// The MCTS parameters.
+    pub fn config(&self) -> &MctsConfig {
+        &self.cfg
+    }
+
+    /// The ego's goal region.
+    pub fn goal(&self) -> &Polygon {
+        &self.goal
+    }
+
+    /// The rule book, if any.
+    pub(crate) fn book(&self) -> Option<&Arc<RuleBook>> {
+        self.book.as_ref()
+    }
+
+    /// What the monitored rules' labels need.
+    pub(crate) fn needs(&self) -> LabelNeeds {
+        self.needs
+    }
+
+    /// The world's step (s) the edges are made of.
+    pub(crate) fn world_dt(&self) -> f64 {
+        self.world_dt
+    }
+
+    /// Sets the world's step (s) the edges are made of.
+    pub(crate) fn set_world_dt(&mut self, dt: f64) {
+        self.world_dt = dt;
+    }
+
     /// The rules (book indices) the variant monitors, with their element.
-    fn monitored(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+    pub(crate) fn monitored(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         self.element_rule
             .iter()
             .enumerate()
@@ -289,13 +324,26 @@ impl DriveModel {
         monitors: &mut [MonitorState],
         r: &mut Rewards,
     ) {
+        self.step_monitors_as(w, w.ego_index(), since, monitors, r);
+    }
+
+    /// [`DriveModel::step_monitors`] from the perspective of the vehicle at index `me` of `w`
+    /// (a multi-agent search's other planning agent: its labels as the ego's).
+    pub(crate) fn step_monitors_as(
+        &mut self,
+        w: &World,
+        me: usize,
+        since: CorridorIdx,
+        monitors: &mut [MonitorState],
+        r: &mut Rewards,
+    ) {
         let Some(book) = &self.book else {
             return;
         };
         if self.instances.is_empty() {
             return;
         }
-        self.frame.compute_since(w, self.needs, since);
+        self.frame.compute_as(w, self.needs, me, since);
         self.label_steps += 1;
         for (u, &rule) in self.rules_used.iter().enumerate() {
             self.ego_parts[u] = book.letter_parts(rule, &self.frame, &mut self.parts[u]);
@@ -387,7 +435,7 @@ impl DriveModel {
     }
 
     /// Adds every instance's final transit to `r`.
-    fn final_transits(&self, monitors: &[MonitorState], r: &mut Rewards) {
+    pub(crate) fn final_transits(&self, monitors: &[MonitorState], r: &mut Rewards) {
         if let Some(book) = &self.book {
             for (inst, q) in self.instances.iter().zip(monitors) {
                 r[inst.element] += book.rules()[inst.rule].rule.monitor().final_transit(q);
@@ -499,13 +547,33 @@ impl Model for DriveModel {
                 break;
             }
         }
-        // r_base over the edge (the acceleration term per `accel_cost`, the lateral term as a
-        // per-step mean); the speed term reads the speed at the start of the edge, as the
-        // reference
+        let v = s.world.ego().state.v;
+        self.add_rewards(r, crashed, v_before, v, accel_sq, lat);
+        crashed || goal
+    }
+
+    fn final_reward(&mut self, s: &DriveState, r: &mut Rewards) {
+        self.final_transits(&s.monitors, r);
+    }
+}
+
+impl DriveModel {
+    /// Adds an edge's collision and base rewards to the elements of `r`: r_base over the edge
+    /// (the acceleration term per `accel_cost`, the lateral term as a per-step mean of the sums
+    /// `accel_sq` and `lat` over its world steps; the speed term reads the speed at the start
+    /// of the edge, as the reference), r_col −1 when `crashed`.
+    pub(crate) fn add_rewards(
+        &self,
+        r: &mut Rewards,
+        crashed: bool,
+        v_before: f64,
+        v: f64,
+        accel_sq: f64,
+        lat: f64,
+    ) {
         let c = &self.cfg;
         let dt = self.edge_dt();
         let steps = f64::from(c.edge_steps);
-        let v = s.world.ego().state.v;
         let accel_term = match c.accel_cost {
             // the reference: the net speed change of the edge over its span
             // (`MvmctsState::Execute`, a = (v_end - v_start) / PredictionTimeSpan)
@@ -528,11 +596,6 @@ impl Model for DriveModel {
                 Element::Rule(_) => {}
             }
         }
-        crashed || goal
-    }
-
-    fn final_reward(&mut self, s: &DriveState, r: &mut Rewards) {
-        self.final_transits(&s.monitors, r);
     }
 }
 
@@ -560,6 +623,8 @@ pub struct MctsPlanner {
     /// The trees of threads 1.. of a root-parallel search (`threads > 1`), each with its own
     /// model (scratch buffers) and arena, kept from one decision to the next.
     helpers: Vec<(DriveModel, Search<DriveModel>)>,
+    /// A multi-agent variant's joint search (`agents > 0`).
+    joint: Option<Box<crate::drive_joint::JointPlanner>>,
 }
 
 impl MctsPlanner {
@@ -570,6 +635,22 @@ impl MctsPlanner {
         book: Option<Arc<RuleBook>>,
         goal: Polygon,
     ) -> Result<MctsPlanner, PlannerError> {
+        if variant.agents > 0 && cfg.threads > 1 {
+            return Err(PlannerError::Unsupported(format!(
+                "variant '{}' plans {} other agents in its tree: the multi-agent search runs one tree, not {} threads",
+                variant.name, variant.agents, cfg.threads
+            )));
+        }
+        let joint = if variant.agents > 0 {
+            Some(Box::new(crate::drive_joint::JointPlanner::new(
+                &cfg,
+                variant,
+                book.clone(),
+                goal.clone(),
+            )?))
+        } else {
+            None
+        };
         let model = DriveModel::new(cfg, variant, book.clone(), goal)?;
         let real = model
             .monitored()
@@ -588,6 +669,7 @@ impl MctsPlanner {
             last: PlanStats::default(),
             real_frame: LabelFrame::new(),
             helpers: Vec::new(),
+            joint,
         })
     }
 
@@ -606,6 +688,17 @@ impl MctsPlanner {
         &self.model
     }
 
+    /// A multi-agent variant's last joint search: its model and root state (for tests and
+    /// benchmarks of the joint search; `None` for a single-agent variant or before a search).
+    pub fn joint_root(&self) -> Option<(JointDrive, JointState)> {
+        self.joint.as_ref().and_then(|j| j.last().cloned())
+    }
+
+    /// A multi-agent variant's joint search (for tests of the tree).
+    pub fn joint_search(&self) -> Option<&JointSearch<JointDrive>> {
+        self.joint.as_ref().map(|j| j.search())
+    }
+
     /// Advances the planner's own monitors on the real state, once per tick, the initial
     /// state (tick 0) included, as the evaluators do (and as the reference's `Plan` transits its
     /// automata on the current world before searching).
@@ -614,6 +707,9 @@ impl MctsPlanner {
             return;
         }
         self.real_tick = Some(w.tick());
+        if let Some(j) = &mut self.joint {
+            j.observe(w);
+        }
         if self.real.is_empty() {
             return;
         }
@@ -681,6 +777,14 @@ impl Policy for MctsPlanner {
             }
         }
         let params = self.model.search_params();
+        if let Some(j) = &mut self.joint {
+            let (a, counts) = j.decide(&self.model, root, &params, seed);
+            self.last = PlanStats {
+                iterations: params.iterations,
+                counts,
+            };
+            return Ok(EgoAction::Macro(ACTIONS[a]));
+        }
         let threads = self.model.cfg.threads.max(1);
         if threads == 1 {
             let a = self.search.run(&mut self.model, root, &params, seed);

@@ -15,6 +15,8 @@
 
 pub mod config;
 pub mod drive;
+pub mod drive_joint;
+pub mod joint;
 pub mod search;
 pub mod tlo;
 
@@ -22,4 +24,6 @@ pub use config::{
     AccelCost, Element, MctsConfig, MonitorSteps, PredictNeighbours, VariantDef, VariantSet,
 };
 pub use drive::{DriveModel, DriveState, MctsPlanner, PlannerError};
+pub use drive_joint::{JointDrive, JointState};
+pub use joint::{JointModel, JointSearch};
 pub use search::{Model, Search, SearchParams};
