@@ -261,3 +261,100 @@ fn following_through_the_merge_with_nobody_waiting_is_no_zipper_violation_and_no
     let zip = steps("sa-lex-zip", &profile);
     assert!(zip * 4 <= sa * 5, "SA-Lex (Zip) {zip} steps, SA {sa}");
 }
+
+#[test]
+fn a_multi_agent_variant_plays_the_same_episode_in_process_and_over_ipc() {
+    let dir = rulesim_e2e::scratch("mcts_multi_agent");
+    let variants = dir.join("ma.toml");
+    std::fs::write(
+        &variants,
+        "format = \"rulesim-variants\"\nversion = 1\n[[variants]]\nname = \"ma3\"\n\
+         label = \"SA-Lex (Zip > SD), 3 planning agents\"\n\
+         elements = [\"collision\", \"zipper\", \"safe_distance\", \"base\"]\nagents = 3\n",
+    )
+    .unwrap();
+    let v = variants.display().to_string();
+    let dense = "scenarios/hand/hand_08_dense_twenty.toml";
+    let run = |planner: &str, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--scenario",
+            dense,
+            "--planner",
+            planner,
+            "--variants",
+            &v,
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        ok_json(&rulesim(&args))
+    };
+    let ipc = run("mcts:ma3:50", &[]);
+    assert_eq!(ipc["planner"], "mcts:ma3:50");
+    let again = run("mcts:ma3:50", &[]);
+    let local = run("mcts:ma3:50", &["--in-process"]);
+    assert_eq!(ipc["final_digest"], again["final_digest"], "twice the same");
+    assert_eq!(
+        ipc["final_digest"], local["final_digest"],
+        "in-process = IPC"
+    );
+    assert_eq!(ipc["steps"], local["steps"]);
+    // the others' planning changes the ego's decisions on a dense merge
+    let single = run("mcts:sa-lex-zip-sd:50", &["--in-process"]);
+    assert_ne!(single["final_digest"], local["final_digest"]);
+    // a bad key of a multi-agent variant is refused with its position
+    std::fs::write(
+        &variants,
+        "format = \"rulesim-variants\"\nversion = 1\n[[variants]]\nname = \"ma9\"\nlabel = \"x\"\n\
+         elements = [\"collision\", \"base\"]\nagents = 9\n",
+    )
+    .unwrap();
+    let o = rulesim(&[
+        "run",
+        "--scenario",
+        dense,
+        "--planner",
+        "mcts:ma9:5",
+        "--variants",
+        &v,
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains(
+            "ma.toml:7:10: variant 'ma9': agents = 9: at most 3 other agents plan in the tree"
+        ),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn bench_mcts_times_every_number_of_planning_agents_in_one_run() {
+    let j = ok_json(&rulesim(&[
+        "bench",
+        "mcts",
+        "--iterations",
+        "30",
+        "--vehicles",
+        "8",
+        "--decisions",
+        "2",
+        "--agents",
+        "0,1,2,3",
+        "--json",
+    ]));
+    let rows = j["by_agents"].as_array().unwrap();
+    let ks: Vec<u64> = rows.iter().map(|r| r["agents"].as_u64().unwrap()).collect();
+    assert_eq!(ks, [0, 1, 2, 3]);
+    for r in rows {
+        assert!(r["iterations_per_s"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["planning_ms_max"].as_f64() >= r["planning_ms_mean"].as_f64());
+    }
+    let o = rulesim(&["bench", "mcts", "--agents", "4"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--agents 4: at most 3"),
+        "{}",
+        stderr(&o)
+    );
+}

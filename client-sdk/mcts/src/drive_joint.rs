@@ -87,7 +87,10 @@ impl JointModel for JointDrive {
 
     fn step(&mut self, s: &mut JointState, joint: &[usize], r: &mut [Rewards]) -> bool {
         let n = self.models.len();
-        let cfg = self.models[0].config().clone();
+        let (edge_steps, monitor) = {
+            let c = self.models[0].config();
+            (c.edge_steps, c.monitor)
+        };
         let ego_action = EgoAction::Macro(ACTIONS[joint[0]]);
         let mut others = [(AgentId(0), MacroAction::KeepAccel0); MAX_AGENTS];
         let mut no = 0;
@@ -106,10 +109,10 @@ impl JointModel for JointDrive {
                 since[i] = Some(s.world.road().corridor_of(s.world.lane_of(x)));
             }
         }
-        let every_tick = cfg.monitor == crate::MonitorSteps::Tick;
+        let every_tick = monitor == crate::MonitorSteps::Tick;
         let mut goal = false;
         let mut ego_crashed = false;
-        for tick in 1..=cfg.edge_steps {
+        for tick in 1..=edge_steps {
             if s.world.step_joint(&ego_action, &others[..no]).is_err() {
                 return true;
             }
@@ -136,7 +139,7 @@ impl JointModel for JointDrive {
                     goal = !ego_crashed && self.models[0].goal().contains_convex(&corners);
                 }
             }
-            if every_tick || tick == cfg.edge_steps || ego_crashed || goal {
+            if every_tick || tick == edge_steps || ego_crashed || goal {
                 for i in 0..n {
                     let (Some(x), Some(from)) = (w.index_of(self.ids[i]), since[i]) else {
                         continue;

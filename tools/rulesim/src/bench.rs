@@ -54,6 +54,11 @@ enum BenchCommand {
         /// from their own options), e.g. --set monitor=edge (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+        /// Time the variant with each of these numbers of other planning agents in its tree
+        /// (the multi-agent search: `agents` of the variants file), e.g. --agents 0,1,2,3:
+        /// interleaved in one run, iterations/s per count (one thread).
+        #[arg(long, value_delimiter = ',', conflicts_with = "threads")]
+        agents: Vec<u32>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -102,6 +107,29 @@ pub fn command(a: Args) -> Result<()> {
             decisions,
             threads,
             sets,
+            agents,
+            json,
+        } if !agents.is_empty() => mcts_agents(
+            &MctsBench {
+                variant: bench_variant(&variant, &variants)?,
+                iterations,
+                vehicles,
+                decisions,
+                threads,
+            },
+            &agents,
+            &sets,
+            json,
+        ),
+        BenchCommand::Mcts {
+            variant,
+            variants,
+            iterations,
+            vehicles,
+            decisions,
+            threads,
+            sets,
+            agents: _,
             json,
         } => mcts(
             &MctsBench {
@@ -421,6 +449,88 @@ fn mcts(b: &MctsBench, sets: &[String], json: bool) -> Result<()> {
                 ))?;
             }
         }
+    }
+    Ok(())
+}
+
+/// `rulesim bench mcts --agents 0,1,2,3`: the variant with each number of other planning agents
+/// (0: the single-agent search), timed in interleaved rounds on the same dense merge state.
+fn mcts_agents(b: &MctsBench, ks: &[u32], sets: &[String], json: bool) -> Result<()> {
+    use rulesim_mcts::{MctsConfig, MctsPlanner};
+    use rulesim_world::Policy;
+    let max = rulesim_schemas::variant::MAX_PLANNING_AGENTS;
+    if let Some(k) = ks.iter().find(|&&k| k > max) {
+        bail!("--agents {k}: at most {max} other agents plan in the tree");
+    }
+    if b.vehicles == 0 || b.iterations == 0 || b.decisions == 0 {
+        bail!("--vehicles, --iterations and --decisions must be at least 1");
+    }
+    let book = crate::rules::bundled()?;
+    let cfg = MctsConfig {
+        iterations: b.iterations,
+        threads: 1,
+        ..MctsConfig::load(None, sets).context("bench mcts --set")?
+    };
+    let mut e = dense_merge(b.vehicles, 3).with_rules(book.clone())?;
+    for _ in 0..10 {
+        e.step(&EgoAction::Macro(MacroAction::GapKeeping))?;
+    }
+    let mut planners = Vec::new();
+    for &k in ks {
+        let v = VariantDef {
+            agents: k,
+            ..b.variant.clone()
+        };
+        let mut p = MctsPlanner::new(cfg.clone(), &v, Some(book.clone()), e.goal().clone())?;
+        p.decide(e.world(), 0)?; // warm-up: the arenas grow once
+        planners.push((k, p, 0.0f64, 0.0f64));
+    }
+    for seed in 1..=u64::from(b.decisions) {
+        for (_, p, total, max_ms) in &mut planners {
+            let t0 = Instant::now();
+            p.decide(e.world(), seed)?;
+            let dt = t0.elapsed().as_secs_f64();
+            *total += dt;
+            *max_ms = max_ms.max(dt * 1e3);
+        }
+    }
+    let rows: Vec<serde_json::Value> = planners
+        .iter()
+        .map(|(k, _, total, max_ms)| {
+            serde_json::json!({
+                "agents": k,
+                "planning_ms_mean": total / f64::from(b.decisions) * 1e3,
+                "planning_ms_max": max_ms,
+                "iterations_per_s": f64::from(b.iterations) * f64::from(b.decisions) / total,
+            })
+        })
+        .collect();
+    if json {
+        return out(&serde_json::json!({
+            "variant": b.variant.name,
+            "iterations": b.iterations,
+            "vehicles": b.vehicles,
+            "decisions": b.decisions,
+            "sets": sets,
+            "by_agents": rows,
+        })
+        .to_string());
+    }
+    out(&format!(
+        "{} at {} iterations, {} vehicles, {} planning steps each, interleaved:",
+        b.variant.name, b.iterations, b.vehicles, b.decisions
+    ))?;
+    let base = rows[0]["iterations_per_s"].as_f64().unwrap_or(0.0);
+    for r in &rows {
+        let ips = r["iterations_per_s"].as_f64().unwrap_or(0.0);
+        out(&format!(
+            "  {} other planning agents: {:.1} ms per planning step (max {:.1}), {ips:.0} iterations/s ({:.2}x of {} agents')",
+            r["agents"],
+            r["planning_ms_mean"].as_f64().unwrap_or(0.0),
+            r["planning_ms_max"].as_f64().unwrap_or(0.0),
+            ips / base.max(f64::MIN_POSITIVE),
+            rows[0]["agents"]
+        ))?;
     }
     Ok(())
 }
