@@ -15,6 +15,10 @@
 //!   no reward); one that leaves the map gets no reward either;
 //! - the monitors step as in the single-agent model (`monitor = "edge"` or `"tick"`).
 
+// Per-agent arrays (tallies, corridors, rewards, monitors) are indexed by the planning agent:
+// index loops say that more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
 use rulesim_rules::MonitorState;
 use rulesim_schemas::{EgoAction, MacroAction};
 use rulesim_world::mechanics::{WHEELBASE, collide};

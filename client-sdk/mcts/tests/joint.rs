@@ -100,7 +100,7 @@ fn the_joint_tree_holds_every_agents_choices_and_the_others_monitors() {
     // each other agent monitors the variant's rules from its own perspective: the zipper
     // rule over ordered pairs of the agents other than itself (the ego among them), safe
     // distance and collision once
-    let n = w.vehicles().len() as usize;
+    let n = w.vehicles().len();
     for i in 1..4 {
         let instances = model.models[i].instances();
         let zipper = instances.iter().filter(|x| x.tuple.len() == 2).count();

@@ -416,7 +416,7 @@ pub fn write_study(out: &Path, study: &PreparedStudy) -> Result<StudyWritten, St
         }
         stats.push(s);
     }
-    groups.sort_by(|a, b| (variant_rank(&a.0), a.1).cmp(&(variant_rank(&b.0), b.1)));
+    groups.sort_by_key(|a| (variant_rank(&a.0), a.1));
     let cell = |si: usize, (v, it): &(String, u32)| -> Option<Cell> {
         let g = stats[si]
             .iter()

@@ -76,8 +76,19 @@ pub fn command(a: Args) -> Result<()> {
                 None => e.name().to_string(),
             })
             .collect();
+        let multi = if v.agents > 0 {
+            let others: Vec<&str> = v.others_elements().iter().map(Element::name).collect();
+            format!(
+                "; {} other planning agents (their elements {}, cooperation {})",
+                v.agents,
+                others.join(" > "),
+                v.cooperation
+            )
+        } else {
+            String::new()
+        };
         out(&format!(
-            "{}: {} = {} ({})",
+            "{}: {} = {}{multi} ({})",
             v.name,
             v.label,
             elements.join(" > "),
@@ -110,6 +121,9 @@ fn variant_json(v: &VariantDef, bundled: bool) -> Value {
         "elements": elements,
         "file": v.file,
         "bundled": bundled,
+        "agents": v.agents,
+        "cooperation": v.cooperation,
+        "others": v.others_elements().iter().map(Element::name).collect::<Vec<_>>(),
     })
 }
 
