@@ -33,8 +33,9 @@
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 
-use crate::search::{MAX_ACTIONS, MAX_ELEMENTS, Rewards, RootTotals, SearchCounts, SearchParams};
-use crate::tlo::tlo_cmp;
+use crate::search::{
+    MAX_ACTIONS, MAX_ELEMENTS, Rewards, RootTotals, SearchCounts, SearchParams, Ucb,
+};
 
 /// The most planning agents of a joint search, the ego included.
 pub const MAX_AGENTS: usize = 4;
@@ -104,9 +105,7 @@ pub struct JointSearch<M: JointModel> {
     rollout: Option<M::State>,
     /// The path: (node, joint action taken from it) pairs, the leaf last with no action.
     path: Vec<(u32, [u8; MAX_AGENTS])>,
-    norm: Vec<f64>,
-    best: Vec<f64>,
-    tau: Vec<f64>,
+    ucb: Ucb,
     counts: SearchCounts,
 }
 
@@ -152,9 +151,7 @@ impl<M: JointModel> JointSearch<M> {
             states: Vec::new(),
             rollout: None,
             path: Vec::new(),
-            norm: Vec::new(),
-            best: Vec::new(),
-            tau: Vec::new(),
+            ucb: Ucb::default(),
             counts: SearchCounts::default(),
         }
     }
@@ -290,17 +287,7 @@ impl<M: JointModel> JointSearch<M> {
         if self.rollout.is_none() {
             self.rollout = Some(model.blank(root));
         }
-        self.norm.resize(k, 0.0);
-        self.best.resize(k, 0.0);
-        self.tau.clear();
-        for i in 0..k {
-            let (lo, hi) = p.bounds[i];
-            self.tau.push(if i + 1 == k {
-                f64::INFINITY
-            } else {
-                (p.thresholds[i] - lo) / (hi - lo)
-            });
-        }
+        self.ucb.prepare(p, k);
         let mut joint = [0usize; MAX_AGENTS];
         let mut picks = [0u8; MAX_AGENTS];
         let mut r = [[0.0; MAX_ELEMENTS]; MAX_AGENTS];
@@ -446,57 +433,17 @@ impl<M: JointModel> JointSearch<M> {
                 .nth(pick)
                 .expect("counted above");
         }
-        let last = k - 1;
-        let mut upper_last = f64::NEG_INFINITY;
-        for a in 0..na {
-            let s = &self.stats[base + a];
-            upper_last = upper_last.max(s.sum[last] / f64::from(s.visits.max(1)));
-        }
-        let total: u32 = (0..na).map(|a| self.stats[base + a].visits).sum();
-        let ln_n = f64::from(total.max(1)).ln();
-        let mut best_a = 0;
-        for a in 0..na {
-            let s = self.stats[base + a];
-            let n = f64::from(s.visits.max(1));
-            let bonus = p.exploration * (2.0 * ln_n / n).sqrt();
-            for e in 0..k {
-                let (lo, hi) = p.bounds[e];
-                let hi = if e == last { upper_last } else { hi };
-                let scale = (hi - lo).max(f64::MIN_POSITIVE);
-                self.norm[e] = (s.sum[e] / n - lo) / scale + bonus;
-            }
-            if a == 0 || tlo_cmp(&self.norm, &self.best, &self.tau).is_gt() {
-                self.best.copy_from_slice(&self.norm);
-                best_a = a;
-            }
-        }
-        if na >= 2 && p.epsilon > 0.0 {
-            let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-            if u < p.epsilon {
-                let r = (rng.next_u64() % (na as u64 - 1)) as usize;
-                return if r >= best_a { r + 1 } else { r };
-            }
-        }
-        best_a
+        let stats = &self.stats[base..base + MAX_ACTIONS];
+        let total: u32 = stats[..na].iter().map(|s| s.visits).sum();
+        self.ucb
+            .select(|a| (stats[a].visits, stats[a].sum), total, p, k, na, rng)
     }
 
     /// The ego's TLO-best root action by raw mean return and raw thresholds.
     fn final_choice(&mut self, p: &SearchParams, k: usize, na: usize) -> usize {
-        let mut best: Option<usize> = None;
-        for a in 0..na {
-            let s = self.stats[a];
-            if s.visits == 0 {
-                continue;
-            }
-            for e in 0..k {
-                self.norm[e] = s.sum[e] / f64::from(s.visits);
-            }
-            if best.is_none() || tlo_cmp(&self.norm, &self.best, &p.thresholds[..k]).is_gt() {
-                self.best.copy_from_slice(&self.norm);
-                best = Some(a);
-            }
-        }
-        best.unwrap_or(0)
+        let stats = &self.stats[..MAX_ACTIONS];
+        let stat = |a: usize| (stats[a].visits > 0).then(|| (stats[a].visits, stats[a].sum));
+        self.ucb.raw_best(stat, p, k, na).unwrap_or(0)
     }
 }
 

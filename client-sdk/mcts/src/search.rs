@@ -196,16 +196,112 @@ pub fn merged_choice(trees: &[RootTotals], p: &SearchParams, k: usize, na: usize
     best.map_or(0, |b| b.0)
 }
 
+/// The choices a node's statistics make, with their scratch: the UCB vectors under the TLO at
+/// selection and the raw means at the final choice (one definition for the single-agent and
+/// the joint search).
+#[derive(Debug, Default)]
+pub(crate) struct Ucb {
+    norm: Vec<f64>,
+    best: Vec<f64>,
+    /// Thresholds normalised by the bounds (selection).
+    tau: Vec<f64>,
+}
+
+impl Ucb {
+    /// Prepares for `k` elements: the thresholds normalised by the bounds, the last +∞.
+    pub(crate) fn prepare(&mut self, p: &SearchParams, k: usize) {
+        self.norm.resize(k, 0.0);
+        self.best.resize(k, 0.0);
+        self.tau.clear();
+        for i in 0..k {
+            let (lo, hi) = p.bounds[i];
+            self.tau.push(if i + 1 == k {
+                f64::INFINITY
+            } else {
+                (p.thresholds[i] - lo) / (hi - lo)
+            });
+        }
+    }
+
+    /// UCB selection under the TLO among `na` actions that were all tried, `stat(a)` their
+    /// visits and return sums, `visits` the node's (module docs), then ε-greedy.
+    pub(crate) fn select(
+        &mut self,
+        stat: impl Fn(usize) -> (u32, Rewards),
+        visits: u32,
+        p: &SearchParams,
+        k: usize,
+        na: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> usize {
+        let last = k - 1;
+        // the last element's upper bound: the largest mean among the actions
+        let mut upper_last = f64::NEG_INFINITY;
+        for a in 0..na {
+            let (v, sum) = stat(a);
+            upper_last = upper_last.max(sum[last] / f64::from(v.max(1)));
+        }
+        let ln_n = f64::from(visits.max(1)).ln();
+        let mut best_a = 0;
+        for a in 0..na {
+            let (v, sum) = stat(a);
+            let n = f64::from(v.max(1));
+            let bonus = p.exploration * (2.0 * ln_n / n).sqrt();
+            for i in 0..k {
+                let (lo, hi) = p.bounds[i];
+                let hi = if i == last { upper_last } else { hi };
+                // a zero (or inverted) range would divide by zero or flip the order
+                let scale = (hi - lo).max(f64::MIN_POSITIVE);
+                self.norm[i] = (sum[i] / n - lo) / scale + bonus;
+            }
+            if a == 0 || tlo_cmp(&self.norm, &self.best, &self.tau).is_gt() {
+                self.best.copy_from_slice(&self.norm);
+                best_a = a;
+            }
+        }
+        if na >= 2 && p.epsilon > 0.0 {
+            let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+            if u < p.epsilon {
+                let r = (rng.next_u64() % (na as u64 - 1)) as usize;
+                return if r >= best_a { r + 1 } else { r };
+            }
+        }
+        best_a
+    }
+
+    /// The TLO-best action by raw mean return with the raw thresholds among those `stat`
+    /// gives statistics for (`None`: not tried), ties to the lowest index.
+    pub(crate) fn raw_best(
+        &mut self,
+        stat: impl Fn(usize) -> Option<(u32, Rewards)>,
+        p: &SearchParams,
+        k: usize,
+        na: usize,
+    ) -> Option<usize> {
+        let mut best: Option<usize> = None;
+        for a in 0..na {
+            let Some((v, sum)) = stat(a) else {
+                continue;
+            };
+            for i in 0..k {
+                self.norm[i] = sum[i] / f64::from(v.max(1));
+            }
+            if best.is_none() || tlo_cmp(&self.norm, &self.best, &p.thresholds[..k]).is_gt() {
+                self.best.copy_from_slice(&self.norm);
+                best = Some(a);
+            }
+        }
+        best
+    }
+}
+
 /// The search and its reused arena.
 pub struct Search<M: Model> {
     nodes: Vec<Node>,
     states: Vec<M::State>,
     rollout: Option<M::State>,
     path: Vec<u32>,
-    norm: Vec<f64>,
-    best: Vec<f64>,
-    /// Thresholds normalised by the bounds (selection).
-    tau: Vec<f64>,
+    ucb: Ucb,
     counts: SearchCounts,
 }
 
@@ -223,9 +319,7 @@ impl<M: Model> Search<M> {
             states: Vec::new(),
             rollout: None,
             path: Vec::new(),
-            norm: Vec::new(),
-            best: Vec::new(),
-            tau: Vec::new(),
+            ucb: Ucb::default(),
             counts: SearchCounts::default(),
         }
     }
@@ -346,17 +440,7 @@ impl<M: Model> Search<M> {
         if self.rollout.is_none() {
             self.rollout = Some(model.blank(root));
         }
-        self.norm.resize(k, 0.0);
-        self.best.resize(k, 0.0);
-        self.tau.clear();
-        for i in 0..k {
-            let (lo, hi) = p.bounds[i];
-            self.tau.push(if i + 1 == k {
-                f64::INFINITY
-            } else {
-                (p.thresholds[i] - lo) / (hi - lo)
-            });
-        }
+        self.ucb.prepare(p, k);
         for _ in 0..p.iterations {
             // selection
             self.path.clear();
@@ -455,60 +539,26 @@ impl<M: Model> Search<M> {
         na: usize,
         rng: &mut ChaCha8Rng,
     ) -> usize {
-        let last = k - 1;
-        // the last element's upper bound: the largest mean among the actions
-        let mut upper_last = f64::NEG_INFINITY;
-        for a in 0..na {
-            let c = &self.nodes[node.children[a] as usize];
-            upper_last = upper_last.max(c.sum[last] / f64::from(c.visits.max(1)));
-        }
-        let ln_n = f64::from(node.visits.max(1)).ln();
-        let mut best_a = 0;
-        for a in 0..na {
-            let c = &self.nodes[node.children[a] as usize];
-            let n = f64::from(c.visits.max(1));
-            let bonus = p.exploration * (2.0 * ln_n / n).sqrt();
-            for i in 0..k {
-                let (lo, hi) = p.bounds[i];
-                let hi = if i == last { upper_last } else { hi };
-                // a zero (or inverted) range would divide by zero or flip the order
-                let scale = (hi - lo).max(f64::MIN_POSITIVE);
-                self.norm[i] = (c.sum[i] / n - lo) / scale + bonus;
-            }
-            if a == 0 || tlo_cmp(&self.norm, &self.best, &self.tau).is_gt() {
-                self.best.copy_from_slice(&self.norm);
-                best_a = a;
-            }
-        }
-        if na >= 2 && p.epsilon > 0.0 {
-            let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-            if u < p.epsilon {
-                let r = (rng.next_u64() % (na as u64 - 1)) as usize;
-                return if r >= best_a { r + 1 } else { r };
-            }
-        }
-        best_a
+        let nodes = &self.nodes;
+        let stat = |a: usize| {
+            let c = &nodes[node.children[a] as usize];
+            (c.visits, c.sum)
+        };
+        self.ucb.select(stat, node.visits, p, k, na, rng)
     }
 
     /// The TLO-best root action by raw mean return and raw thresholds; unexpanded actions
     /// count as worst; ties to the lowest index.
     fn final_choice(&mut self, p: &SearchParams, k: usize, na: usize) -> usize {
-        let root = self.nodes[0];
-        let mut best: Option<usize> = None;
-        for a in 0..na {
+        let nodes = &self.nodes;
+        let root = nodes[0];
+        let stat = |a: usize| {
             let c = root.children[a];
-            if c == NONE {
-                continue;
-            }
-            let c = &self.nodes[c as usize];
-            for i in 0..k {
-                self.norm[i] = c.sum[i] / f64::from(c.visits.max(1));
-            }
-            if best.is_none() || tlo_cmp(&self.norm, &self.best, &p.thresholds[..k]).is_gt() {
-                self.best.copy_from_slice(&self.norm);
-                best = Some(a);
-            }
-        }
-        best.unwrap_or(0)
+            (c != NONE).then(|| {
+                let c = &nodes[c as usize];
+                (c.visits, c.sum)
+            })
+        };
+        self.ucb.raw_best(stat, p, k, na).unwrap_or(0)
     }
 }

@@ -382,6 +382,16 @@ fn changed(here: &Flags, base: &Flags) -> (usize, usize) {
     (gained, lost)
 }
 
+/// A path as the report shows it: relative to the working folder when under it.
+fn shown(p: &Path) -> String {
+    std::env::current_dir()
+        .ok()
+        .and_then(|d| p.strip_prefix(d).ok().map(Path::to_path_buf))
+        .unwrap_or_else(|| p.to_path_buf())
+        .display()
+        .to_string()
+}
+
 fn pct(p: f64) -> String {
     format!("{:.1}", p * 100.0)
 }
@@ -471,7 +481,7 @@ pub fn write_study(out: &Path, study: &PreparedStudy) -> Result<StudyWritten, St
             "| {} | {} | `{}` | {} |",
             s.label,
             s.name,
-            s.file.display(),
+            shown(&s.file),
             s.description.replace('|', "\\|")
         );
     }
@@ -579,7 +589,7 @@ pub fn write_study(out: &Path, study: &PreparedStudy) -> Result<StudyWritten, St
             md,
             "- {}: `{}` (and its `.parquet` and `.settings.json`)",
             s.label,
-            s.dir.join("results.csv").display()
+            shown(&s.dir.join("results.csv"))
         );
     }
     let _ = writeln!(

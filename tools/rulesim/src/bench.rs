@@ -109,39 +109,20 @@ pub fn command(a: Args) -> Result<()> {
             sets,
             agents,
             json,
-        } if !agents.is_empty() => mcts_agents(
-            &MctsBench {
+        } => {
+            let b = MctsBench {
                 variant: bench_variant(&variant, &variants)?,
                 iterations,
                 vehicles,
                 decisions,
                 threads,
-            },
-            &agents,
-            &sets,
-            json,
-        ),
-        BenchCommand::Mcts {
-            variant,
-            variants,
-            iterations,
-            vehicles,
-            decisions,
-            threads,
-            sets,
-            agents: _,
-            json,
-        } => mcts(
-            &MctsBench {
-                variant: bench_variant(&variant, &variants)?,
-                iterations,
-                vehicles,
-                decisions,
-                threads,
-            },
-            &sets,
-            json,
-        ),
+            };
+            if agents.is_empty() {
+                mcts(&b, &sets, json)
+            } else {
+                mcts_agents(&b, &agents, &sets, json)
+            }
+        }
         BenchCommand::Ipc { steps, json } => ipc(steps, json),
     }
 }
