@@ -17,12 +17,17 @@ fn book() -> Arc<RuleBook> {
     Arc::new(RuleBook::load(&SourceText::new("merge.toml", text)).unwrap())
 }
 
-/// `sa-lex-zip-sd` with `agents` other planning agents and a cooperation factor.
+/// `sa-lex-zip-sd` with `agents` other planning agents and a cooperation factor (written only
+/// with agents: a single-agent variant refuses it).
 fn multi(agents: u32, cooperation: f64) -> VariantDef {
+    let coop = if agents > 0 {
+        format!("cooperation = {cooperation}\n")
+    } else {
+        String::new()
+    };
     let text = format!(
         "format = \"rulesim-variants\"\nversion = 1\n[[variants]]\nname = \"ma\"\nlabel = \"MA\"\n\
-         elements = [\"collision\", \"zipper\", \"safe_distance\", \"base\"]\nagents = {agents}\n\
-         cooperation = {cooperation}\n"
+         elements = [\"collision\", \"zipper\", \"safe_distance\", \"base\"]\nagents = {agents}\n{coop}"
     );
     parse_file(&SourceText::new("ma.toml", text))
         .unwrap()
@@ -76,6 +81,11 @@ fn three_planning_agents_decide_deterministically_and_unlike_the_single_agent_se
     );
     // cooperation changes them again
     assert_ne!(three, drive(&multi(3, 0.5), 200, 25));
+}
+
+#[test]
+fn agents_zero_is_the_single_agent_search_bit_for_bit() {
+    assert_eq!(drive(&multi(0, 0.0), 200, 25), drive(&single(), 200, 25));
 }
 
 #[test]

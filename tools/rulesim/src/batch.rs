@@ -10,6 +10,47 @@ use rulesim_eval::{BatchOptions, Shard, read_grid, run_grid};
 use crate::out;
 use crate::progress::BatchBar;
 
+/// The worker pool and planner options every command that runs a grid shares (`batch`,
+/// `experiment`, `study`).
+#[derive(clap::Args)]
+pub struct PoolArgs {
+    /// Parallel server/planner pairs (default: the number of cores).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Search threads of each MCTS planner process (results depend on the seed and this
+    /// number; see `rulesim run --threads`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub threads: u32,
+    /// Override one MCTS parameter of every MCTS planner (as `rulesim run --set`): e.g.
+    /// --set monitor=edge (repeatable; applied after the grid's `planner_set`; kept beside the
+    /// results, a resume must repeat them).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Add the MCTS variants of this file (format "rulesim-variants") to the bundled six and
+    /// the grid's `variants_file` (repeatable), for the grid's `variants` to name.
+    #[arg(long = "variants", value_name = "FILE")]
+    pub variants: Vec<PathBuf>,
+}
+
+impl PoolArgs {
+    /// The batch options of a run into `out` (this binary as every pair's processes).
+    pub fn batch_options(&self, out: PathBuf, shard: Shard, record: bool) -> Result<BatchOptions> {
+        Ok(BatchOptions {
+            exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
+            out,
+            workers: self.workers.unwrap_or_else(crate::progress::cores),
+            shard,
+            record,
+            fault_first: None,
+            planner_threads: self.threads,
+            planner_sets: self.sets.clone(),
+            variants: self.variants.clone(),
+            planner_rules: None,
+            control: None,
+        })
+    }
+}
+
 /// `rulesim batch`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -19,22 +60,8 @@ pub struct Args {
     /// Output folder: results*.csv, results*.parquet, recordings/.
     #[arg(long, default_value = "results/batch")]
     out: PathBuf,
-    /// Parallel server/planner pairs (default: the number of cores).
-    #[arg(long)]
-    workers: Option<usize>,
-    /// Search threads of each MCTS planner process (results depend on the seed and this
-    /// number; see `rulesim run --threads`).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
-    threads: u32,
-    /// Override one MCTS parameter of every MCTS planner (as `rulesim run --set`): e.g.
-    /// --set monitor=edge (repeatable; applied after the grid's `planner_set`; kept beside the
-    /// results, a resume must repeat them).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
-    /// Add the MCTS variants of this file (format "rulesim-variants") to the bundled six and
-    /// the grid's `variants_file` (repeatable), for the grid's `variants` to name.
-    #[arg(long = "variants", value_name = "FILE")]
-    variants: Vec<PathBuf>,
+    #[command(flatten)]
+    pool: PoolArgs,
     /// The rule set every MCTS planner optimises instead of the grid's (the grid's still
     /// counts the violations): plan with one formalisation, evaluate with another.
     #[arg(long = "planner-rules", value_name = "FILE")]
@@ -69,22 +96,14 @@ pub fn command(a: Args) -> Result<()> {
         &grid,
         &a.grid,
         &base,
-        &a.sets,
-        &a.variants,
+        &a.pool.sets,
+        &a.pool.variants,
         a.planner_rules.as_deref(),
     )?;
     let opts = BatchOptions {
-        exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
-        out: a.out,
-        workers: a.workers.unwrap_or_else(crate::progress::cores),
-        shard,
-        record: a.record,
         fault_first: a.fault_first,
-        planner_threads: a.threads,
-        planner_sets: a.sets.clone(),
-        variants: a.variants.clone(),
         planner_rules: a.planner_rules.clone(),
-        control: None,
+        ..a.pool.batch_options(a.out, shard, a.record)?
     };
     let bar = BatchBar::new(!a.json);
     let summary = run_grid(&grid, &base, &opts, &bar)?;

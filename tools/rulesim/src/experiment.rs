@@ -7,8 +7,8 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-use rulesim_eval::{BatchOptions, Shard, read_csv, run_grid};
+use anyhow::Result;
+use rulesim_eval::{Shard, read_csv, run_grid};
 
 use crate::out;
 use crate::progress::BatchBar;
@@ -31,21 +31,8 @@ pub struct Args {
     /// profile).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Parallel server/planner pairs (default: the number of cores).
-    #[arg(long)]
-    workers: Option<usize>,
-    /// Search threads of each MCTS planner process (results depend on the seed and this
-    /// number; see `rulesim run --threads`).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
-    threads: u32,
-    /// Override one MCTS parameter of every MCTS planner (as `rulesim run --set`): e.g.
-    /// --set monitor=edge (repeatable; kept beside the results, a resume must repeat them).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
-    /// Add the MCTS variants of this file (format "rulesim-variants") to the bundled six and
-    /// the grid's `variants_file` (repeatable), for a --grid's `variants` to name.
-    #[arg(long = "variants", value_name = "FILE")]
-    variants: Vec<PathBuf>,
+    #[command(flatten)]
+    pool: crate::batch::PoolArgs,
 }
 
 /// The default subset: this many scenarios spread evenly over the bundled set (18 episodes
@@ -95,20 +82,15 @@ pub fn command(a: Args) -> Result<()> {
         // the recording's vehicles become egos in time order: spread the subset over it
         grid.spread = true;
     }
-    rulesim_eval::check_grid(&grid, &grid_file, &base, &a.sets, &a.variants, None)?;
-    let opts = BatchOptions {
-        exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
-        out: out_dir.clone(),
-        workers: a.workers.unwrap_or_else(crate::progress::cores),
-        shard: Shard::ALL,
-        record: true,
-        fault_first: None,
-        planner_threads: a.threads,
-        planner_sets: a.sets.clone(),
-        variants: a.variants.clone(),
-        planner_rules: None,
-        control: None,
-    };
+    rulesim_eval::check_grid(
+        &grid,
+        &grid_file,
+        &base,
+        &a.pool.sets,
+        &a.pool.variants,
+        None,
+    )?;
+    let opts = a.pool.batch_options(out_dir.clone(), Shard::ALL, true)?;
     let bar = BatchBar::new(true);
     let summary = run_grid(&grid, &base, &opts, &bar)?;
     let per_min = bar.rate().0;

@@ -5,8 +5,8 @@
 use std::io::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
-use rulesim_eval::{BatchOptions, Shard, StudyOptions, prepare_study, run_study};
+use anyhow::Result;
+use rulesim_eval::{Shard, StudyOptions, prepare_study, run_study};
 
 use crate::out;
 use crate::progress::BatchBar;
@@ -28,18 +28,8 @@ pub struct Args {
     /// Output folder: study.md, study.svg, study.csv, study.json, sets/<i>-<name>/.
     #[arg(long, default_value = "results/study")]
     out: PathBuf,
-    /// Parallel server/planner pairs (default: the number of cores).
-    #[arg(long)]
-    workers: Option<usize>,
-    /// Search threads of each MCTS planner process.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
-    threads: u32,
-    /// Override one MCTS parameter of every MCTS planner (as `rulesim batch --set`).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
-    /// Add the MCTS variants of this file (format "rulesim-variants") (repeatable).
-    #[arg(long = "variants", value_name = "FILE")]
-    variants: Vec<PathBuf>,
+    #[command(flatten)]
+    pool: crate::batch::PoolArgs,
     /// Write a recording per episode under each set's recordings/.
     #[arg(long)]
     record: bool,
@@ -54,19 +44,7 @@ pub fn command(a: Args) -> Result<()> {
         grid: a.grid.clone(),
         rule_sets: a.rules.clone(),
         evaluate: a.evaluate.clone(),
-        batch: BatchOptions {
-            exe: std::env::current_exe().context("cannot locate the rulesim binary")?,
-            out: a.out.clone(),
-            workers: a.workers.unwrap_or_else(crate::progress::cores),
-            shard: Shard::ALL,
-            record: a.record,
-            fault_first: None,
-            planner_threads: a.threads,
-            planner_sets: a.sets.clone(),
-            variants: a.variants.clone(),
-            planner_rules: None,
-            control: None,
-        },
+        batch: a.pool.batch_options(a.out.clone(), Shard::ALL, a.record)?,
     };
     let study = prepare_study(&opts)?;
     let n = study.sets.len();
