@@ -180,7 +180,24 @@ fn the_variants_subcommand_prints_the_variants_after_the_run_checks() {
             ],
             "file": "scenarios/mcts/variants.toml",
             "bundled": true,
+            "agents": 0,
+            "cooperation": 0.0,
+            "others": ["collision", "zipper", "safe_distance", "base"],
         })
+    );
+    // a multi-agent variant says how many agents plan and what they optimise
+    let ma = json(&[
+        "variants",
+        "--variants",
+        "scenarios/mcts/multi-agent.toml",
+        "--variant",
+        "sa-lex-zip-ma3",
+        "--json",
+    ]);
+    assert_eq!(ma["variants"][0]["agents"], 3);
+    assert_eq!(
+        ma["variants"][0]["others"],
+        serde_json::json!(["collision", "zipper", "base"])
     );
     assert_eq!(
         all["variants"][0]["elements"],

@@ -204,7 +204,8 @@ impl<M: JointModel> JointSearch<M> {
         out
     }
 
-    fn alloc(&mut self, model: &M, depth: u32, src: usize, agents: usize) -> usize {
+    /// A new node's entries: the node, its agents' statistics and edge rewards.
+    fn push_node(&mut self, depth: u32, agents: usize) -> usize {
         let i = self.nodes.len();
         self.nodes.push(Node {
             depth,
@@ -218,6 +219,11 @@ impl<M: JointModel> JointSearch<M> {
         for _ in 0..agents {
             self.edges.push([0.0; MAX_ELEMENTS]);
         }
+        i
+    }
+
+    fn alloc(&mut self, model: &M, depth: u32, src: usize, agents: usize) -> usize {
+        let i = self.push_node(depth, agents);
         if self.states.len() <= i {
             let s = model.blank(&self.states[src]);
             self.states.push(s);
@@ -272,18 +278,7 @@ impl<M: JointModel> JointSearch<M> {
             self.states.push(model.blank(root));
         }
         model.copy_state(&mut self.states[0], root);
-        self.nodes.push(Node {
-            depth: 0,
-            terminal: false,
-            visits: 0,
-            first: NONE,
-        });
-        for _ in 0..agents * MAX_ACTIONS {
-            self.stats.push(BLANK);
-        }
-        for _ in 0..agents {
-            self.edges.push([0.0; MAX_ELEMENTS]);
-        }
+        self.push_node(0, agents);
         if self.rollout.is_none() {
             self.rollout = Some(model.blank(root));
         }
