@@ -44,6 +44,7 @@ pub struct JointState {
 
 /// The joint model: one [`DriveModel`] per planning agent (0: the ego's, with its goal), each
 /// with that agent's instances, and the agents' ids.
+#[derive(Clone)]
 pub struct JointDrive {
     /// Per planning agent, its model (elements, instances, scratch).
     pub models: Vec<DriveModel>,
@@ -342,14 +343,5 @@ impl JointPlanner {
     /// The joint search (for tests of the tree).
     pub(crate) fn search(&self) -> &crate::joint::JointSearch<JointDrive> {
         &self.search
-    }
-}
-
-impl Clone for JointDrive {
-    fn clone(&self) -> Self {
-        JointDrive {
-            models: self.models.clone(),
-            ids: self.ids.clone(),
-        }
     }
 }
