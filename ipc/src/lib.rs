@@ -10,8 +10,10 @@
 //! loop, the lock-step protocol, timeouts) is the server's and the client's business; the
 //! message types are `rulesim_schemas::wire`. `schemas/WIRE.md` documents all of it.
 //!
-//! May depend on: `rulesim-schemas` only (external: iceoryx2, thiserror). Reads no clock; the
-//! only file access is [`files`]' removal of a prefix's files.
+//! May depend on: `rulesim-schemas` only (external: iceoryx2, thiserror). Reads the clock in
+//! one place: [`control`]'s creation of the control service retries for 3 s while a dead
+//! server's service is cleaned up. The only file access is [`files`]' removal of a prefix's
+//! files.
 
 pub mod control;
 pub mod error;

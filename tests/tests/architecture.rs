@@ -246,3 +246,41 @@ fn every_file_of_the_suite_is_a_test_target_of_the_rulesim_package() {
     );
     assert!(files.len() >= 18, "{files:?}");
 }
+
+/// The subcommands `rulesim --help` lists (the block after "Commands:", without `help`).
+fn subcommands() -> Vec<String> {
+    let help = rulesim_e2e::ok(&rulesim_e2e::rulesim(&["--help"]));
+    help.lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn the_command_line_crate_description_names_every_subcommand() {
+    let meta = metadata();
+    let rulesim = meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "rulesim")
+        .expect("the rulesim package");
+    let description = rulesim["description"].as_str().expect("a description");
+    let named: BTreeSet<&str> = description
+        .split(|c: char| !c.is_ascii_alphanumeric() && c != '-')
+        .collect();
+    let commands = subcommands();
+    assert!(commands.len() >= 18, "{commands:?}");
+    let missing: Vec<&String> = commands
+        .iter()
+        .filter(|c| !named.contains(c.as_str()))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "tools/rulesim/Cargo.toml's description (the crate map's row) does not name {missing:?}"
+    );
+}

@@ -22,7 +22,7 @@
 //! 0..=last: the fields of each active vehicle in turn, x/y/v to 0.01, theta to 0.001) and
 //! `violations` (`[{rule, tick, agents, at_end}]`, the recording's timeline).
 //!
-//! May depend on: `rulesim-schemas`, `rulesim-world` (road geometry), `rulesim-server`
+//! May depend on: `rulesim-schemas`, `rulesim-world` (road geometry), `rulesim-engine`
 //! (replay).
 
 pub mod draw;
