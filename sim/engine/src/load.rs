@@ -169,7 +169,7 @@ pub fn load_scenario(path: &Path) -> Result<Loaded, LoadError> {
                     map_path.display()
                 ))
             })?;
-    // a Lanelet2 (.osm, .osm_xy) or OpenDRIVE (.xodr) map is imported on the way in; the
+    // a map of one of the importers' formats (`maps::FORMATS`) is imported on the way in; the
     // episode (and its recording) then carries the imported rulesim map text
     let map_src = crate::maps::map_source(&map_path, map_text).map_err(|e| {
         LoadError::Located(format!(

@@ -84,7 +84,7 @@ enum Command {
     Scenarios(scenarios::Args),
     /// Quick benchmarks (the criterion suites are the reference).
     Bench(bench::Args),
-    /// Lanelet2 (INTERACTION) maps: import to rulesim maps, export rulesim maps.
+    /// Maps: import Lanelet2, OpenDRIVE (and every format of the importers' table) to rulesim maps; export rulesim maps as Lanelet2.
     Map(map::Args),
     /// The MCTS variants (bundled and of --variants files), checked against a rule set.
     Variants(variants::Args),

@@ -1,10 +1,12 @@
-//! `rulesim map import|export`: Lanelet2 (INTERACTION) maps to rulesim maps and back
-//! (`rulesim-lanelet2`), and OpenDRIVE maps to rulesim maps (`rulesim-opendrive`).
+//! `rulesim map import|export`: a map of any format of the importers' table
+//! (`rulesim_engine::maps::FORMATS`: Lanelet2, OpenDRIVE) to a rulesim map, and rulesim maps to
+//! Lanelet2 (`rulesim-lanelet2`'s export).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use rulesim_lanelet2::{ExportOptions, ImportOptions, export, import};
+use rulesim_engine::maps::{FormatOption, FormatOptions, format_of, formats_help};
+use rulesim_lanelet2::{ExportOptions, export};
 use rulesim_schemas::SourceText;
 use rulesim_schemas::input::{MAX_TEXT_BYTES, read_text};
 use rulesim_schemas::map::MapFile;
@@ -21,10 +23,10 @@ pub struct Args {
 /// Subcommands of `rulesim map`.
 #[derive(clap::Subcommand)]
 enum MapCommand {
-    /// Convert a Lanelet2 OSM-XML map (.osm with lat/lon, or .osm_xy with x/y) or an
-    /// OpenDRIVE map (.xodr) to a rulesim map.
+    /// Convert a map of another format to a rulesim map: Lanelet2 OSM-XML (.osm with lat/lon,
+    /// .osm_xy with x/y) or OpenDRIVE (.xodr).
     Import {
-        /// The Lanelet2 or OpenDRIVE file.
+        /// The map file (its format is found from its name and content).
         map: PathBuf,
         /// The rulesim map to write (TOML). Nothing is written if the import fails.
         #[arg(long)]
@@ -89,44 +91,6 @@ fn write_atomic(path: &Path, text: &str) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
-fn point(p: Option<[f64; 2]>) -> String {
-    p.map_or_else(|| "none".to_string(), |m| format!("({}, {})", m[0], m[1]))
-}
-
-/// The summary line of an OpenDRIVE import: what became lanes, the frame, the merge point, the
-/// centre line points per lane.
-fn opendrive_summary(im: &rulesim_opendrive::Imported, dest: &Path) -> String {
-    let r = &im.report;
-    let skipped: Vec<String> = r.skipped.iter().map(|(k, n)| format!("{n} {k}")).collect();
-    let points: Vec<String> = r.points.iter().map(|(id, n)| format!("{id} {n}")).collect();
-    format!(
-        "imported {} roads, {} driving lanes as {} lanes in {} corridors ({} exits, {} lane ends), merge point {}{}; header offset {}; skipped {}; centre line points: {}; drivable area {} points; wrote {}",
-        r.roads,
-        r.lanes,
-        im.doc.lanes.len(),
-        r.corridors,
-        r.exits,
-        r.lane_ends,
-        point(r.merge_point),
-        match (r.merge_point, r.computed_merge_point) {
-            (Some(m), Some(c)) if m != c => format!(" (given; computed {})", point(Some(c))),
-            _ => String::new(),
-        },
-        r.header_offset.map_or_else(
-            || "not applied".to_string(),
-            |o| format!("({}, {}, hdg {}) applied", o.x, o.y, o.hdg)
-        ),
-        if skipped.is_empty() {
-            "nothing".to_string()
-        } else {
-            skipped.join(", ")
-        },
-        points.join(", "),
-        r.area_points,
-        dest.display()
-    )
-}
-
 pub fn command(a: Args) -> Result<()> {
     match a.what {
         MapCommand::Import {
@@ -148,53 +112,37 @@ pub fn command(a: Args) -> Result<()> {
             let text = read_text(&map, MAX_TEXT_BYTES)
                 .with_context(|| format!("cannot read {}", map.display()))?;
             let file = map.display().to_string();
-            let (summary, notes) = if rulesim_opendrive::is_opendrive_path(&map) {
-                if origin.is_some() {
-                    bail!("--origin is for Lanelet2 maps: an OpenDRIVE map has its own frame");
-                }
-                let opts = rulesim_opendrive::ImportOptions {
-                    name,
-                    speed_limit_mps: speed_limit_kmh.map(|v| v / 3.6),
-                    header_offset: !ignore_header_offset,
-                    merge_point: merge_point.map(|(x, y)| [x, y]),
-                };
-                let im = rulesim_opendrive::import(&file, &text, &opts)?;
-                write_atomic(&dest, &im.text)?;
-                (opendrive_summary(&im, &dest), im.report.notes)
-            } else {
-                if merge_point.is_some() || ignore_header_offset {
+            let Some(format) = format_of(&map, &text) else {
+                bail!(
+                    "{}: not a map format rulesim imports ({}); a rulesim map (.toml) needs no import",
+                    map.display(),
+                    formats_help()
+                );
+            };
+            let opts = FormatOptions {
+                name,
+                speed_limit_mps: speed_limit_kmh.map(|v| v / 3.6),
+                origin,
+                merge_point: merge_point.map(|(x, y)| [x, y]),
+                ignore_header_offset,
+            };
+            for o in FormatOption::set_in(&opts) {
+                if !format.options().contains(&o) {
+                    let takes: Vec<&str> = format.options().iter().map(|o| o.flag()).collect();
                     bail!(
-                        "--merge-point and --ignore-header-offset are for OpenDRIVE maps (.xodr)"
+                        "{} is not an option of {} maps ({}; they take --name, --speed-limit-kmh{}{})",
+                        o.flag(),
+                        format.name(),
+                        format.files(),
+                        if takes.is_empty() { "" } else { ", " },
+                        takes.join(", ")
                     );
                 }
-                let opts = ImportOptions {
-                    origin: origin.unwrap_or((0.0, 0.0)),
-                    name,
-                    speed_limit_mps: speed_limit_kmh.unwrap_or(50.0) / 3.6,
-                };
-                let im = import(&file, &text, &opts)?;
-                write_atomic(&dest, &im.text)?;
-                let r = &im.report;
-                let skipped: Vec<String> =
-                    r.skipped.iter().map(|(k, n)| format!("{n} {k}")).collect();
-                let line = format!(
-                    "imported {} lanelets as {} lanes in {} corridors ({} exits, {} lane ends), merge point {}; skipped {} relations{}; wrote {}",
-                    r.lanelets,
-                    im.doc.lanes.len(),
-                    r.corridors,
-                    r.exits,
-                    r.lane_ends,
-                    point(r.merge_point),
-                    r.skipped.values().sum::<u32>(),
-                    if skipped.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" ({})", skipped.join(", "))
-                    },
-                    dest.display()
-                );
-                (line, im.report.notes)
-            };
+            }
+            let im = format.import(&file, &text, &opts)?;
+            write_atomic(&dest, &im.text)?;
+            let summary = format!("{}; wrote {}", im.summary, dest.display());
+            let notes = im.notes;
             out(&summary)?;
             if !notes.is_empty() {
                 if verbose {

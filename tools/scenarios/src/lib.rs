@@ -41,7 +41,7 @@ pub enum MapError {
     /// The file is not a valid map file.
     #[error(transparent)]
     Format(#[from] FormatError),
-    /// A Lanelet2 or OpenDRIVE file could not be imported.
+    /// A map of another format (`rulesim_engine::maps::FORMATS`) could not be imported.
     #[error(transparent)]
     Import(#[from] rulesim_engine::maps::ImportError),
     /// The map's geometry does not build a road.
@@ -54,9 +54,9 @@ pub enum MapError {
     },
 }
 
-/// Loads a map file as a road: a rulesim map, or a Lanelet2 (`.osm`, `.osm_xy`: origin 0,0, as
-/// INTERACTION's maps) or OpenDRIVE (`.xodr`: BARK's frame) map imported with the default
-/// options.
+/// Loads a map file as a road: a rulesim map, or a map of one of the importers' formats
+/// (`rulesim_engine::maps::FORMATS`: Lanelet2 with origin 0,0 as INTERACTION's maps, OpenDRIVE
+/// in BARK's frame) imported with the default options.
 pub fn load_road(path: &Path) -> Result<Road, MapError> {
     let text = rulesim_schemas::input::read_text(path, rulesim_schemas::input::MAX_TEXT_BYTES)
         .map_err(|cause| MapError::Read {

@@ -4,12 +4,12 @@
 //! `UtmProjector` uses ([`utm`]), lanelets and their topology ([`lanelets`]), the conversion to
 //! a rulesim map ([`road`]: one lane per lanelet, exits, lane ends, the merge point, the
 //! drivable area as the lanelets' union), and the reverse: writing a rulesim map as Lanelet2
-//! in INTERACTION's conventions ([`export`]). The conversion's conventions and the map writer
-//! ([`road`]: `LaneIn`, `arrange`, `union_outline`, [`MapDoc`]) are shared with the OpenDRIVE
-//! importer (`rulesim-opendrive`); every map reader reaches both through `rulesim_engine::maps`.
+//! in INTERACTION's conventions ([`export`]). The format is [`Lanelet2`], a row of
+//! `rulesim_engine::maps::FORMATS` (every map reader reaches it through that table); the
+//! conventions, the map writer and the error are every importer's (`rulesim-mapkit`).
 //!
-//! May depend on: `rulesim-schemas` (the map format), `rulesim-world` (plane geometry and the
-//! road builder, to validate what it writes). No clock, no hashed iteration; pure functions of
+//! May depend on: `rulesim-mapkit` (the importers' shared pieces), `rulesim-schemas` (the map
+//! format), `rulesim-world` (plane geometry). No clock, no hashed iteration; pure functions of
 //! the file's text and the options.
 
 pub mod export;
@@ -20,77 +20,11 @@ pub mod utm;
 
 use std::path::Path;
 
-use rulesim_schemas::SourceText;
-use rulesim_schemas::map::{MapFile, MapSource};
+use rulesim_mapkit::{FormatOption, FormatOptions, Import, MapFormat};
+use rulesim_schemas::map::MapSource;
 
 pub use export::{ExportError, ExportOptions, export};
-pub use road::{MapDoc, Report};
-
-/// Why a map file could not be imported (a Lanelet2 file here, an OpenDRIVE file in
-/// `rulesim-opendrive`, which shares this type). Every variant names the file; element errors
-/// name the element and where it starts.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ImportError {
-    /// The text is not well-formed XML (a truncated file, for one).
-    #[error("{file}:{line}:{col}: not a well-formed XML file: {message}")]
-    Xml {
-        /// The file.
-        file: String,
-        /// Line (1-based).
-        line: u32,
-        /// Column (1-based).
-        col: u32,
-        /// The parser's message.
-        message: String,
-    },
-    /// An element is missing something, has a bad value or refers to what is not there.
-    #[error("{file}:{line}:{col}: {element}: {message}")]
-    Element {
-        /// The file.
-        file: String,
-        /// Line of the element (1-based).
-        line: u32,
-        /// Column of the element (1-based).
-        col: u32,
-        /// The element (`lanelet 20`, `way 11 (left bound of lanelet 20)`, `node 7`; OpenDRIVE:
-        /// `road 0 geometry`, `road 0 lane -2`).
-        element: String,
-        /// What is wrong and what was expected.
-        message: String,
-    },
-    /// The map as a whole cannot become a rulesim road.
-    #[error("{file}: {message}")]
-    Map {
-        /// The file.
-        file: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// The options are not usable.
-    #[error("{0}")]
-    Options(String),
-}
-
-impl ImportError {
-    /// An element error: `file:line:col: element: message`.
-    pub fn element(file: &str, at: osm::Pos, element: &str, message: String) -> Self {
-        ImportError::Element {
-            file: file.to_string(),
-            line: at.line,
-            col: at.col,
-            element: element.to_string(),
-            message,
-        }
-    }
-
-    /// An error of the map as a whole: `file: message`.
-    pub fn map(file: &str, message: String) -> Self {
-        ImportError::Map {
-            file: file.to_string(),
-            message,
-        }
-    }
-}
+pub use rulesim_mapkit::{ImportError, MapDoc, Report, default_name};
 
 /// How to import.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,31 +56,6 @@ pub struct Imported {
     pub text: String,
     /// What the import did.
     pub report: Report,
-}
-
-/// True for the file names Lanelet2 maps come in (`.osm`, `.osm_xy`).
-pub fn is_lanelet2_path(path: &Path) -> bool {
-    path.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("osm") || e.eq_ignore_ascii_case("osm_xy"))
-}
-
-/// A map's default name: the file's stem, lower-cased, `[a-z0-9_]` (`imported` if empty).
-pub fn default_name(file: &str) -> String {
-    let stem = Path::new(file)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let s: String = stem
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() {
-                c.to_ascii_lowercase()
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    if s.is_empty() { "imported".into() } else { s }
 }
 
 /// Imports a Lanelet2 OSM-XML text (`file` names it in messages and in the map's source).
@@ -191,26 +100,70 @@ pub fn import(file: &str, text: &str, opts: &ImportOptions) -> Result<Imported, 
     };
     let name = opts.name.clone().unwrap_or_else(|| default_name(file));
     let (doc, report) = road::build(file, &topo, name, opts.speed_limit_mps, source)?;
-    let body = doc.to_toml().map_err(|e| ImportError::Map {
-        file: file.to_string(),
-        message: format!("cannot write the map: {e}"),
-    })?;
-    let text = format!(
-        "# Imported by `rulesim map import` from {} ({} lanelets; one lane per lanelet, ids\n# from the lanelets' names or ll<relation id>). Format: rulesim-schemas' `map` module.\n{body}",
+    let header = format!(
+        "# Imported by `rulesim map import` from {} ({} lanelets; one lane per lanelet, ids\n# from the lanelets' names or ll<relation id>). Format: rulesim-schemas' `map` module.\n",
         file, report.lanelets
     );
-    // what was written must build a road
-    let map = MapFile::parse(&SourceText::new(file.to_string(), text.clone())).map_err(|e| {
-        ImportError::Map {
-            file: file.to_string(),
-            message: format!("the imported map does not parse (a bug): {e}"),
-        }
-    })?;
-    rulesim_world::Road::from_map(&map).map_err(|e| ImportError::Map {
-        file: file.to_string(),
-        message: format!("the imported road is not usable: {}", e.message),
-    })?;
+    let text = rulesim_mapkit::finish(file, &header, &doc)?;
     Ok(Imported { doc, text, report })
+}
+
+/// The Lanelet2 format: `.osm` files (lat/lon nodes, projected) and `.osm_xy` copies (x/y).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Lanelet2;
+
+impl MapFormat for Lanelet2 {
+    fn name(&self) -> &'static str {
+        "Lanelet2"
+    }
+
+    fn files(&self) -> &'static str {
+        "Lanelet2 OSM-XML: .osm (lat/lon), .osm_xy (x/y)"
+    }
+
+    fn sniff(&self, path: &Path, _text: &str) -> bool {
+        rulesim_mapkit::has_extension(path, &["osm", "osm_xy"])
+    }
+
+    fn options(&self) -> &'static [FormatOption] {
+        &[FormatOption::Origin]
+    }
+
+    fn import(&self, file: &str, text: &str, opts: &FormatOptions) -> Result<Import, ImportError> {
+        let defaults = ImportOptions::default();
+        let im = import(
+            file,
+            text,
+            &ImportOptions {
+                origin: opts.origin.unwrap_or(defaults.origin),
+                name: opts.name.clone(),
+                speed_limit_mps: opts.speed_limit_mps.unwrap_or(defaults.speed_limit_mps),
+            },
+        )?;
+        let r = &im.report;
+        let skipped: Vec<String> = r.skipped.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        let summary = format!(
+            "imported {} lanelets as {} lanes in {} corridors ({} exits, {} lane ends), merge point {}; skipped {} relations{}",
+            r.lanelets,
+            im.doc.lanes.len(),
+            r.corridors,
+            r.exits,
+            r.lane_ends,
+            r.merge_point
+                .map_or_else(|| "none".to_string(), |m| format!("({}, {})", m[0], m[1])),
+            r.skipped.values().sum::<u32>(),
+            if skipped.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", skipped.join(", "))
+            },
+        );
+        Ok(Import {
+            text: im.text,
+            summary,
+            notes: im.report.notes,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -4,17 +4,9 @@
 
 use std::collections::BTreeMap;
 
-use crate::ImportError;
-use crate::utm::LocalProjector;
+use rulesim_mapkit::{ImportError, Pos, pos_of, xml_document};
 
-/// Where an element starts in the file (1-based).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Pos {
-    /// Line.
-    pub line: u32,
-    /// Column.
-    pub col: u32,
-}
+use crate::utm::LocalProjector;
 
 /// A node in local metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,10 +67,6 @@ pub struct Osm {
     pub geographic: bool,
 }
 
-/// The most elements a map may have (a guard against decompression-bomb-like inputs; the
-/// largest INTERACTION map has a few tens of thousands).
-pub const MAX_XML_NODES: u32 = 5_000_000;
-
 fn attr_f64(
     file: &str,
     e: roxmltree::Node,
@@ -119,62 +107,6 @@ fn tags_of(e: roxmltree::Node) -> BTreeMap<String, String> {
         .filter(|c| c.has_tag_name("tag"))
         .filter_map(|t| Some((t.attribute("k")?.to_string(), t.attribute("v")?.to_string())))
         .collect()
-}
-
-/// Reads an XML text as a read-only document (no DTD, at most [`MAX_XML_NODES`] nodes); a
-/// text that is not well-formed gives where and why.
-pub fn read_xml(text: &str) -> Result<roxmltree::Document<'_>, (Pos, String)> {
-    let opts = roxmltree::ParsingOptions {
-        allow_dtd: false,
-        nodes_limit: MAX_XML_NODES,
-        ..roxmltree::ParsingOptions::default()
-    };
-    roxmltree::Document::parse_with_options(text, opts).map_err(|e| {
-        if matches!(e, roxmltree::Error::UnexpectedEndOfStream) {
-            // the parser says where the root started; where the text stops says more
-            let line = text.lines().count().max(1);
-            let last = text.lines().last().unwrap_or("");
-            let (line, col) = if text.ends_with('\n') {
-                (line + 1, 1)
-            } else {
-                (line, last.chars().count() + 1)
-            };
-            return (
-                Pos {
-                    line: u32::try_from(line).unwrap_or(u32::MAX),
-                    col: u32::try_from(col).unwrap_or(u32::MAX),
-                },
-                "the text ends before its root element is closed (a truncated file?)".into(),
-            );
-        }
-        let p = e.pos();
-        (
-            Pos {
-                line: p.row,
-                col: p.col,
-            },
-            e.to_string(),
-        )
-    })
-}
-
-/// Where an element starts in its document.
-pub fn pos_of(doc: &roxmltree::Document, n: roxmltree::Node) -> Pos {
-    let p = doc.text_pos_at(n.range().start);
-    Pos {
-        line: p.row,
-        col: p.col,
-    }
-}
-
-/// [`read_xml`] with the error naming `file`.
-pub fn xml_document<'t>(file: &str, text: &'t str) -> Result<roxmltree::Document<'t>, ImportError> {
-    read_xml(text).map_err(|(at, message)| ImportError::Xml {
-        file: file.to_string(),
-        line: at.line,
-        col: at.col,
-        message,
-    })
 }
 
 /// Parses an OSM-XML text; lat/lon nodes are projected with `proj`.

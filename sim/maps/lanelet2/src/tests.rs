@@ -1,4 +1,6 @@
 use super::*;
+use rulesim_schemas::SourceText;
+use rulesim_schemas::map::MapFile;
 use rulesim_world::Road;
 use rulesim_world::map::Vec2;
 
@@ -265,8 +267,9 @@ fn bad_files_name_the_file_the_element_and_the_line() {
 
 #[test]
 fn lanelet2_paths_are_osm_and_osm_xy() {
-    assert!(is_lanelet2_path(Path::new("A.OSM")) && is_lanelet2_path(Path::new("a.osm_xy")));
-    assert!(!is_lanelet2_path(Path::new("a.toml")));
+    let sniff = |p: &str| Lanelet2.sniff(Path::new(p), "");
+    assert!(sniff("A.OSM") && sniff("a.osm_xy"));
+    assert!(!sniff("a.toml") && !sniff("a.xml"));
 }
 
 /// Two lanes side by side separated by way 11 of the given subtype, stored east or west; as

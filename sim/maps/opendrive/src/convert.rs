@@ -9,13 +9,14 @@
 //! and side, over a road mark whose `laneChange` allows the change (others are listed). Other
 //! lane types (shoulder, border, ...) become no lanes but widen the drivable area: the union of
 //! the roads' outer borders. Exits, lane ends and the merge point follow the conventions shared
-//! with the Lanelet2 importer (`rulesim_lanelet2::road`).
+//! with every importer (`rulesim-mapkit`).
 
 use std::collections::BTreeMap;
 
-use rulesim_lanelet2::lanelets::{CENTERLINE_TOLERANCE_M, simplify, simplify_by};
-use rulesim_lanelet2::osm::Pos;
-use rulesim_lanelet2::road::{LaneIn, MapDoc, arrange, pick_successors, pt, union_outline};
+use rulesim_mapkit::{
+    CENTERLINE_TOLERANCE_M, LaneIn, MapDoc, Pos, arrange, pick_successors, pt, simplify,
+    simplify_by, union_outline,
+};
 use rulesim_schemas::map::{MAP_FORMAT, MAP_VERSION, MapSource};
 use rulesim_world::map::{Vec2, segment_foot};
 
@@ -434,7 +435,7 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
             lanelet: None,
         });
     }
-    let mut shared = rulesim_lanelet2::Report::default();
+    let mut shared = rulesim_mapkit::Report::default();
     let succ = pick_successors(&lanes, &|a| what(&driving[a]), &mut shared);
     for (a, l) in lanes.iter().enumerate() {
         for (kind, nb) in [("left", l.adjacent_left), ("right", l.adjacent_right)] {
@@ -520,8 +521,8 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
         name: opts
             .name
             .clone()
-            .unwrap_or_else(|| rulesim_lanelet2::default_name(file)),
-        speed_limit_mps: rulesim_lanelet2::road::r4(speed),
+            .unwrap_or_else(|| rulesim_mapkit::default_name(file)),
+        speed_limit_mps: rulesim_mapkit::r4(speed),
         source: MapSource {
             file: base,
             format: "opendrive".into(),

@@ -141,7 +141,7 @@ pub fn pose_at(road: &Road, s: f64) -> Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rulesim_lanelet2::osm::Pos;
+    use rulesim_mapkit::Pos;
 
     fn geom(kind: Kind, length: f64) -> Geometry {
         Geometry {

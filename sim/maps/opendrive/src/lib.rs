@@ -22,10 +22,12 @@
 //! y = -0.9 in 01c0a910 to keep the lanes about where they were), so on the bundled map BARK's
 //! lanes lie the lane offset, 0.5 m, to the right of these.
 //!
-//! May depend on: `rulesim-schemas` (the map format), `rulesim-world` (plane geometry and the
-//! road builder, to validate what it writes), `rulesim-lanelet2` (the conventions and the
-//! writer both importers share, XML reading with positions). No clock, no hashed iteration, no
-//! I/O; pure functions of the file's text and the options.
+//! The format is [`OpenDrive`], a row of `rulesim_engine::maps::FORMATS`.
+//!
+//! May depend on: `rulesim-mapkit` (the conventions, the writer, XML reading with positions and
+//! the error every importer shares), `rulesim-schemas` (the map format), `rulesim-world` (plane
+//! geometry). No clock, no hashed iteration, no I/O; pure functions of the file's text and the
+//! options.
 
 pub mod convert;
 pub mod geometry;
@@ -33,15 +35,13 @@ pub mod xodr;
 
 use std::path::Path;
 
-use rulesim_lanelet2::MapDoc;
-use rulesim_schemas::SourceText;
-use rulesim_schemas::map::MapFile;
+use rulesim_mapkit::{FormatOption, FormatOptions, Import, MapDoc, MapFormat};
 
 pub use convert::Report;
 
-/// Why an OpenDRIVE file could not be imported: the type both importers share (file, element,
+/// Why an OpenDRIVE file could not be imported: the type every importer shares (file, element,
 /// line and column).
-pub use rulesim_lanelet2::ImportError;
+pub use rulesim_mapkit::ImportError;
 
 /// How to import.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,12 +79,6 @@ pub struct Imported {
     pub report: Report,
 }
 
-/// True for the file names OpenDRIVE maps come in (`.xodr`).
-pub fn is_opendrive_path(path: &Path) -> bool {
-    path.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("xodr"))
-}
-
 /// Imports an OpenDRIVE text (`file` names it in messages and in the map's source).
 pub fn import(file: &str, text: &str, opts: &ImportOptions) -> Result<Imported, ImportError> {
     if let Some(v) = opts.speed_limit_mps
@@ -103,9 +97,6 @@ pub fn import(file: &str, text: &str, opts: &ImportOptions) -> Result<Imported, 
     }
     let parsed = xodr::parse(file, text)?;
     let (doc, report) = convert::build(file, &parsed, opts)?;
-    let body = doc
-        .to_toml()
-        .map_err(|e| ImportError::map(file, format!("cannot write the map: {e}")))?;
     let offset = match report.header_offset {
         Some(o) => format!(
             "header offset x = {}, y = {}, hdg = {} applied (as BARK does)",
@@ -119,24 +110,91 @@ pub fn import(file: &str, text: &str, opts: &ImportOptions) -> Result<Imported, 
         (Some(_), None) => "merge point given (none computed)".into(),
         (None, _) => "merge point computed".into(),
     };
-    let text = format!(
-        "# Imported by `rulesim map import` from {file}\n# (OpenDRIVE: {} roads, {} driving lanes as lanes r<road>_s<section>_<m|p><lane id>);\n# {offset};\n# {merge}. Format: rulesim-schemas' `map` module.\n{body}",
+    let header = format!(
+        "# Imported by `rulesim map import` from {file}\n# (OpenDRIVE: {} roads, {} driving lanes as lanes r<road>_s<section>_<m|p><lane id>);\n# {offset};\n# {merge}. Format: rulesim-schemas' `map` module.\n",
         report.roads, report.lanes
     );
-    // what was written must build a road
-    let map = MapFile::parse(&SourceText::new(file.to_string(), text.clone())).map_err(|e| {
-        ImportError::map(
-            file,
-            format!("the imported map does not parse (a bug): {e}"),
-        )
-    })?;
-    rulesim_world::Road::from_map(&map).map_err(|e| {
-        ImportError::map(
-            file,
-            format!("the imported road is not usable: {}", e.message),
-        )
-    })?;
+    let text = rulesim_mapkit::finish(file, &header, &doc)?;
     Ok(Imported { doc, text, report })
+}
+
+fn point(p: Option<[f64; 2]>) -> String {
+    p.map_or_else(|| "none".to_string(), |m| format!("({}, {})", m[0], m[1]))
+}
+
+/// The summary line of an import: what became lanes, the frame, the merge point, the centre
+/// line points per lane.
+fn summary(im: &Imported) -> String {
+    let r = &im.report;
+    let skipped: Vec<String> = r.skipped.iter().map(|(k, n)| format!("{n} {k}")).collect();
+    let points: Vec<String> = r.points.iter().map(|(id, n)| format!("{id} {n}")).collect();
+    format!(
+        "imported {} roads, {} driving lanes as {} lanes in {} corridors ({} exits, {} lane ends), merge point {}{}; header offset {}; skipped {}; centre line points: {}; drivable area {} points",
+        r.roads,
+        r.lanes,
+        im.doc.lanes.len(),
+        r.corridors,
+        r.exits,
+        r.lane_ends,
+        point(r.merge_point),
+        match (r.merge_point, r.computed_merge_point) {
+            (Some(m), Some(c)) if m != c => format!(" (given; computed {})", point(Some(c))),
+            _ => String::new(),
+        },
+        r.header_offset.map_or_else(
+            || "not applied".to_string(),
+            |o| format!("({}, {}, hdg {}) applied", o.x, o.y, o.hdg)
+        ),
+        if skipped.is_empty() {
+            "nothing".to_string()
+        } else {
+            skipped.join(", ")
+        },
+        points.join(", "),
+        r.area_points,
+    )
+}
+
+/// The OpenDRIVE format: `.xodr` files, or `.xml` files whose root element is `<OpenDRIVE>`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OpenDrive;
+
+impl MapFormat for OpenDrive {
+    fn name(&self) -> &'static str {
+        "OpenDRIVE"
+    }
+
+    fn files(&self) -> &'static str {
+        "OpenDRIVE: .xodr"
+    }
+
+    fn sniff(&self, path: &Path, text: &str) -> bool {
+        rulesim_mapkit::has_extension(path, &["xodr"])
+            || (rulesim_mapkit::has_extension(path, &["xml"])
+                && rulesim_mapkit::root_element_name(text) == Some("OpenDRIVE"))
+    }
+
+    fn options(&self) -> &'static [FormatOption] {
+        &[FormatOption::MergePoint, FormatOption::IgnoreHeaderOffset]
+    }
+
+    fn import(&self, file: &str, text: &str, opts: &FormatOptions) -> Result<Import, ImportError> {
+        let im = import(
+            file,
+            text,
+            &ImportOptions {
+                name: opts.name.clone(),
+                speed_limit_mps: opts.speed_limit_mps,
+                header_offset: !opts.ignore_header_offset,
+                merge_point: opts.merge_point,
+            },
+        )?;
+        Ok(Import {
+            summary: summary(&im),
+            text: im.text,
+            notes: im.report.notes,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -1,4 +1,6 @@
 use super::*;
+use rulesim_schemas::SourceText;
+use rulesim_schemas::map::MapFile;
 use rulesim_world::Road;
 use rulesim_world::map::{Polyline, Vec2};
 

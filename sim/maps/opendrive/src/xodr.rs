@@ -4,7 +4,7 @@
 //! relies on: numbers, required attributes, positive lengths, ordered records, consecutive
 //! lane ids.
 
-use rulesim_lanelet2::osm::{Pos, pos_of, xml_document};
+use rulesim_mapkit::{Pos, pos_of, xml_document};
 
 use crate::ImportError;
 
