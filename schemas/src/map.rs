@@ -18,7 +18,21 @@
 //! successors = ["down"]            # lanes that continue this one (at most one)
 //! exit = false                     # true: vehicles leave the map at this lane's end;
 //!                                  # false with no successor: the lane ends (vehicles must merge)
-//! lanelet = 1200                   # optional: the Lanelet2 lanelet it was imported from
+//! lanelet = 1200                   # optional: the Lanelet2 or CommonRoad lanelet it was imported from
+//! ```
+//!
+//! Optional lane fields that CommonRoad maps carry (`rulesim map import X.xml`); each is left
+//! out when absent, so maps without them read and write as before:
+//!
+//! ```toml
+//! adjacent_left = "l12"            # a same-direction neighbour across a line that forbids lane
+//! adjacent_right = "l14"           # changes (not a lane-change target; `left`/`right` are)
+//! types = ["mainCarriageWay", "interstate"]   # CommonRoad's laneletType names (`LaneType`)
+//! speed_limit_mps = 22.22          # this lane's limit (the map's `speed_limit_mps` is the highest)
+//! left_line = "dashed"             # the line markings of its bounds (`LineMarking`)
+//! right_line = "broad_solid"
+//! merge_point = [120.0, 3.5]       # on a lane that ends, in a map with several lane ends: where
+//!                                  # its merge completes (the map's `merge_point` is the first)
 //! ```
 //!
 //! A map imported from Lanelet2 (`rulesim map import`) also carries where it came from:
@@ -71,7 +85,8 @@ pub struct MapFile {
 pub struct MapSource {
     /// The file it was imported from (its name).
     pub file: String,
-    /// `lanelet2-osm` (lat/lon nodes, projected) or `lanelet2-osm-xy` (local x/y nodes).
+    /// `lanelet2-osm` (lat/lon nodes, projected), `lanelet2-osm-xy` (local x/y nodes),
+    /// `opendrive`, `commonroad-2018b` or `commonroad-2020a`.
     pub format: String,
     /// The projection origin, `[lat, lon]` in degrees, for projected maps.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -82,7 +97,7 @@ pub struct MapSource {
 }
 
 /// One lane of a map file.
-#[derive(Debug, Clone, Deserialize, Serialize)]
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaneSpec {
     /// Unique lane id.
@@ -103,9 +118,161 @@ pub struct LaneSpec {
     /// Vehicles leave the map at the end of this lane.
     #[serde(default)]
     pub exit: bool,
-    /// The Lanelet2 lanelet this lane was imported from.
+    /// The Lanelet2 or CommonRoad lanelet this lane was imported from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lanelet: Option<i64>,
+    /// A same-direction neighbour on the left across a line that forbids lane changes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adjacent_left: Option<String>,
+    /// A same-direction neighbour on the right across a line that forbids lane changes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adjacent_right: Option<String>,
+    /// The lane's types (CommonRoad's lanelet types).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub types: Vec<LaneType>,
+    /// This lane's speed limit (m/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_limit_mps: Option<f64>,
+    /// The line marking of its left bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_line: Option<LineMarking>,
+    /// The line marking of its right bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_line: Option<LineMarking>,
+    /// On a lane that ends, in a map with several lane ends: where its merge completes (its end
+    /// projected onto the corridor beside it; the map's `merge_point` is the first lane end's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merge_point: Option<[f64; 2]>,
+}
+
+/// A unit enum written as its names (both ways, one table): `NAMES`, `name`, `parse`, and
+/// serde through the names.
+macro_rules! named_enum {
+    ($(#[$m:meta])* $name:ident, $what:literal { $($(#[$vm:meta])* $v:ident = $s:literal,)* }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+        pub enum $name {
+            $($(#[$vm])* $v,)*
+        }
+
+        impl $name {
+            /// Every name, in declaration order.
+            pub const NAMES: &[&str] = &[$($s,)*];
+
+            /// Its name in files.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($name::$v => $s,)*
+                }
+            }
+
+            /// The value of a name (`None` for no name of it).
+            pub fn parse(s: &str) -> Option<Self> {
+                match s {
+                    $($s => Some($name::$v),)*
+                    _ => None,
+                }
+            }
+        }
+
+        impl Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.name())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let s = String::deserialize(d)?;
+                Self::parse(&s).ok_or_else(|| {
+                    serde::de::Error::custom(format!(
+                        "unknown {} `{s}`, expected one of {}",
+                        $what,
+                        Self::NAMES.join(", ")
+                    ))
+                })
+            }
+        }
+    };
+}
+
+named_enum! {
+    /// A lane's type: CommonRoad's lanelet types (commonroad-io 2024.3 `LaneletType`), by their
+    /// names in CommonRoad files.
+    LaneType, "lane type" {
+        /// `urban`.
+        Urban = "urban",
+        /// `country`.
+        Country = "country",
+        /// `highway`.
+        Highway = "highway",
+        /// `driveWay`.
+        DriveWay = "driveWay",
+        /// `mainCarriageWay`.
+        MainCarriageWay = "mainCarriageWay",
+        /// `accessRamp`.
+        AccessRamp = "accessRamp",
+        /// `exitRamp`.
+        ExitRamp = "exitRamp",
+        /// `shoulder`.
+        Shoulder = "shoulder",
+        /// `busLane`.
+        BusLane = "busLane",
+        /// `busStop`.
+        BusStop = "busStop",
+        /// `bicycleLane`.
+        BicycleLane = "bicycleLane",
+        /// `sidewalk`.
+        Sidewalk = "sidewalk",
+        /// `crosswalk`.
+        Crosswalk = "crosswalk",
+        /// `interstate`.
+        Interstate = "interstate",
+        /// `intersection`.
+        Intersection = "intersection",
+        /// `border`.
+        Border = "border",
+        /// `parking`.
+        Parking = "parking",
+        /// `restricted` (cars not allowed).
+        Restricted = "restricted",
+        /// `restricted_area` (no vehicles).
+        RestrictedArea = "restricted_area",
+        /// `unknown`.
+        Unknown = "unknown",
+    }
+}
+
+named_enum! {
+    /// The marking of a lane's bound: CommonRoad's line markings (commonroad-io 2024.3
+    /// `LineMarking`), by their names in CommonRoad files.
+    LineMarking, "line marking" {
+        /// `dashed`.
+        Dashed = "dashed",
+        /// `solid`.
+        Solid = "solid",
+        /// `solid_solid`.
+        SolidSolid = "solid_solid",
+        /// `dashed_dashed`.
+        DashedDashed = "dashed_dashed",
+        /// `solid_dashed`: solid on the line's left, dashed on its right (in the lane's
+        /// direction).
+        SolidDashed = "solid_dashed",
+        /// `dashed_solid`: dashed on the line's left, solid on its right.
+        DashedSolid = "dashed_solid",
+        /// `curb`.
+        Curb = "curb",
+        /// `lowered_curb`.
+        LoweredCurb = "lowered_curb",
+        /// `broad_dashed`.
+        BroadDashed = "broad_dashed",
+        /// `broad_solid`.
+        BroadSolid = "broad_solid",
+        /// `unknown`.
+        Unknown = "unknown",
+        /// `no_marking`.
+        NoMarking = "no_marking",
+    }
 }
 
 impl MapFile {
@@ -152,6 +319,40 @@ exit = true
             e.message.contains("unsupported rulesim-map version 7"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn commonroad_lane_fields_are_optional_and_checked() {
+        let t = OK.replace(
+            "exit = true",
+            "exit = true\ntypes = [\"mainCarriageWay\", \"interstate\"]\nspeed_limit_mps = 22.22\nleft_line = \"broad_dashed\"\nadjacent_right = \"b\"\nmerge_point = [1.0, 2.0]",
+        );
+        let m = MapFile::parse(&SourceText::new("m.toml", t)).unwrap();
+        let l = m.lanes[0].get_ref();
+        assert_eq!(l.types, [LaneType::MainCarriageWay, LaneType::Interstate]);
+        assert_eq!(l.speed_limit_mps, Some(22.22));
+        assert_eq!(l.left_line, Some(LineMarking::BroadDashed));
+        assert_eq!(l.right_line, None);
+        assert_eq!(l.adjacent_right.as_deref(), Some("b"));
+        assert_eq!(l.merge_point, Some([1.0, 2.0]));
+        // absent: the minimal map has none of them
+        let m = MapFile::parse(&SourceText::new("m.toml", OK)).unwrap();
+        assert!(m.lanes[0].get_ref().types.is_empty());
+        let t = OK.replace("exit = true", "exit = true\ntypes = [\"motorway\"]");
+        let e = MapFile::parse(&SourceText::new("m.toml", t)).unwrap_err();
+        assert!(e.message.contains("unknown lane type `motorway`"), "{e}");
+        assert_eq!(e.at.unwrap().line, 12);
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for n in LaneType::NAMES {
+            assert_eq!(LaneType::parse(n).unwrap().name(), *n);
+        }
+        for n in LineMarking::NAMES {
+            assert_eq!(LineMarking::parse(n).unwrap().name(), *n);
+        }
+        assert_eq!(LaneType::parse("Urban"), None);
     }
 
     #[test]

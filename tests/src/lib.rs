@@ -545,6 +545,19 @@ pub fn pyxodr_python() -> Option<PathBuf> {
     )
 }
 
+/// A Python with commonroad-io 2024.3, CommonRoad's own reader
+/// (`tests/oracles/requirements-commonroad.txt`) ([`oracle_venv`]: `None` when it cannot be
+/// installed here).
+pub fn commonroad_python() -> Option<PathBuf> {
+    static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    oracle_venv(
+        &PY,
+        "rulesim-commonroad-env",
+        "tests/oracles/requirements-commonroad.txt",
+        "commonroad",
+    )
+}
+
 /// The longest a command of [`Ipc`]'s helpers may take (an MCTS episode over IPC in a debug
 /// build on a busy machine included).
 pub const IPC_TIMEOUT: Duration = Duration::from_secs(120);

@@ -3,14 +3,14 @@
 //! line's in-process runs share it; it has no IPC in its dependency tree.
 //!
 //! Owns: the one door for map files ([`maps`]: rulesim TOML as is, the formats of its table
-//! `FORMATS` (Lanelet2, OpenDRIVE) through their importers), loading scenarios and maps with "file:line:col: message" errors
+//! `FORMATS` (Lanelet2, OpenDRIVE, CommonRoad) through their importers), loading scenarios and maps with "file:line:col: message" errors
 //! ([`load`]), rule sets (the bundled merge rules and files, [`rules`]), getting an episode
 //! ready and its header ([`prepare`]), the episode runner with an in-process planner
 //! ([`runner`]), writing recordings frame by frame ([`record`]) and replaying them
 //! ([`replay`]). Reads the clock in one place only: the runner's planning-time statistics.
 //!
 //! May depend on: `rulesim-world`, `rulesim-schemas`, `rulesim-mapkit` and the map format
-//! crates of the table (`rulesim-lanelet2`, `rulesim-opendrive`); never `rulesim-ipc` or
+//! crates of the table (`rulesim-lanelet2`, `rulesim-opendrive`, `rulesim-commonroad`); never `rulesim-ipc` or
 //! iceoryx2.
 
 pub mod load;

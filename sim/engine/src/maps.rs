@@ -17,8 +17,11 @@ pub use rulesim_mapkit::{FormatOption, FormatOptions, Import, MapFormat};
 /// ([`MapFormat::sniff`]). Adding a format is one crate under `sim/maps/` and one row here
 /// (docs/ARCHITECTURE.md, "Adding a map format"; the test `the_format_table_lists_every_importer`
 /// below keeps the two in step).
-pub static FORMATS: &[&dyn MapFormat] =
-    &[&rulesim_lanelet2::Lanelet2, &rulesim_opendrive::OpenDrive];
+pub static FORMATS: &[&dyn MapFormat] = &[
+    &rulesim_lanelet2::Lanelet2,
+    &rulesim_opendrive::OpenDrive,
+    &rulesim_commonroad::CommonRoadFormat,
+];
 
 /// The format of the file at `path` with the text `text`, if rulesim imports it (a rulesim map
 /// is read as it is: `None`).
@@ -61,12 +64,14 @@ mod tests {
     const XODR: &str =
         include_str!("../../../scenarios/maps/deu/DR_DEU_Merging_MT_v01_shifted.xodr");
     const TOML: &str = include_str!("../../../scenarios/maps/merging_mt.toml");
+    const XML: &str = include_str!("../../../tests/data/commonroad/maps/DEU_Merging-1.xml");
 
     /// One file of every format, as the table's order finds it.
     fn samples() -> Vec<(&'static str, &'static str, &'static str)> {
         vec![
             ("Lanelet2", "x/m.osm", OSM),
             ("OpenDRIVE", "x/M.XODR", XODR),
+            ("CommonRoad", "x/DEU_Merging-1.xml", XML),
         ]
     }
 
@@ -101,6 +106,7 @@ mod tests {
         }
         assert!(format_of(Path::new("m.toml"), TOML).is_none());
         assert!(formats_help().contains(".osm_xy") && formats_help().contains(".xodr"));
+        assert!(formats_help().contains(".xml"));
     }
 
     #[test]

@@ -84,7 +84,7 @@ enum Command {
     Scenarios(scenarios::Args),
     /// Quick benchmarks (the criterion suites are the reference).
     Bench(bench::Args),
-    /// Maps: import Lanelet2, OpenDRIVE (and every format of the importers' table) to rulesim maps; export rulesim maps as Lanelet2.
+    /// Maps: import Lanelet2, OpenDRIVE and CommonRoad maps (the importers' table) to rulesim maps; export rulesim maps as Lanelet2.
     Map(map::Args),
     /// The MCTS variants (bundled and of --variants files), checked against a rule set.
     Variants(variants::Args),

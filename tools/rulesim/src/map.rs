@@ -1,5 +1,5 @@
 //! `rulesim map import|export`: a map of any format of the importers' table
-//! (`rulesim_engine::maps::FORMATS`: Lanelet2, OpenDRIVE) to a rulesim map, and rulesim maps to
+//! (`rulesim_engine::maps::FORMATS`: Lanelet2, OpenDRIVE, CommonRoad) to a rulesim map, and rulesim maps to
 //! Lanelet2 (`rulesim-lanelet2`'s export).
 
 use std::path::{Path, PathBuf};
@@ -24,7 +24,7 @@ pub struct Args {
 #[derive(clap::Subcommand)]
 enum MapCommand {
     /// Convert a map of another format to a rulesim map: Lanelet2 OSM-XML (.osm with lat/lon,
-    /// .osm_xy with x/y) or OpenDRIVE (.xodr).
+    /// .osm_xy with x/y), OpenDRIVE (.xodr) or CommonRoad XML (.xml, 2018b and 2020a).
     Import {
         /// The map file (its format is found from its name and content).
         map: PathBuf,
@@ -38,11 +38,12 @@ enum MapCommand {
         #[arg(long)]
         name: Option<String>,
         /// Speed limit in km/h (default: Lanelet2 maps of INTERACTION carry none, so 50, German
-        /// urban; OpenDRIVE: the file's first <speed max>, else 50).
+        /// urban; OpenDRIVE: the file's first <speed max>, else 50; CommonRoad: the highest
+        /// lane's limit from the traffic signs, else 50).
         #[arg(long)]
         speed_limit_kmh: Option<f64>,
-        /// OpenDRIVE: the merge point X,Y (m, in the output frame) instead of the computed one
-        /// (BARK's for the paper's map: 966,1008).
+        /// OpenDRIVE and CommonRoad: the merge point X,Y (m, in the output frame) instead of the
+        /// computed one (BARK's for the paper's map: 966,1008).
         #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
         merge_point: Option<(f64, f64)>,
         /// OpenDRIVE: keep the file's own coordinates instead of applying the header's <offset>

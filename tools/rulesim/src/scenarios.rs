@@ -31,20 +31,23 @@ enum ScenariosCommand {
         /// Output folder (gets vehicle_tracks_000.csv and recording.json).
         #[arg(long)]
         out: PathBuf,
-        /// The map (rulesim-map TOML, Lanelet2 .osm or OpenDRIVE .xodr).
+        /// The map (rulesim-map TOML, Lanelet2 .osm, OpenDRIVE .xodr or CommonRoad .xml).
         #[arg(long, default_value = DEFAULT_MAP)]
         map: PathBuf,
     },
     /// Build one scenario per vehicle of a recording.
     Build {
-        /// The track file (INTERACTION CSV format).
+        /// The recording: an INTERACTION track file (CSV) or a CommonRoad scenario (.xml, its
+        /// dynamic obstacles).
         recording: PathBuf,
         /// Output folder for the scenario files (s0001_egoN.toml, ...).
         #[arg(long)]
         out: PathBuf,
-        /// The map (rulesim-map TOML, Lanelet2 .osm or OpenDRIVE .xodr). scenario files name it relative to the output folder.
-        #[arg(long, default_value = DEFAULT_MAP)]
-        map: PathBuf,
+        /// The map (rulesim-map TOML, Lanelet2 .osm, OpenDRIVE .xodr or CommonRoad .xml); scenario
+        /// files name it relative to the output folder. Default: a CommonRoad scenario's own file,
+        /// else scenarios/maps/merging_mt.toml.
+        #[arg(long)]
+        map: Option<PathBuf>,
     },
 }
 
@@ -84,7 +87,7 @@ pub fn command(a: Args) -> Result<()> {
             out: dir,
             map,
         } => {
-            let (built, tracks) = build_dir(&recording, &dir, &map)?;
+            let (built, tracks) = build_dir(&recording, &dir, map.as_deref())?;
             let reasons: Vec<String> = built
                 .skipped
                 .iter()

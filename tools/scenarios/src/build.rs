@@ -1,4 +1,5 @@
-//! The scenario builder: every vehicle of a recording as the ego once.
+//! The scenario builder: every vehicle of a recording as the ego once (an INTERACTION track
+//! file, or a CommonRoad scenario's dynamic obstacles, [`read_tracks`]).
 //!
 //! Rules: a vehicle's start is its first frame with its box fully inside the drivable polygon
 //! and its heading within [`ALIGN_TOL_RAD`] of the direction of the lane its centre lies in.
@@ -206,6 +207,17 @@ pub enum BuildError {
     /// The map does not load.
     #[error(transparent)]
     Map(#[from] MapError),
+    /// A CommonRoad scenario that cannot be read.
+    #[error(transparent)]
+    CommonRoad(#[from] rulesim_commonroad::ImportError),
+    /// A CommonRoad scenario without a recorded vehicle.
+    #[error(
+        "{path}: no dynamic obstacle of a vehicle type (car, truck, bus, ...): nothing to build scenarios from"
+    )]
+    NoVehicles {
+        /// The file.
+        path: String,
+    },
     /// A file or folder could not be written or listed.
     #[error("{what}: {cause}")]
     Io {
@@ -457,13 +469,35 @@ fn is_built(stem: &str) -> bool {
         && stem[5..].starts_with("_ego")
 }
 
-/// Builds the scenarios of a track file into the folder `out` (the map named relative to it),
-/// replacing the scenarios of an earlier build there, so the folder holds exactly this build.
-/// Returns what was built and the number of tracks read.
+/// The tracks of a recording file: an INTERACTION track file, or the dynamic obstacles of a
+/// CommonRoad scenario resampled onto 10 Hz frames (`rulesim_commonroad::Recording::tracks`),
+/// with the notes of that resampling.
+pub fn read_tracks(recording: &Path, text: &str) -> Result<(Vec<Track>, Vec<String>), BuildError> {
+    let name = recording.display().to_string();
+    if rulesim_commonroad::is_commonroad(text) {
+        let rec = rulesim_commonroad::recording(&name, text)?;
+        let (tracks, mut notes) = rec.tracks();
+        notes.extend(rec.notes);
+        for (why, n) in &rec.skipped {
+            notes.push(format!("{n} obstacles not recorded vehicles ({why})"));
+        }
+        if tracks.is_empty() {
+            return Err(BuildError::NoVehicles { path: name });
+        }
+        return Ok((tracks, notes));
+    }
+    Ok((parse_tracks(&name, text)?, Vec::new()))
+}
+
+/// Builds the scenarios of a recording (an INTERACTION track file or a CommonRoad scenario,
+/// [`read_tracks`]) into the folder `out` (the map named relative to it; `None`: a CommonRoad
+/// scenario's own file, else [`crate::DEFAULT_MAP`]), replacing the scenarios of an earlier
+/// build there, so the folder holds exactly this build. Returns what was built and the number
+/// of tracks read.
 pub fn build_dir(
     recording: &Path,
     out: &Path,
-    map: &Path,
+    map: Option<&Path>,
 ) -> Result<(BuildOutcome, usize), BuildError> {
     let _span = tracing::info_span!("scenarios_build", recording = %recording.display()).entered();
     let io = |what: String| move |cause| BuildError::Io { what, cause };
@@ -472,7 +506,15 @@ pub fn build_dir(
             path: recording.display().to_string(),
             cause,
         })?;
-    let tracks = parse_tracks(&recording.display().to_string(), &text)?;
+    let (tracks, notes) = read_tracks(recording, &text)?;
+    for n in &notes {
+        tracing::debug!(note = %n, "recording");
+    }
+    let map = match map {
+        Some(m) => m,
+        None if rulesim_commonroad::is_commonroad(&text) => recording,
+        None => Path::new(crate::DEFAULT_MAP),
+    };
     let road = load_road(map)?;
     std::fs::create_dir_all(out).map_err(io(format!("cannot create {}", out.display())))?;
     let out_abs = out

@@ -7,8 +7,12 @@
 //! serde; [`build`]). The bundled set `scenarios/merge100/` is this builder's output, byte for
 //! byte.
 //!
+//! CommonRoad scenarios are recordings too: their dynamic obstacles become tracks
+//! (`rulesim-commonroad`'s recording, resampled onto the track format's 10 Hz frames).
+//!
 //! May depend on: `rulesim-schemas` (map and scenario formats), `rulesim-world` (road
-//! geometry, collision, the traffic generator), `rulesim-engine` (maps through `rulesim_engine::maps`, loading scenarios).
+//! geometry, collision, the traffic generator), `rulesim-engine` (maps through
+//! `rulesim_engine::maps`, loading scenarios), `rulesim-commonroad` (CommonRoad recordings).
 
 pub mod build;
 pub mod record;
@@ -20,7 +24,7 @@ use rulesim_schemas::FormatError;
 use rulesim_schemas::map::MapFile;
 use rulesim_world::Road;
 
-pub use build::{BuildError, BuildOutcome, BuiltScenario, build_dir, build_scenarios};
+pub use build::{BuildError, BuildOutcome, BuiltScenario, build_dir, build_scenarios, read_tracks};
 pub use record::{RecordError, RecordOptions, Recorded, record};
 pub use tracks::{TRACKS_HEADER, TracksError, parse_tracks, tracks_csv};
 

@@ -1,6 +1,6 @@
 //! Fuzzing on stable Rust: one target per parser and decoder of rulesim's inputs (LTL formulas,
-//! rule sets, scenarios with their episode build, maps with their road build, Lanelet2 and
-//! OpenDRIVE maps, track CSV, batch grids, action scripts, control and session messages, recordings). Each
+//! rule sets, scenarios with their episode build, maps with their road build, Lanelet2,
+//! OpenDRIVE and CommonRoad maps, track CSV, batch grids, action scripts, control and session messages, recordings). Each
 //! target is a `fn(&[u8])` with the signature `cargo fuzz` targets have (this toolchain is
 //! stable, so `cargo fuzz` itself cannot run here): it feeds the input to the parser and checks
 //! that the answer is a value or an error naming its input, never a panic.
@@ -28,6 +28,7 @@ use rulesim_world::{Road, RuleBook};
 const MAP: &str = include_str!("../../../scenarios/maps/merging_mt.toml");
 const OSM: &str = include_str!("../../../scenarios/maps/merging_mt.osm");
 const XODR: &str = include_str!("../../../scenarios/maps/deu/DR_DEU_Merging_MT_v01_shifted.xodr");
+const COMMONROAD: &str = include_str!("../../../tests/data/commonroad/crime/ZAM_Zip-1_56_T-1.xml");
 const SCENARIO: &str = include_str!("../../../scenarios/hand/hand_03_zipper.toml");
 const RULES: &str = include_str!("../../../scenarios/rules/merge.toml");
 const GRID: &str = include_str!("../../../grids/paper.toml");
@@ -103,6 +104,17 @@ pub fn fuzz_opendrive(data: &[u8]) {
     }
 }
 
+/// CommonRoad scenarios: the map (the import validates the road it writes) and the recording.
+pub fn fuzz_commonroad(data: &[u8]) {
+    let t = text(data);
+    if let Err(e) = rulesim_commonroad::import("c.xml", &t, &Default::default()) {
+        named(e, "c.xml");
+    }
+    if let Ok(rec) = rulesim_commonroad::recording("c.xml", &t) {
+        let _ = rec.tracks();
+    }
+}
+
 /// INTERACTION track files.
 pub fn fuzz_tracks(data: &[u8]) {
     if let Err(e) = rulesim_scenarios::parse_tracks("t.csv", &text(data)) {
@@ -149,6 +161,11 @@ fn targets() -> Vec<Target> {
         ("map", fuzz_map, MAP.as_bytes().to_vec()),
         ("lanelet2", fuzz_lanelet2, OSM.as_bytes().to_vec()),
         ("opendrive", fuzz_opendrive, XODR.as_bytes().to_vec()),
+        (
+            "commonroad",
+            fuzz_commonroad,
+            COMMONROAD.as_bytes().to_vec(),
+        ),
         ("tracks", fuzz_tracks, TRACKS.as_bytes().to_vec()),
         ("grid", fuzz_grid, GRID.as_bytes().to_vec()),
         ("script", fuzz_script, SCRIPT.as_bytes().to_vec()),

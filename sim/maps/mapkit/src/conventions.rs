@@ -10,6 +10,11 @@ use rulesim_world::map::{Polygon, Polyline, Vec2};
 
 use crate::lines::dist_to;
 
+/// How far apart the two corners of a point where the drivable area's outline touches itself
+/// are moved (m): each half of it along its corner's bisector into the area, well under the
+/// road builder's 1 mm edge tolerance.
+pub const PINCH_GAP_M: f64 = 0.001;
+
 /// A lanelet narrower than this at its end, without a successor, is a lane end (m).
 pub const CLOSED_END_WIDTH_M: f64 = 1.0;
 
@@ -106,6 +111,8 @@ pub struct Arranged {
     pub lanes: Vec<LaneSpec>,
     /// Where the first lane end meets the lane beside it.
     pub merge_point: Option<[f64; 2]>,
+    /// Every lane end (by lane id, in map order) with where it meets the corridor beside it.
+    pub lane_ends: Vec<(String, [f64; 2])>,
 }
 
 /// One successor per lane, the straightest continuation; a note for each lane that had more,
@@ -211,6 +218,7 @@ pub fn arrange(
         Polyline::new(pts).ok()
     };
     let mut merge: Option<Vec2> = None;
+    let mut lane_ends: Vec<(String, [f64; 2])> = Vec::new();
     for &i in &order {
         if has_succ(i) || exit[i] {
             continue;
@@ -228,6 +236,7 @@ pub fn arrange(
         if let Some(line) = corridor_line(b) {
             let f = line.project(end);
             let p = line.to_cartesian(f.s.clamp(0.0, line.length()), 0.0);
+            lane_ends.push((lanes[i].id.clone(), pt(p)));
             if merge.is_none() {
                 merge = Some(p);
             } else {
@@ -260,29 +269,160 @@ pub fn arrange(
                 successors: succ[i].map(|j| lanes[j].id.clone()).into_iter().collect(),
                 exit: exit[i],
                 lanelet: l.lanelet,
+                ..LaneSpec::default()
             }
         })
         .collect();
     Ok(Arranged {
         lanes: specs,
         merge_point: report.merge_point,
+        lane_ends,
     })
+}
+
+/// A crossing on an edge: its parameter along the edge, its node and point.
+type Cut = (f64, i64, Vec2);
+
+/// The edges of rings split where edges of two rings cross (a new node at each crossing),
+/// and the number of crossings. Rings that only share bounds (the same nodes) have none.
+fn split_crossings(rings: &[Vec<(i64, Vec2)>]) -> (Vec<Vec<(i64, Vec2)>>, usize) {
+    struct Edge {
+        ring: usize,
+        k: usize,
+        a: (i64, Vec2),
+        b: (i64, Vec2),
+        lo: Vec2,
+        hi: Vec2,
+    }
+    let mut es: Vec<Edge> = Vec::new();
+    for (r, ring) in rings.iter().enumerate() {
+        for k in 0..ring.len() {
+            let (a, b) = (ring[k], ring[(k + 1) % ring.len()]);
+            es.push(Edge {
+                ring: r,
+                k,
+                a,
+                b,
+                lo: a.1.inf(&b.1),
+                hi: a.1.sup(&b.1),
+            });
+        }
+    }
+    let mut order: Vec<usize> = (0..es.len()).collect();
+    order.sort_by(|&x, &y| es[x].lo.x.total_cmp(&es[y].lo.x).then(x.cmp(&y)));
+    let mut next_id = rings.iter().flatten().map(|(id, _)| *id).max().unwrap_or(0) + 1;
+    // per edge: (parameter along it, node) of the crossings on it
+    let mut cuts: BTreeMap<(usize, usize), Vec<Cut>> = BTreeMap::new();
+    let mut crossings = 0;
+    let mut made: Vec<(i64, Vec2)> = Vec::new();
+    for (n, &i) in order.iter().enumerate() {
+        let e = &es[i];
+        for &j in &order[n + 1..] {
+            let f = &es[j];
+            if f.lo.x > e.hi.x {
+                break;
+            }
+            if f.ring == e.ring || f.lo.y > e.hi.y || f.hi.y < e.lo.y {
+                continue;
+            }
+            let ids = [e.a.0, e.b.0];
+            if ids.contains(&f.a.0) || ids.contains(&f.b.0) {
+                continue;
+            }
+            let (p, q) = (e.a.1, e.b.1 - e.a.1);
+            let (s, d) = (f.a.1, f.b.1 - f.a.1);
+            let den = q.perp(&d);
+            if den.abs() < 1e-12 {
+                continue;
+            }
+            let u = (s - p).perp(&d) / den;
+            let v = (s - p).perp(&q) / den;
+            let eps = 1e-9;
+            if u > eps && u < 1.0 - eps && v > eps && v < 1.0 - eps {
+                let x = p + q * u;
+                crossings += 1;
+                // three edges through one point meet at one node
+                let id = match made.iter().find(|(_, y)| (*y - x).norm() < 1e-7) {
+                    Some(&(id, _)) => id,
+                    None => {
+                        next_id += 1;
+                        made.push((next_id, x));
+                        next_id
+                    }
+                };
+                cuts.entry((e.ring, e.k)).or_default().push((u, id, x));
+                cuts.entry((f.ring, f.k)).or_default().push((v, id, x));
+            }
+        }
+    }
+    let split = rings
+        .iter()
+        .enumerate()
+        .map(|(r, ring)| {
+            let mut out = Vec::with_capacity(ring.len());
+            for (k, node) in ring.iter().enumerate() {
+                out.push(*node);
+                if let Some(c) = cuts.get_mut(&(r, k)) {
+                    c.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+                    c.dedup_by_key(|x| x.1);
+                    out.extend(c.iter().map(|(_, id, p)| (*id, *p)));
+                }
+            }
+            out
+        })
+        .collect();
+    (split, crossings)
 }
 
 /// The outline of the union of rings (counter-clockwise or not, each a closed list of points
 /// with node ids; points two rings share must have the same id): every ring as directed edges
-/// between nodes; edges two rings share (a common bound, a successor's cap) cancel, the rest
-/// chain into loops. One outer loop is the area; inner loops (holes) are noted and count as
-/// drivable. Messages call the rings `noun` (`lanelets`) and a node `at(id, point)`.
+/// between nodes, split where the edges of two rings cross (overlapping lanes: the edges inside
+/// another ring are dropped); edges two rings share (a common bound, a successor's cap)
+/// cancel, the rest chain into loops (through a point where the outline touches itself, the two
+/// corners moved [`PINCH_GAP_M`] apart). One outer loop is the area (loops inside it are part of
+/// it); inner loops (holes) are noted and count as drivable. Messages call the rings `noun`
+/// (`lanelets`) and a node `at(id, point)`.
 pub fn union_outline(
     rings: &[Vec<(i64, Vec2)>],
     noun: &str,
     at: &dyn Fn(i64, Vec2) -> String,
     report: &mut Report,
 ) -> Result<Vec<[f64; 2]>, String> {
+    let (split, crossings) = split_crossings(rings);
+    if crossings > 0 {
+        report.notes.push(format!(
+            "the {noun} overlap: their outlines cross at {crossings} point(s), the area is their union"
+        ));
+    }
+    let rings = &split[..];
+    // where rings overlap, an edge inside another ring is no edge of the union
+    let polys: Vec<(Polygon, Vec2, Vec2)> = if crossings > 0 {
+        rings
+            .iter()
+            .map(|r| {
+                let p = Polygon::new_unchecked(r.iter().map(|(_, p)| *p).collect());
+                let (lo, hi) = p.bounds();
+                (p, lo, hi)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let inside_other = |r: usize, m: Vec2| {
+        polys.iter().enumerate().any(|(j, (p, lo, hi))| {
+            j != r
+                && m.x > lo.x
+                && m.x < hi.x
+                && m.y > lo.y
+                && m.y < hi.y
+                && p.contains_point(m)
+                && p.boundary_distance(m) > 1e-6
+        })
+    };
     let mut coord: BTreeMap<i64, Vec2> = BTreeMap::new();
     let mut edges: BTreeMap<(i64, i64), i32> = BTreeMap::new();
-    for ring in rings {
+    let mut directed: std::collections::BTreeSet<(i64, i64)> = std::collections::BTreeSet::new();
+    for (r, ring) in rings.iter().enumerate() {
         for (id, p) in ring {
             coord.insert(*id, *p);
         }
@@ -292,7 +432,14 @@ pub fn union_outline(
             if a == b || (pa - pb).norm() < 1e-9 {
                 continue;
             }
-            if let Some(c) = edges.get_mut(&(b, a)) {
+            if crossings > 0 && inside_other(r, (pa + pb) / 2.0) {
+                continue;
+            }
+            if crossings > 0 {
+                // overlapping rings: an edge two of them run the same way is one edge, and it
+                // is the union's where no ring runs it the other way (below)
+                directed.insert((a, b));
+            } else if let Some(c) = edges.get_mut(&(b, a)) {
                 *c -= 1;
                 if *c == 0 {
                     edges.remove(&(b, a));
@@ -302,38 +449,139 @@ pub fn union_outline(
             }
         }
     }
-    let mut next: BTreeMap<i64, i64> = BTreeMap::new();
-    for &(a, b) in edges.keys() {
-        if next.insert(a, b).is_some() {
-            return Err(format!(
-                "the {noun}' outline touches itself at {}: rulesim's drivable area is one simple polygon",
-                at(a, coord[&a])
-            ));
+    for &(a, b) in &directed {
+        if !directed.contains(&(b, a)) {
+            edges.insert((a, b), 1);
         }
     }
-    let mut loops: Vec<Vec<Vec2>> = Vec::new();
-    while let Some((&start, _)) = next.iter().next() {
-        let mut ring = Vec::new();
+    let mut next: BTreeMap<i64, Vec<i64>> = BTreeMap::new();
+    for &(a, b) in edges.keys() {
+        next.entry(a).or_default().push(b);
+    }
+    // a node with several outgoing edges is a point where the outline touches itself (two
+    // lanes meeting at a corner only): the loop through it takes the rightmost turn, which
+    // keeps to the outline of the union, and passes the point twice (separated below)
+    let mut pinches: Vec<i64> = next
+        .iter()
+        .filter(|(_, out)| out.len() > 1)
+        .map(|(a, _)| *a)
+        .collect();
+    let mut loops: Vec<Vec<(i64, Vec2)>> = Vec::new();
+    while let Some(start) = next
+        .iter()
+        .find(|(_, out)| out.len() == 1)
+        .or_else(|| next.iter().next())
+        .map(|(a, _)| *a)
+    {
+        let mut ring: Vec<(i64, Vec2)> = Vec::new();
+        let mut prev: Option<i64> = None;
         let mut cur = start;
         loop {
-            let Some(nx) = next.remove(&cur) else {
+            let Some(outs) = next.get_mut(&cur).filter(|o| !o.is_empty()) else {
                 return Err(format!(
                     "the {noun}' outline is open at {} (do neighbours share their bounds and successors their ends?)",
                     at(cur, coord[&cur])
                 ));
             };
-            ring.push(coord[&cur]);
+            let k = match prev {
+                Some(pv) if outs.len() > 1 => {
+                    let d_in = coord[&cur] - coord[&pv];
+                    let turn = |b: i64| {
+                        let d = coord[&b] - coord[&cur];
+                        d_in.perp(&d).atan2(d_in.dot(&d))
+                    };
+                    (0..outs.len())
+                        .min_by(|&x, &y| turn(outs[x]).total_cmp(&turn(outs[y])))
+                        .unwrap_or(0)
+                }
+                _ => 0,
+            };
+            let nx = outs.remove(k);
+            if outs.is_empty() {
+                next.remove(&cur);
+            }
+            ring.push((cur, coord[&cur]));
+            prev = Some(cur);
             cur = nx;
-            if cur == start {
+            if cur == start && next.get(&start).is_none_or(|o| o.is_empty()) {
                 break;
+            }
+            if ring.len() > 4 * edges.len() + 4 {
+                return Err(format!(
+                    "the {noun}' outline does not close at {}",
+                    at(cur, coord[&cur])
+                ));
             }
         }
         loops.push(ring);
     }
+    pinches.retain(|p| {
+        loops
+            .iter()
+            .any(|l| l.iter().filter(|(id, _)| id == p).count() > 1)
+    });
+    for p in &pinches {
+        report.notes.push(format!(
+            "the {noun}' outline touches itself at {}: its two corners there are moved {PINCH_GAP_M} m apart into the area, so that it is one simple polygon",
+            at(*p, coord[p])
+        ));
+    }
+    let mut loops: Vec<Vec<Vec2>> = loops
+        .into_iter()
+        .map(|l| {
+            let m = l.len();
+            (0..m)
+                .map(|i| {
+                    let (id, b) = l[i];
+                    if l.iter().filter(|(j, _)| *j == id).count() < 2 {
+                        return b;
+                    }
+                    let (a, c) = (l[(i + m - 1) % m].1, l[(i + 1) % m].1);
+                    let (u, v) = ((a - b).normalize(), (c - b).normalize());
+                    let convex = (b - a).perp(&(c - b)) > 0.0;
+                    let mut dir = u + v;
+                    if dir.norm() < 1e-9 {
+                        dir = Vec2::new(-v.y, v.x);
+                    } else if !convex {
+                        dir = -dir;
+                    }
+                    b + dir.normalize() * PINCH_GAP_M / 2.0
+                })
+                .collect()
+        })
+        .collect();
     let area = |p: &[Vec2]| Polygon::new_unchecked(p.to_vec()).signed_area();
-    let outer: Vec<usize> = (0..loops.len())
+    let mut outer: Vec<usize> = (0..loops.len())
         .filter(|&i| area(&loops[i]) > 0.0)
         .collect();
+    // a loop inside the largest one (lanes overlapping a little: their edges do not cancel)
+    // is part of it
+    outer.sort_by(|&a, &b| area(&loops[b]).total_cmp(&area(&loops[a])));
+    if outer.len() > 1 {
+        let big = Polygon::new_unchecked(loops[outer[0]].clone());
+        let inside: Vec<usize> = outer[1..]
+            .iter()
+            .copied()
+            .filter(|&i| {
+                loops[i]
+                    .iter()
+                    .all(|p| big.contains_point(*p) || big.boundary_distance(*p) < 1e-6)
+            })
+            .collect();
+        if !inside.is_empty() {
+            report.notes.push(format!(
+                "the {noun} overlap in {} place(s) inside the area: counted as drivable",
+                inside.len()
+            ));
+            loops = (0..loops.len())
+                .filter(|i| !inside.contains(i))
+                .map(|i| loops[i].clone())
+                .collect();
+            outer = (0..loops.len())
+                .filter(|&i| area(&loops[i]) > 0.0)
+                .collect();
+        }
+    }
     let [o] = outer.as_slice() else {
         return Err(format!(
             "the {noun} form {} separate areas: rulesim's drivable area is one simple polygon (import one road at a time)",

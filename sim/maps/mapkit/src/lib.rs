@@ -28,5 +28,5 @@ pub use error::ImportError;
 pub use format::{
     FormatOption, FormatOptions, Import, MapFormat, default_name, finish, has_extension,
 };
-pub use lines::{CENTERLINE_TOLERANCE_M, dist_to, simplify, simplify_by};
+pub use lines::{CENTERLINE_TOLERANCE_M, dist_to, simplify, simplify_by, simplify_with_widths};
 pub use xml::{Pos, pos_of, read_xml, root_element_name, xml_document};

@@ -57,3 +57,14 @@ pub fn simplify_by(n: usize, tol: f64, err: impl Fn(usize, usize, usize) -> f64)
 
 /// How far a centerline may deviate from the resampled midpoints (m).
 pub const CENTERLINE_TOLERANCE_M: f64 = 0.02;
+
+/// Douglas-Peucker over a centre line and its widths together: a point is dropped only if it
+/// lies within `tol` of the chord of the kept points around it and its width within `tol` of
+/// the width interpolated there. Returns the kept indices.
+pub fn simplify_with_widths(center: &[Vec2], widths: &[f64], tol: f64) -> Vec<usize> {
+    simplify_by(center.len(), tol, |a, b, i| {
+        let (d, u) = segment_foot(center[i], center[a], center[b]);
+        let w = widths[a] + (widths[b] - widths[a]) * u;
+        d.max((widths[i] - w).abs())
+    })
+}

@@ -15,10 +15,10 @@ use std::collections::BTreeMap;
 
 use rulesim_mapkit::{
     CENTERLINE_TOLERANCE_M, LaneIn, MapDoc, Pos, arrange, pick_successors, pt, simplify,
-    simplify_by, union_outline,
+    simplify_with_widths, union_outline,
 };
 use rulesim_schemas::map::{MAP_FORMAT, MAP_VERSION, MapSource};
-use rulesim_world::map::{Vec2, segment_foot};
+use rulesim_world::map::Vec2;
 
 use crate::geometry::pose_at;
 use crate::xodr::{LaneChange, Offset, Road, Xodr, piecewise};
@@ -163,16 +163,6 @@ pub(crate) fn borders(
     Ok(out)
 }
 
-/// Douglas-Peucker on a centre line with its widths: a point may go if it lies within
-/// `tol` of the chord of the kept ones and its width within `tol` of theirs, interpolated.
-fn simplify_lane(center: &[Vec2], widths: &[f64], tol: f64) -> Vec<usize> {
-    simplify_by(center.len(), tol, |a, b, i| {
-        let (d, u) = segment_foot(center[i], center[a], center[b]);
-        let w = widths[a] + (widths[b] - widths[a]) * u;
-        d.max((widths[i] - w).abs())
-    })
-}
-
 /// Whether a vehicle may cross from lane `from` to lane `to` of one side over the border they
 /// share, the outer border of the inner one, with these road marks.
 fn change_allowed(marks: &[LaneChange], from: i32, to: i32) -> bool {
@@ -256,7 +246,7 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
                     c.reverse();
                     w.reverse();
                 }
-                let keep = simplify_lane(&c, &w, CENTERLINE_TOLERANCE_M);
+                let keep = simplify_with_widths(&c, &w, CENTERLINE_TOLERANCE_M);
                 let lane = sec.lane(id).map_or(sec.at, |l| l.at);
                 driving.push(Driving {
                     road: r,
