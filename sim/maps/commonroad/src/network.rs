@@ -57,9 +57,6 @@ const VEHICLE_USERS: [&str; 7] = [
 /// close to another lanelet's bound segment is put into it (m).
 const SNAP_M: f64 = 0.05;
 
-/// The speed limit when the file gives none: German urban, 50 km/h (every importer's default).
-const DEFAULT_SPEED_MPS: f64 = 50.0 / 3.6;
-
 /// What the import of the lanelet network did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Report {
@@ -644,7 +641,7 @@ pub fn build(
                 .filter_map(|s| s.speed_limit_mps)
                 .max_by(f64::total_cmp)
         })
-        .unwrap_or(DEFAULT_SPEED_MPS);
+        .unwrap_or(rulesim_mapkit::DEFAULT_SPEED_LIMIT_MPS);
     let base = std::path::Path::new(file)
         .file_name()
         .map_or_else(|| file.to_string(), |n| n.to_string_lossy().into_owned());

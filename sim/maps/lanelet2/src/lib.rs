@@ -42,7 +42,7 @@ impl Default for ImportOptions {
         ImportOptions {
             origin: (0.0, 0.0),
             name: None,
-            speed_limit_mps: 50.0 / 3.6,
+            speed_limit_mps: rulesim_mapkit::DEFAULT_SPEED_LIMIT_MPS,
         }
     }
 }

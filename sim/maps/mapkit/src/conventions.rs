@@ -15,6 +15,9 @@ use crate::lines::dist_to;
 /// road builder's 1 mm edge tolerance.
 pub const PINCH_GAP_M: f64 = 0.001;
 
+/// The speed limit of a map whose file gives none (m/s): German urban, 50 km/h.
+pub const DEFAULT_SPEED_LIMIT_MPS: f64 = 50.0 / 3.6;
+
 /// A lanelet narrower than this at its end, without a successor, is a lane end (m).
 pub const CLOSED_END_WIDTH_M: f64 = 1.0;
 

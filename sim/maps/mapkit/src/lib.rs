@@ -20,8 +20,8 @@ pub mod lines;
 pub mod xml;
 
 pub use conventions::{
-    Arranged, CLOSED_END_WIDTH_M, LaneIn, Report, arrange, pick_successors, pt, r4, union_outline,
-    valid_id,
+    Arranged, CLOSED_END_WIDTH_M, DEFAULT_SPEED_LIMIT_MPS, LaneIn, Report, arrange,
+    pick_successors, pt, r4, union_outline, valid_id,
 };
 pub use doc::MapDoc;
 pub use error::ImportError;

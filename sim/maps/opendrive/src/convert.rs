@@ -39,9 +39,6 @@ const CORNER_SNAP_M: f64 = 0.05;
 /// The most samples one lane section may take ([`SAMPLE_STEP_M`] apart: 200 km).
 const MAX_SAMPLES: usize = 2_000_000;
 
-/// The speed limit when the file gives none: German urban, 50 km/h.
-const DEFAULT_SPEED_MPS: f64 = 50.0 / 3.6;
-
 /// What the import did, for the summary line and the tests.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Report {
@@ -501,7 +498,7 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
     let speed = opts
         .speed_limit_mps
         .or_else(|| x.roads.iter().find_map(|r| r.speed_mps))
-        .unwrap_or(DEFAULT_SPEED_MPS);
+        .unwrap_or(rulesim_mapkit::DEFAULT_SPEED_LIMIT_MPS);
     let base = std::path::Path::new(file)
         .file_name()
         .map_or_else(|| file.to_string(), |n| n.to_string_lossy().into_owned());
