@@ -7,8 +7,12 @@
 //! serde; [`build`]). The bundled set `scenarios/merge100/` is this builder's output, byte for
 //! byte.
 //!
+//! CommonRoad scenarios are recordings too: their dynamic obstacles become tracks
+//! (`rulesim-commonroad`'s recording, resampled onto the track format's 10 Hz frames).
+//!
 //! May depend on: `rulesim-schemas` (map and scenario formats), `rulesim-world` (road
-//! geometry, collision, the traffic generator), `rulesim-engine` (maps through `rulesim_engine::maps`, loading scenarios).
+//! geometry, collision, the traffic generator), `rulesim-engine` (maps through
+//! `rulesim_engine::maps`, loading scenarios), `rulesim-commonroad` (CommonRoad recordings).
 
 pub mod build;
 pub mod record;
@@ -20,7 +24,7 @@ use rulesim_schemas::FormatError;
 use rulesim_schemas::map::MapFile;
 use rulesim_world::Road;
 
-pub use build::{BuildError, BuildOutcome, BuiltScenario, build_dir, build_scenarios};
+pub use build::{BuildError, BuildOutcome, BuiltScenario, build_dir, build_scenarios, read_tracks};
 pub use record::{RecordError, RecordOptions, Recorded, record};
 pub use tracks::{TRACKS_HEADER, TracksError, parse_tracks, tracks_csv};
 
@@ -41,7 +45,7 @@ pub enum MapError {
     /// The file is not a valid map file.
     #[error(transparent)]
     Format(#[from] FormatError),
-    /// A Lanelet2 or OpenDRIVE file could not be imported.
+    /// A map of another format (`rulesim_engine::maps::FORMATS`) could not be imported.
     #[error(transparent)]
     Import(#[from] rulesim_engine::maps::ImportError),
     /// The map's geometry does not build a road.
@@ -54,9 +58,9 @@ pub enum MapError {
     },
 }
 
-/// Loads a map file as a road: a rulesim map, or a Lanelet2 (`.osm`, `.osm_xy`: origin 0,0, as
-/// INTERACTION's maps) or OpenDRIVE (`.xodr`: BARK's frame) map imported with the default
-/// options.
+/// Loads a map file as a road: a rulesim map, or a map of one of the importers' formats
+/// (`rulesim_engine::maps::FORMATS`: Lanelet2 with origin 0,0 as INTERACTION's maps, OpenDRIVE
+/// in BARK's frame) imported with the default options.
 pub fn load_road(path: &Path) -> Result<Road, MapError> {
     let text = rulesim_schemas::input::read_text(path, rulesim_schemas::input::MAX_TEXT_BYTES)
         .map_err(|cause| MapError::Read {

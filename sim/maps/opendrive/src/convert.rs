@@ -9,15 +9,16 @@
 //! and side, over a road mark whose `laneChange` allows the change (others are listed). Other
 //! lane types (shoulder, border, ...) become no lanes but widen the drivable area: the union of
 //! the roads' outer borders. Exits, lane ends and the merge point follow the conventions shared
-//! with the Lanelet2 importer (`rulesim_lanelet2::road`).
+//! with every importer (`rulesim-mapkit`).
 
 use std::collections::BTreeMap;
 
-use rulesim_lanelet2::lanelets::{CENTERLINE_TOLERANCE_M, simplify, simplify_by};
-use rulesim_lanelet2::osm::Pos;
-use rulesim_lanelet2::road::{LaneIn, MapDoc, arrange, pick_successors, pt, union_outline};
+use rulesim_mapkit::{
+    CENTERLINE_TOLERANCE_M, LaneIn, MapDoc, Pos, arrange, pick_successors, pt, simplify,
+    simplify_with_widths, union_outline,
+};
 use rulesim_schemas::map::{MAP_FORMAT, MAP_VERSION, MapSource};
-use rulesim_world::map::{Vec2, segment_foot};
+use rulesim_world::map::Vec2;
 
 use crate::geometry::pose_at;
 use crate::xodr::{LaneChange, Offset, Road, Xodr, piecewise};
@@ -37,9 +38,6 @@ const CORNER_SNAP_M: f64 = 0.05;
 
 /// The most samples one lane section may take ([`SAMPLE_STEP_M`] apart: 200 km).
 const MAX_SAMPLES: usize = 2_000_000;
-
-/// The speed limit when the file gives none: German urban, 50 km/h.
-const DEFAULT_SPEED_MPS: f64 = 50.0 / 3.6;
 
 /// What the import did, for the summary line and the tests.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -162,16 +160,6 @@ pub(crate) fn borders(
     Ok(out)
 }
 
-/// Douglas-Peucker on a centre line with its widths: a point may go if it lies within
-/// `tol` of the chord of the kept ones and its width within `tol` of theirs, interpolated.
-fn simplify_lane(center: &[Vec2], widths: &[f64], tol: f64) -> Vec<usize> {
-    simplify_by(center.len(), tol, |a, b, i| {
-        let (d, u) = segment_foot(center[i], center[a], center[b]);
-        let w = widths[a] + (widths[b] - widths[a]) * u;
-        d.max((widths[i] - w).abs())
-    })
-}
-
 /// Whether a vehicle may cross from lane `from` to lane `to` of one side over the border they
 /// share, the outer border of the inner one, with these road marks.
 fn change_allowed(marks: &[LaneChange], from: i32, to: i32) -> bool {
@@ -255,7 +243,7 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
                     c.reverse();
                     w.reverse();
                 }
-                let keep = simplify_lane(&c, &w, CENTERLINE_TOLERANCE_M);
+                let keep = simplify_with_widths(&c, &w, CENTERLINE_TOLERANCE_M);
                 let lane = sec.lane(id).map_or(sec.at, |l| l.at);
                 driving.push(Driving {
                     road: r,
@@ -434,7 +422,7 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
             lanelet: None,
         });
     }
-    let mut shared = rulesim_lanelet2::Report::default();
+    let mut shared = rulesim_mapkit::Report::default();
     let succ = pick_successors(&lanes, &|a| what(&driving[a]), &mut shared);
     for (a, l) in lanes.iter().enumerate() {
         for (kind, nb) in [("left", l.adjacent_left), ("right", l.adjacent_right)] {
@@ -510,7 +498,7 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
     let speed = opts
         .speed_limit_mps
         .or_else(|| x.roads.iter().find_map(|r| r.speed_mps))
-        .unwrap_or(DEFAULT_SPEED_MPS);
+        .unwrap_or(rulesim_mapkit::DEFAULT_SPEED_LIMIT_MPS);
     let base = std::path::Path::new(file)
         .file_name()
         .map_or_else(|| file.to_string(), |n| n.to_string_lossy().into_owned());
@@ -520,8 +508,8 @@ pub fn build(file: &str, x: &Xodr, opts: &ImportOptions) -> Result<(MapDoc, Repo
         name: opts
             .name
             .clone()
-            .unwrap_or_else(|| rulesim_lanelet2::default_name(file)),
-        speed_limit_mps: rulesim_lanelet2::road::r4(speed),
+            .unwrap_or_else(|| rulesim_mapkit::default_name(file)),
+        speed_limit_mps: rulesim_mapkit::r4(speed),
         source: MapSource {
             file: base,
             format: "opendrive".into(),
