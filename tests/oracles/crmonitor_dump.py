@@ -3,9 +3,10 @@ module `crmonitor`, BSD-3) on a CommonRoad scenario, every vehicle of it as the 
 one JSON document in the shape `rulesim audit --json` prints, for the interstate catalogue's
 cross-check (issue 36, items 4 and 5).
 
-usage: python crmonitor_dump.py [--cpu-budget-s S] SCENARIO.xml RULE [RULE ...]
+usage: python crmonitor_dump.py [--cpu-budget-s S] [--world-cpu-budget-s W] SCENARIO.xml RULE...
        (RULE: a name of crmonitor's `traffic_rules_rtamt.yaml`, e.g. R_G1 R_G2 R_G3 R_I1;
-        S: the CPU seconds one vehicle x rule evaluation may take, none by default)
+        S: the CPU seconds one vehicle x rule evaluation may take, W: the CPU seconds building
+        crmonitor's World may take; no limit by default)
 
 What it does, in crmonitor's own API:
 - `CommonRoadFileReader(SCENARIO).open()`, `World.create_from_scenario(scenario)` (the default
@@ -19,7 +20,8 @@ What it does, in crmonitor's own API:
   scenario time, `time_step * dt`: seconds since the scenario's time step 0, not since the
   vehicle appeared; null when none) and `violating_steps` (how many);
 - where crmonitor cannot even build its `World` from the scenario (DEU_A9-3_1, format 2018b:
-  positions given as shapes), every entry is that error;
+  positions given as shapes; OSC_Overtake-1_1: 34 lanes of 106 km in all, whose curvilinear
+  systems take hours), or not within `--world-cpu-budget-s`, every entry is that error;
 - where the peer fails (an exception: a projection outside the curvilinear domain and the
   like, or a dynamic obstacle that crmonitor's `World` leaves out: a pedestrian, a bicycle, one
   with fewer than three states) the entry is `{"error": "<exception type>: <message>"}` instead;
@@ -108,12 +110,18 @@ def error(e):
 
 def main():
     args = sys.argv[1:]
-    budget = None
-    if args[:1] == ["--cpu-budget-s"] and len(args) > 1:
-        budget = float(args[1])
+    budget = world_budget = None
+    while args[:1] in (["--cpu-budget-s"], ["--world-cpu-budget-s"]) and len(args) > 1:
+        if args[0] == "--cpu-budget-s":
+            budget = float(args[1])
+        else:
+            world_budget = float(args[1])
         args = args[2:]
     if len(args) < 2:
-        sys.exit("usage: python crmonitor_dump.py [--cpu-budget-s S] SCENARIO.xml RULE [RULE ...]")
+        sys.exit(
+            "usage: python crmonitor_dump.py [--cpu-budget-s S] [--world-cpu-budget-s W] "
+            "SCENARIO.xml RULE [RULE ...]"
+        )
     path, rules = args[0], args[1:]
     signal.signal(signal.SIGPROF, _over_budget)
     logging.basicConfig(stream=sys.stderr, level=logging.WARNING)
@@ -125,9 +133,16 @@ def main():
         results = {i: {} for i in ids}
         cpu_rules = {}
         try:
+            if world_budget is not None:
+                signal.setitimer(signal.ITIMER_PROF, world_budget)
             world = World.create_from_scenario(scenario)
+            signal.setitimer(signal.ITIMER_PROF, 0)
             world_error = None
+        except CpuBudgetExceeded:
+            world = None
+            world_error = f"CpuBudgetExceeded: more than {world_budget:g} CPU seconds"
         except Exception as e:  # the whole scenario is beyond the peer: every entry says why
+            signal.setitimer(signal.ITIMER_PROF, 0)
             world, world_error = None, error(e)["error"]
         cpu_world = time.process_time() - t0
         in_world = {} if world is None else {v.id: v for v in world.vehicles}
@@ -170,6 +185,7 @@ def main():
             "time": "first_violation_s = time_step * dt (seconds since the scenario's step 0)",
             "holds": "robustness >= 0 at the step",
             "cpu_budget_s": budget,
+            "world_cpu_budget_s": world_budget,
             "lanes": []
             if world is None
             else [
