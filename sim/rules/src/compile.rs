@@ -43,13 +43,16 @@
 //! Interning and memoisation use ordered maps (`BTreeMap`), looked up only, never iterated: state
 //! numbers come from the BFS order of the exploration and of the renumbering.
 
-use crate::formula::{Atom, Formula};
+use crate::bounds::{self, StepSize};
+use crate::formula::{Atom, Formula, Strength};
+use crate::past::Past;
 // BTreeMap everywhere: ordered maps, so no iteration order can ever depend on hashing.
 use std::collections::BTreeMap;
 use std::rc::Rc;
 use thiserror::Error;
 
-/// Limits that guard the compiler against blow-up.
+/// The trace's step (for bounds in seconds) and the limits that guard the compiler against
+/// blow-up.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CompileOptions {
     /// Largest number of automaton states explored before minimisation.
@@ -58,6 +61,11 @@ pub struct CompileOptions {
     pub max_atoms: usize,
     /// Largest number of cubes in one residual or pairs in one expansion.
     pub max_terms: usize,
+    /// The duration of one trace step, to convert bounds in seconds (`F[0,3s]`) to steps
+    /// (exactly: see [`crate::bounds`]). `None`: a bound in seconds is refused.
+    pub step: Option<StepSize>,
+    /// Largest bound, in steps (after conversion), of a bounded operator.
+    pub max_bound: u32,
 }
 
 impl Default for CompileOptions {
@@ -66,7 +74,27 @@ impl Default for CompileOptions {
             max_states: 10_000,
             max_atoms: 16,
             max_terms: 100_000,
+            step: None,
+            max_bound: 1_000,
         }
+    }
+}
+
+impl CompileOptions {
+    /// These options with the trace step `step`.
+    pub fn with_step(self, step: StepSize) -> CompileOptions {
+        CompileOptions {
+            step: Some(step),
+            ..self
+        }
+    }
+}
+
+fn at_column(column: usize, message: &str) -> String {
+    if column == 0 {
+        message.to_string()
+    } else {
+        format!("column {column}: {message}")
     }
 }
 
@@ -97,6 +125,34 @@ pub enum CompileError {
         /// The limit that was exceeded.
         limit: usize,
     },
+    /// A bound cannot be converted to steps: in seconds without a step size, not a whole
+    /// number of steps, or above [`CompileOptions::max_bound`].
+    #[error("{}", at_column(*column, message))]
+    Bound {
+        /// 1-based column of the bound in the formula text (0 if the formula was built in code).
+        column: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A past operator has a future operator in its operand (the parser refuses this with the
+    /// column; a formula built in code reaches the compiler).
+    #[error(
+        "a past operator's operand has the future operator of `{op}`: past operators (Y Z O H S T) take past formulas only"
+    )]
+    FutureInPast {
+        /// The offending sub-formula.
+        op: String,
+    },
+    /// The atoms and the past sub-formulas need more than 64 letter bits.
+    #[error(
+        "the formula has {atoms} atoms and {past} past sub-formulas, more than the 64 letter bits the compiler has"
+    )]
+    TooManyPast {
+        /// Atoms.
+        atoms: usize,
+        /// Past sub-formulas (maximal sub-formulas under a past operator).
+        past: usize,
+    },
 }
 
 /// A minimal, complete deterministic automaton over the valuations of a formula's atoms.
@@ -111,6 +167,9 @@ pub struct Dfa {
     trans: Vec<u32>,
     accepting: Vec<bool>,
     dead: Vec<bool>,
+    /// Per dead state, the state a monitor restarts from (0 for the other states).
+    reset: Vec<u32>,
+    memory: bool,
     safety: bool,
 }
 
@@ -126,9 +185,14 @@ impl Dfa {
             });
         }
         let mut b = Builder::new(atoms.len() as u32, options.clone());
-        let root = b.nnf(formula, false, &atoms);
-        let (trans, accepting) = b.explore(root)?;
-        Ok(minimise(atoms, &trans, &accepting))
+        let root = b.nnf(formula, false, &atoms)?;
+        if b.past.len() == 0 {
+            let (trans, accepting) = b.explore(root)?;
+            Ok(minimise(atoms, &trans, &accepting))
+        } else {
+            let (trans, accepting, reset) = b.explore_past(root)?;
+            Ok(minimise_monitor(atoms, &trans, &accepting, &reset))
+        }
     }
 
     /// The atoms, in letter-bit order.
@@ -189,12 +253,32 @@ impl Dfa {
         self.accepting[state as usize]
     }
 
-    /// True when the language is prefix-closed (every non-dead state accepts the end).
+    /// True when every non-dead state accepts the end: the language is prefix-closed, and a
+    /// monitor of the rule never pays a final transit (the states reached after a reset, which
+    /// carry past memory, included).
     ///
     /// The empty trace counts: a rule whose initial state rejects the end (such as `a`) is not
     /// a safety rule.
     pub fn is_safety(&self) -> bool {
         self.safety
+    }
+
+    /// For a dead state `q`: the state a monitor restarts from after a violation that ends in
+    /// `q`. That is the initial state for a formula without past operators; with them it is
+    /// the initial state of the future obligations *with the past memory of the whole trace
+    /// kept* (what `q` remembers), so a violation never erases what happened. 0 for a state
+    /// that is not dead.
+    pub fn reset_target(&self, q: u32) -> u32 {
+        self.reset[q as usize]
+    }
+
+    /// Whether the formula has past operators, so that states carry past memory and reset
+    /// targets may differ from the initial state. The automaton is then minimal for the
+    /// monitor (violations with their resets, and the final transit), which can take more
+    /// states than the minimal automaton of the language alone: two dead states differ in
+    /// their reset targets.
+    pub fn has_memory(&self) -> bool {
+        self.memory
     }
 
     /// The accepting states, ascending.
@@ -204,7 +288,8 @@ impl Dfa {
             .collect()
     }
 
-    /// The dead states, ascending (at most one, as the automaton is minimal).
+    /// The dead states, ascending (at most one, as the automaton is minimal, unless the
+    /// formula has past memory: then one per distinct reset target).
     pub fn dead_states(&self) -> Vec<u32> {
         (0..self.num_states())
             .filter(|&q| self.dead[q as usize])
@@ -236,6 +321,12 @@ const TOP: Guard = Guard { pos: 0, neg: 0 };
 
 type Pairs = Vec<(Guard, Dnf)>;
 
+/// The raw product automaton: transitions, end acceptance and reset target per state.
+type Product = (Vec<u32>, Vec<bool>, Vec<u32>);
+
+/// Per letter: the past bits and the next memory.
+type MemoryRow = Rc<Vec<(u64, u32)>>;
+
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 enum Node {
     True,
@@ -253,11 +344,30 @@ enum Node {
     R(NodeId, NodeId),
     W(NodeId, NodeId),
     M(NodeId, NodeId),
+    /// Bounded eventually `F[a,b]` (`a + b > 0`), strong or weak at the end of the trace.
+    Bf {
+        a: u32,
+        b: u32,
+        strong: bool,
+        c: NodeId,
+    },
+    /// Bounded always `G[a,b]` (`a + b > 0`), strong or weak at the end of the trace.
+    Bg {
+        a: u32,
+        b: u32,
+        strong: bool,
+        c: NodeId,
+    },
 }
 
 struct Builder {
     n_atoms: u32,
     opts: CompileOptions,
+    /// The past sub-formulas (their values are letter bits from `n_atoms` on).
+    past: Past,
+    /// Whether a bounded node exists: residuals then also simplify by the implications
+    /// between bounded nodes of one operand ([`Builder::elem_implies`]).
+    bounded: bool,
     nodes: Vec<Node>,
     index: BTreeMap<Node, NodeId>,
     dnf_memo: BTreeMap<NodeId, Rc<Dnf>>,
@@ -290,6 +400,8 @@ impl Builder {
         let mut b = Builder {
             n_atoms,
             opts,
+            past: Past::default(),
+            bounded: false,
             nodes: Vec::new(),
             index: BTreeMap::new(),
             dnf_memo: BTreeMap::new(),
@@ -347,34 +459,36 @@ impl Builder {
     }
 
     /// Negation normal form of `f` (negated when `neg`), with sound constant folding only.
-    fn nnf(&mut self, f: &Formula, neg: bool, atoms: &[Atom]) -> NodeId {
+    /// Bounded operators become [`Node::Bf`]/[`Node::Bg`] (and `X[n]` the `[n,n]` ones), past
+    /// sub-formulas literals of their past bits.
+    fn nnf(&mut self, f: &Formula, neg: bool, atoms: &[Atom]) -> Result<NodeId, CompileError> {
         use Formula as Fo;
-        match f {
+        Ok(match f {
             Fo::Const(b) => self.mk(if *b != neg { Node::True } else { Node::False }),
             Fo::Atom(a) => {
                 let i = atoms.binary_search(a).expect("atom collected") as u32;
                 self.mk(Node::Lit(i, !neg))
             }
-            Fo::Not(g) => self.nnf(g, !neg, atoms),
+            Fo::Not(g) => self.nnf(g, !neg, atoms)?,
             Fo::And(a, b) | Fo::Or(a, b) => {
                 let conj = matches!(f, Fo::And(..)) != neg;
-                let x = self.nnf(a, neg, atoms);
-                let y = self.nnf(b, neg, atoms);
+                let x = self.nnf(a, neg, atoms)?;
+                let y = self.nnf(b, neg, atoms)?;
                 self.mk_junction(conj, vec![x, y])
             }
             Fo::Implies(a, b) => {
                 // a -> b == !a | b ; negated: a & !b
-                let x = self.nnf(a, !neg, atoms);
-                let y = self.nnf(b, neg, atoms);
+                let x = self.nnf(a, !neg, atoms)?;
+                let y = self.nnf(b, neg, atoms)?;
                 self.mk_junction(neg, vec![x, y])
             }
             Fo::Equiv(a, b) | Fo::Xor(a, b) => {
                 // a <-> b == (a & b) | (!a & !b); a xor b == (a & !b) | (!a & b)
                 let equiv = matches!(f, Fo::Equiv(..)) != neg;
-                let pa = self.nnf(a, false, atoms);
-                let na = self.nnf(a, true, atoms);
-                let pb = self.nnf(b, false, atoms);
-                let nb = self.nnf(b, true, atoms);
+                let pa = self.nnf(a, false, atoms)?;
+                let na = self.nnf(a, true, atoms)?;
+                let pb = self.nnf(b, false, atoms)?;
+                let nb = self.nnf(b, true, atoms)?;
                 let (l, r) = if equiv {
                     (
                         self.mk_junction(true, vec![pa, pb]),
@@ -390,37 +504,37 @@ impl Builder {
             }
             Fo::Next(g) | Fo::StrongNext(g) => {
                 let strong = matches!(f, Fo::StrongNext(..)) != neg;
-                let c = self.nnf(g, neg, atoms);
+                let c = self.nnf(g, neg, atoms)?;
                 if strong {
                     if self.is_const(c, false) {
-                        return c;
+                        return Ok(c);
                     }
                     self.mk(Node::Sx(c))
                 } else {
                     if self.is_const(c, true) {
-                        return c;
+                        return Ok(c);
                     }
                     self.mk(Node::X(c))
                 }
             }
             Fo::Finally(g) | Fo::Globally(g) => {
                 let glob = matches!(f, Fo::Globally(..)) != neg;
-                let c = self.nnf(g, neg, atoms);
+                let c = self.nnf(g, neg, atoms)?;
                 if glob {
                     if self.is_const(c, true) {
-                        return c;
+                        return Ok(c);
                     }
                     self.mk(Node::G(c))
                 } else {
                     if self.is_const(c, false) {
-                        return c;
+                        return Ok(c);
                     }
                     self.mk(Node::F(c))
                 }
             }
             Fo::Until(a, b) | Fo::Release(a, b) | Fo::WeakUntil(a, b) | Fo::StrongRelease(a, b) => {
-                let x = self.nnf(a, neg, atoms);
-                let y = self.nnf(b, neg, atoms);
+                let x = self.nnf(a, neg, atoms)?;
+                let y = self.nnf(b, neg, atoms)?;
                 // Duals: !(a U b) = !a R !b, !(a W b) = !a M !b.
                 let kind = match (f, neg) {
                     (Fo::Until(..), false) | (Fo::Release(..), true) => 'U',
@@ -439,14 +553,141 @@ impl Builder {
                     _ => self.mk(Node::M(x, y)),
                 }
             }
+            Fo::FinallyIn(iv, strength, g) | Fo::GloballyIn(iv, strength, g) => {
+                let (a, b) = bounds::interval(iv, &self.opts)?;
+                // Duals: !F[a,b] φ (strong) = G[a,b] !φ (weak), and the other way round.
+                let finally = matches!(f, Fo::FinallyIn(..)) != neg;
+                let strong = (*strength == Strength::Strong) != neg;
+                let c = self.nnf(g, neg, atoms)?;
+                self.bounded(finally, a, b, strong, c)
+            }
+            Fo::NextN(n, strength, g) => {
+                let n = bounds::steps(n, &self.opts)?;
+                let strong = (*strength == Strength::Strong) != neg;
+                let c = self.nnf(g, neg, atoms)?;
+                // X[n!] φ = F[n..n!] φ, X[n] φ = G[n..n] φ
+                self.bounded(strong, n, n, strong, c)
+            }
+            Fo::Yesterday(_)
+            | Fo::WeakYesterday(_)
+            | Fo::Once(..)
+            | Fo::Historically(..)
+            | Fo::Since(..)
+            | Fo::Trigger(..) => {
+                let k = self.past.bit(f, atoms, &self.opts)?;
+                if self.n_atoms as usize + self.past.len() > 64 {
+                    return Err(CompileError::TooManyPast {
+                        atoms: self.n_atoms as usize,
+                        past: self.past.len(),
+                    });
+                }
+                self.mk(Node::Lit(self.n_atoms + k, !neg))
+            }
+        })
+    }
+
+    /// The node of `F[a,b] c` (`finally`) or `G[a,b] c`, strong or weak, with the constant
+    /// folding that holds at every position (`F[0,0] c = G[0,0] c = c`).
+    fn bounded(&mut self, finally: bool, a: u32, b: u32, strong: bool, c: NodeId) -> NodeId {
+        if a == 0 && b == 0 {
+            return c;
         }
+        // F of false (strong) and G of false (strong) are false; G of true (weak) and F of
+        // true (weak) are true. The other two depend on where the trace ends.
+        if self.is_const(c, false) && strong || self.is_const(c, true) && !strong {
+            return c;
+        }
+        self.bounded = true;
+        if finally {
+            self.mk(Node::Bf { a, b, strong, c })
+        } else {
+            self.mk(Node::Bg { a, b, strong, c })
+        }
+    }
+
+    /// The one-step unfolding of a bounded node as `X`, `X[!]`, `&` and `|` of bounded nodes:
+    /// `F[a,b] c = X[!] F[a-1,b-1] c` for `a > 0`, `F[0,b] c = c | X[!] F[0,b-1] c` (weak: `X`),
+    /// `G[a,b] c = X G[a-1,b-1] c`, `G[0,b] c = c & X G[0,b-1] c` (strong: `X[!]`).
+    fn unfold(&mut self, id: NodeId) -> NodeId {
+        let (finally, a, b, strong, c) = match self.nodes[id as usize] {
+            Node::Bf { a, b, strong, c } => (true, a, b, strong, c),
+            Node::Bg { a, b, strong, c } => (false, a, b, strong, c),
+            _ => return id,
+        };
+        let rest = self.bounded(finally, a.saturating_sub(1), b - 1, strong, c);
+        let next = self.mk(if strong {
+            Node::Sx(rest)
+        } else {
+            Node::X(rest)
+        });
+        if a > 0 {
+            next
+        } else {
+            self.mk_junction(!finally, vec![c, next])
+        }
+    }
+
+    /// `x` implies `y` at every position (and on the empty suffix): equal, or bounded nodes of
+    /// one operand and strength whose windows nest (`F[1,2] c` implies `F[0,3] c`, `G[0,3] c`
+    /// implies `G[1,2] c`). Only what is cheap to see; used to keep residuals small.
+    fn elem_implies(&self, x: NodeId, y: NodeId) -> bool {
+        if x == y {
+            return true;
+        }
+        match (&self.nodes[x as usize], &self.nodes[y as usize]) {
+            (
+                Node::Bf {
+                    a: a1,
+                    b: b1,
+                    strong: s1,
+                    c: c1,
+                },
+                Node::Bf {
+                    a: a2,
+                    b: b2,
+                    strong: s2,
+                    c: c2,
+                },
+            ) => c1 == c2 && s1 == s2 && a2 <= a1 && b1 <= b2,
+            (
+                Node::Bg {
+                    a: a1,
+                    b: b1,
+                    strong: s1,
+                    c: c1,
+                },
+                Node::Bg {
+                    a: a2,
+                    b: b2,
+                    strong: s2,
+                    c: c2,
+                },
+            ) => c1 == c2 && s1 == s2 && a1 <= a2 && b2 <= b1,
+            _ => false,
+        }
+    }
+
+    /// The cube `c` implies the cube `k` (every element of `k` is implied by one of `c`).
+    fn cube_implies(&self, c: &[NodeId], k: &[NodeId]) -> bool {
+        if !self.bounded {
+            return is_subset(k, c);
+        }
+        k.iter()
+            .all(|&e| c.iter().any(|&f| self.elem_implies(f, e)))
     }
 
     /// End check of an element: its value on the empty suffix.
     fn elem_end(&self, id: NodeId) -> bool {
         matches!(
             self.nodes[id as usize],
-            Node::End | Node::X(_) | Node::G(_) | Node::R(..) | Node::W(..) | Node::True
+            Node::End
+                | Node::X(_)
+                | Node::G(_)
+                | Node::R(..)
+                | Node::W(..)
+                | Node::True
+                | Node::Bf { strong: false, .. }
+                | Node::Bg { strong: false, .. }
         )
     }
 
@@ -485,13 +726,22 @@ impl Builder {
                     continue 'cubes;
                 }
             }
+            if self.bounded {
+                // drop the elements another element of the cube implies
+                let full = c.clone();
+                c.retain(|&e| {
+                    !full
+                        .iter()
+                        .any(|&f| f != e && self.elem_implies(f, e) && !self.elem_implies(e, f))
+                });
+            }
             out.push(c);
         }
         out.sort_unstable_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
         out.dedup();
         let mut kept: Vec<Cube> = Vec::with_capacity(out.len());
         for c in out {
-            if !kept.iter().any(|k| is_subset(k, &c)) {
+            if !kept.iter().any(|k| self.cube_implies(&c, k)) {
                 kept.push(c);
             }
         }
@@ -568,7 +818,9 @@ impl Builder {
         }
         if merged.len() <= 512 {
             let implies = |strong: &Dnf, weak: &Dnf| {
-                strong.iter().all(|c| weak.iter().any(|w| is_subset(w, c)))
+                strong
+                    .iter()
+                    .all(|c| weak.iter().any(|w| self.cube_implies(c, w)))
             };
             let mut keep = vec![true; merged.len()];
             for i in 0..merged.len() {
@@ -700,6 +952,10 @@ impl Builder {
                 let either = self.union(&ea, &me)?;
                 self.prod(&eb, &either)?
             }
+            Node::Bf { .. } | Node::Bg { .. } => {
+                let u = self.unfold(id);
+                self.exp_node(u)?
+            }
         };
         let p = Rc::new(p);
         self.exp_memo.insert(id, p.clone());
@@ -734,6 +990,129 @@ impl Builder {
         }
         let accepting = states.iter().map(|d| self.dnf_end(d)).collect();
         Ok((trans, accepting))
+    }
+
+    /// Breadth-first exploration of the product of the residuals reachable from `root` with
+    /// the past memory: a state is (residual, memory). On a letter the past bits are computed
+    /// from the memory and the letter, the residual steps on the letter extended by them, and
+    /// the memory is updated. Every state also gets its reset target: the initial residual with
+    /// its own memory. Returns the flat transition table, the end acceptance and the reset
+    /// target of every state.
+    fn explore_past(&mut self, root: NodeId) -> Result<Product, CompileError> {
+        let past = std::mem::take(&mut self.past);
+        let out = self.explore_product(root, &past);
+        self.past = past;
+        out
+    }
+
+    fn explore_product(&mut self, root: NodeId, past: &Past) -> Result<Product, CompileError> {
+        let n = self.n_atoms;
+        let letters = 1u64 << n;
+        let max_states = self.opts.max_states;
+        let mut residuals: Vec<Dnf> = Vec::new();
+        let mut rindex: BTreeMap<Dnf, u32> = BTreeMap::new();
+        let mut intern_residual = |d: Dnf, residuals: &mut Vec<Dnf>| -> u32 {
+            if let Some(&r) = rindex.get(&d) {
+                return r;
+            }
+            let r = residuals.len() as u32;
+            residuals.push(d.clone());
+            rindex.insert(d, r);
+            r
+        };
+        let r0 = intern_residual((*self.dnf(root)?).clone(), &mut residuals);
+        let mut mems: Vec<Vec<u32>> = vec![past.initial()];
+        let mut mindex: BTreeMap<Vec<u32>, u32> = BTreeMap::new();
+        mindex.insert(past.initial(), 0);
+        // per memory: per letter, the past bits and the next memory
+        let mut mem_rows: Vec<Option<MemoryRow>> = vec![None];
+        // per residual: its expansion and the letter bits its guards read
+        let mut expansions: Vec<Option<(Rc<Pairs>, u64)>> = Vec::new();
+        let mut next_memo: BTreeMap<(u32, u64), u32> = BTreeMap::new();
+        let mut states: Vec<(u32, u32)> = vec![(r0, 0)];
+        let mut sindex: BTreeMap<(u32, u32), u32> = BTreeMap::new();
+        sindex.insert((r0, 0), 0);
+        let mut intern_state = |st: (u32, u32), states: &mut Vec<(u32, u32)>| {
+            if let Some(&t) = sindex.get(&st) {
+                return Ok(t);
+            }
+            if states.len() >= max_states {
+                return Err(CompileError::StateLimit { limit: max_states });
+            }
+            let t = states.len() as u32;
+            states.push(st);
+            sindex.insert(st, t);
+            Ok(t)
+        };
+        let (mut vals, mut next_mem) = (Vec::new(), Vec::new());
+        let mut trans: Vec<u32> = Vec::new();
+        let mut reset: Vec<u32> = Vec::new();
+        let mut s = 0;
+        while s < states.len() {
+            let (rid, mid) = states[s];
+            let row = match &mem_rows[mid as usize] {
+                Some(r) => r.clone(),
+                None => {
+                    let mut row = Vec::with_capacity(letters as usize);
+                    for l in 0..letters {
+                        let bits = past.step(&mems[mid as usize], l, &mut vals, &mut next_mem);
+                        let m = match mindex.get(&next_mem) {
+                            Some(&m) => m,
+                            None => {
+                                let m = mems.len() as u32;
+                                mems.push(next_mem.clone());
+                                mindex.insert(next_mem.clone(), m);
+                                mem_rows.push(None);
+                                m
+                            }
+                        };
+                        row.push((bits, m));
+                    }
+                    let row = Rc::new(row);
+                    mem_rows[mid as usize] = Some(row.clone());
+                    row
+                }
+            };
+            if expansions.len() <= rid as usize {
+                expansions.resize(rid as usize + 1, None);
+            }
+            let (pairs, mask) = match &expansions[rid as usize] {
+                Some(e) => e.clone(),
+                None => {
+                    let pairs = Rc::new(self.exp_dnf(&residuals[rid as usize].clone())?);
+                    let mask = pairs.iter().fold(0, |m, (g, _)| m | g.pos | g.neg);
+                    expansions[rid as usize] = Some((pairs.clone(), mask));
+                    (pairs, mask)
+                }
+            };
+            for (l, &(bits, m)) in row.iter().enumerate() {
+                let ext = l as u64 | bits << n;
+                let key = (rid, ext & mask);
+                let next = match next_memo.get(&key) {
+                    Some(&r) => r,
+                    None => {
+                        let mut cubes = Vec::new();
+                        for (g, nx) in pairs.iter() {
+                            if g.pos & !ext == 0 && g.neg & ext == 0 {
+                                cubes.extend(nx.iter().cloned());
+                            }
+                        }
+                        let d = self.canon(cubes)?;
+                        let r = intern_residual(d, &mut residuals);
+                        next_memo.insert(key, r);
+                        r
+                    }
+                };
+                trans.push(intern_state((next, m), &mut states)?);
+            }
+            reset.push(intern_state((r0, mid), &mut states)?);
+            s += 1;
+        }
+        let accepting = states
+            .iter()
+            .map(|&(r, _)| self.dnf_end(&residuals[r as usize]))
+            .collect();
+        Ok((trans, accepting, reset))
     }
 
     /// Fills `row[base .. base + 2^(bit+1)]`, where `live` are the pairs whose guards agree with
@@ -896,6 +1275,165 @@ fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
         trans: mtrans,
         accepting: macc,
         dead,
+        reset: vec![0; m],
+        memory: false,
+        safety,
+    }
+}
+
+/// The states of `trans` (`letters` columns) from which no accepting state is reachable.
+fn dead_states(trans: &[u32], accepting: &[bool], letters: usize) -> Vec<bool> {
+    let n = accepting.len();
+    let mut preds: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for q in 0..n {
+        let mut succ = trans[q * letters..(q + 1) * letters].to_vec();
+        succ.sort_unstable();
+        succ.dedup();
+        for t in succ {
+            preds[t as usize].push(q as u32);
+        }
+    }
+    let mut alive = accepting.to_vec();
+    let mut todo: Vec<u32> = (0..n as u32).filter(|&q| alive[q as usize]).collect();
+    while let Some(q) = todo.pop() {
+        for &p in &preds[q as usize] {
+            if !alive[p as usize] {
+                alive[p as usize] = true;
+                todo.push(p);
+            }
+        }
+    }
+    alive.iter().map(|a| !a).collect()
+}
+
+/// Minimisation that keeps the monitor's counting semantics with past memory.
+///
+/// The monitor rests in *resting* states (the initial state, the non-dead successors and the
+/// reset targets) and on a letter either moves to a non-dead successor or, entering a dead
+/// state, counts a violation and restarts at that state's reset target. That is a Mealy
+/// machine over the resting states, with outputs (violation, next resting state) per letter
+/// and the end acceptance per state; it is minimised by Moore's partition refinement (the
+/// coarsest partition of equal end acceptance whose members go, per letter, with equal
+/// violation outputs to equal classes). The automaton built from it has one state per
+/// reachable resting class and one dead *marker* state per reset class a violation restarts
+/// at: a sink whose [`Dfa::reset_target`] is that class (a resting class that is dead and
+/// restarts every letter at itself is its own marker). A violation, read as a language, is a
+/// dead state forever after, so the automaton also accepts exactly the formula's traces.
+/// Numbering: breadth first from the initial state over the letters ascending, then a
+/// marker's reset target.
+fn minimise_monitor(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool], reset: &[u32]) -> Dfa {
+    let n_atoms = atoms.len() as u32;
+    let letters = 1usize << n_atoms;
+    let n = accepting.len();
+    let dead = dead_states(trans, accepting, letters);
+    // the monitor's step from raw state q: (violation, next resting raw state)
+    let out = |q: usize, l: usize| -> (bool, usize) {
+        let t = trans[q * letters + l] as usize;
+        if dead[t] {
+            (true, reset[t] as usize)
+        } else {
+            (false, t)
+        }
+    };
+    let mut class: Vec<u32> = accepting.iter().map(|&a| u32::from(a)).collect();
+    let mut count = usize::MAX;
+    loop {
+        let mut ids: BTreeMap<Vec<u32>, u32> = BTreeMap::new();
+        let mut next = vec![0u32; n];
+        let mut sig = Vec::with_capacity(letters + 1);
+        for q in 0..n {
+            sig.clear();
+            sig.push(class[q]);
+            sig.extend((0..letters).map(|l| {
+                let (v, t) = out(q, l);
+                class[t] << 1 | u32::from(v)
+            }));
+            let fresh = ids.len() as u32;
+            next[q] = *ids.entry(sig.clone()).or_insert(fresh);
+        }
+        let c = ids.len();
+        class = next;
+        if c == count {
+            break;
+        }
+        count = c;
+    }
+    let mut repr: Vec<Option<usize>> = vec![None; count];
+    for q in 0..n {
+        if repr[class[q] as usize].is_none() {
+            repr[class[q] as usize] = Some(q);
+        }
+    }
+    let rep = |c: u32| repr[c as usize].expect("class has a member");
+    // a dead resting class whose every letter restarts at itself is its own marker
+    let own_marker = |c: u32| {
+        let q = rep(c);
+        dead[q]
+            && (0..letters).all(|l| {
+                let (v, t) = out(q, l);
+                v && class[t] == c
+            })
+    };
+    // automaton states: (class, is_marker), a class's own marker written as the class
+    let key = |c: u32, marker: bool| (c, marker && !own_marker(c));
+    let mut order: Vec<(u32, bool)> = vec![key(class[0], false)];
+    let mut new_id: BTreeMap<(u32, bool), u32> = BTreeMap::new();
+    new_id.insert(order[0], 0);
+    let mut head = 0;
+    while head < order.len() {
+        let (c, marker) = order[head];
+        let targets: Vec<(u32, bool)> = if marker {
+            vec![(c, false)]
+        } else {
+            let q = rep(c);
+            (0..letters)
+                .map(|l| {
+                    let (v, t) = out(q, l);
+                    key(class[t], v)
+                })
+                .collect()
+        };
+        for t in targets {
+            if let std::collections::btree_map::Entry::Vacant(e) = new_id.entry(t) {
+                e.insert(order.len() as u32);
+                order.push(t);
+            }
+        }
+        head += 1;
+    }
+    let m = order.len();
+    let mut mtrans = vec![0u32; m * letters];
+    let mut macc = vec![false; m];
+    let mut mreset = vec![0u32; m];
+    for (i, &(c, marker)) in order.iter().enumerate() {
+        let row = &mut mtrans[i * letters..(i + 1) * letters];
+        if marker {
+            row.fill(i as u32);
+            mreset[i] = new_id[&(c, false)];
+            continue;
+        }
+        let q = rep(c);
+        macc[i] = accepting[q];
+        if dead[q] {
+            // a dead resting class is a reset target (or the initial state): restarting
+            // there is staying
+            mreset[i] = i as u32;
+        }
+        for (l, slot) in row.iter_mut().enumerate() {
+            let (v, t) = out(q, l);
+            *slot = new_id[&key(class[t], v)];
+        }
+    }
+    let mdead = dead_states(&mtrans, &macc, letters);
+    let safety = (0..m).all(|q| mdead[q] || macc[q]);
+    Dfa {
+        atoms,
+        n_atoms,
+        trans: mtrans,
+        accepting: macc,
+        dead: mdead,
+        reset: mreset,
+        memory: true,
         safety,
     }
 }
@@ -987,6 +1525,91 @@ mod tests {
             "weak X: position 4 does not exist"
         );
         assert!(d.accepts(&[1, 0, 0, 0]), "weak X at the end");
+    }
+
+    /// The product construction with past memory, run on formulas without past operators
+    /// (one memory, no past bits), gives exactly the classic automata: the monitor
+    /// minimisation reduces to the language one there, state numbers included.
+    #[test]
+    fn the_product_construction_gives_the_classic_automata_without_past_operators() {
+        let zipper_map = "G(((right#1 & behind#1 & near#1 & at_lane_end#1) & in_direct_front#0 & !merged_ego & (in_direct_front#0 | merged#0) U merged_ego) -> G(merged_ego & merged#0 -> !in_direct_front#0))";
+        let listed = include_str!("../tests/spot/formulas.txt")
+            .lines()
+            .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+        let mut n = 0;
+        for f in listed.chain([zipper_map, "F[1,3] a", "G[0..2!] (a | X b)", "X[3] a"]) {
+            let formula = Formula::parse(f).unwrap();
+            let o = CompileOptions::default();
+            let classic = Dfa::compile(&formula, &o).unwrap();
+            let atoms = formula.atoms();
+            let mut b = Builder::new(atoms.len() as u32, o);
+            let root = b.nnf(&formula, false, &atoms).unwrap();
+            let (trans, accepting, reset) = b.explore_past(root).unwrap();
+            let mut product = minimise_monitor(atoms, &trans, &accepting, &reset);
+            product.memory = false;
+            assert_eq!(classic, product, "{f}");
+            n += 1;
+        }
+        assert!(n > 40, "{n} formulas");
+    }
+
+    #[test]
+    fn past_memory_survives_a_violation() {
+        // G(p -> O[0,3] q): every step with p and no q in the last 3 steps (this one included)
+        // violates, also right after a violation
+        let f = Formula::parse("G(p -> O[0,3] q)").unwrap();
+        let d = Dfa::compile(&f, &CompileOptions::default()).unwrap();
+        assert!(d.has_memory());
+        let (p, q) = (
+            1 << d.atom_index("p", None).unwrap(),
+            1 << d.atom_index("q", None).unwrap(),
+        );
+        let mut s = d.initial();
+        let mut violations = Vec::new();
+        for l in [q, 0, p, p, p, p, p, q | p, p] {
+            let t = d.step(s, l);
+            violations.push(d.is_dead(t));
+            s = if d.is_dead(t) { d.reset_target(t) } else { t };
+        }
+        // q at 0 covers p at 2 and 3 (within 3 steps); 4, 5 and 6 violate; q at 7 covers 7, 8
+        assert_eq!(
+            violations,
+            [false, false, false, false, true, true, true, false, false]
+        );
+        // without q ever, every p violates, the first one included
+        let mut s = d.initial();
+        for _ in 0..4 {
+            let t = d.step(s, p);
+            assert!(d.is_dead(t));
+            s = d.reset_target(t);
+        }
+    }
+
+    #[test]
+    fn bounded_future_windows_and_their_limits() {
+        let o = CompileOptions::default();
+        let d = dfa("G(a -> F[0,30] b)");
+        // one pending deadline at a time (the earliest): 31 counting states, the dead one
+        // and the idle one, not 2^30 sets of deadlines
+        assert!(d.num_states() <= 33, "{} states", d.num_states());
+        let d = dfa("G(a -> G[0,20] b)");
+        assert!(d.num_states() <= 23, "{} states", d.num_states());
+        let e = Dfa::compile(&Formula::parse("F[0,1001] a").unwrap(), &o).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "column 5: bound 1001 is 1001 steps, more than the limit of 1000 steps (max_bound)"
+        );
+        let e = Dfa::compile(&Formula::parse("G(a -> F[2,3s] b)").unwrap(), &o).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("column 10: bound 2s is in seconds"),
+            "{e}"
+        );
+        let at = |s: f64| o.clone().with_step(StepSize::from_seconds(s).unwrap());
+        let tenth = Dfa::compile(&Formula::parse("F[0,0.3s] a").unwrap(), &at(0.1)).unwrap();
+        assert_eq!(tenth, dfa("F[0,3] a"));
+        let e = Dfa::compile(&Formula::parse("F[0,0.3s] a").unwrap(), &at(0.2)).unwrap_err();
+        assert!(e.to_string().contains("1.5 steps of 0.2s"), "{e}");
     }
 
     #[test]

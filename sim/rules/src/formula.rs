@@ -1,8 +1,13 @@
 //! LTLf formulas: the abstract syntax, Spot-syntax printing and atom bookkeeping.
 //!
-//! Parsing lives in [`crate::parse`]; [`Formula::parse`] is the entry point.
+//! Parsing lives in [`crate::parse`]; [`Formula::parse`] is the entry point. Besides Spot's
+//! operators the tree has bounded future operators (`F[a,b]`, `G[a,b]`, Spot's `F[a..b]`,
+//! `G[a..b]`, `X[n]`) and past operators (`Y Z O H S T`, `O[a,b]`, `H[a,b]`); their bounds
+//! are kept as written (steps or seconds) and converted to steps when the formula is compiled
+//! or evaluated ([`crate::CompileOptions::step`]).
 
 use std::fmt;
+use std::hash::{Hash, Hasher};
 
 /// An atomic proposition: a label name with an optional agent placeholder `#k`.
 ///
@@ -43,6 +48,112 @@ impl fmt::Display for Atom {
     }
 }
 
+/// How much time a bound stands for, as written: a number of steps, or a duration (kept in
+/// nanoseconds, exact for every decimal the parser accepts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Amount {
+    /// `15`: steps of the trace.
+    Steps(u32),
+    /// `3s`, `0.5s`, `500ms`: a duration, converted to steps at the caller's step size.
+    Nanos(u64),
+}
+
+/// One bound of an interval (or the `n` of `X[n]`): its amount and the 1-based column where
+/// it was written (0 when the formula was built in code). The column is for error messages
+/// only: equality and hashing ignore it, so a formula re-parsed from its printed form is equal
+/// to the original.
+#[derive(Clone, Copy, Debug)]
+pub struct Bound {
+    /// The amount.
+    pub amount: Amount,
+    /// 1-based column in the formula text, 0 if unknown.
+    pub column: usize,
+}
+
+impl Bound {
+    /// A bound of `n` steps (no column).
+    pub fn steps(n: u32) -> Bound {
+        Bound {
+            amount: Amount::Steps(n),
+            column: 0,
+        }
+    }
+
+    /// A bound of `nanos` nanoseconds (no column).
+    pub fn nanos(nanos: u64) -> Bound {
+        Bound {
+            amount: Amount::Nanos(nanos),
+            column: 0,
+        }
+    }
+}
+
+impl PartialEq for Bound {
+    fn eq(&self, other: &Bound) -> bool {
+        self.amount == other.amount
+    }
+}
+
+impl Eq for Bound {}
+
+impl Hash for Bound {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        self.amount.hash(state);
+    }
+}
+
+impl fmt::Display for Bound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.amount {
+            Amount::Steps(n) => write!(f, "{n}"),
+            Amount::Nanos(ns) => {
+                let (whole, frac) = (ns / 1_000_000_000, ns % 1_000_000_000);
+                if frac == 0 {
+                    write!(f, "{whole}s")
+                } else {
+                    let digits = format!("{frac:09}");
+                    write!(f, "{whole}.{}s", digits.trim_end_matches('0'))
+                }
+            }
+        }
+    }
+}
+
+/// A closed interval `[lo, hi]` of a bounded operator, relative to the current position
+/// (forwards for `F G`, backwards for `O H`). Both bounds share one unit; `lo <= hi`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Interval {
+    /// The lower bound `a`.
+    pub lo: Bound,
+    /// The upper bound `b`.
+    pub hi: Bound,
+}
+
+impl Interval {
+    /// `[lo, hi]` in steps.
+    pub fn steps(lo: u32, hi: u32) -> Interval {
+        Interval {
+            lo: Bound::steps(lo),
+            hi: Bound::steps(hi),
+        }
+    }
+}
+
+/// What a bounded future operator means where its window runs past the end of the trace.
+///
+/// Strong: positions that do not exist do not count (`F[a,b] φ` needs a position of the trace
+/// in the window where `φ` holds, as rtamt's `eventually[a,b]`). Weak: the trace ending inside
+/// the window satisfies the operator (Spot's `F[a..b] φ`, which is `X^a(φ | X(φ | ...))` with
+/// the weak `X`). `G[a,b]` is weak (rtamt's `always[a,b]`, Spot's `G[a..b]`), Spot's
+/// `G[a..b!]` strong.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Strength {
+    /// The end of the trace inside the window satisfies the operator.
+    Weak,
+    /// The end of the trace inside the window does not.
+    Strong,
+}
+
 /// An LTL formula on finite traces, as written in Spot's infix syntax.
 ///
 /// The tree keeps the operators as written (no desugaring), so that `Display` prints the
@@ -81,6 +192,30 @@ pub enum Formula {
     WeakUntil(Box<Formula>, Box<Formula>),
     /// `φ M ψ` (strong release).
     StrongRelease(Box<Formula>, Box<Formula>),
+    /// Bounded eventually: `F[a,b] φ` (strong), Spot's `F[a..b] φ` (weak) and `F[a..b!] φ`
+    /// (strong): `φ` at some position `a..=b` steps ahead.
+    FinallyIn(Interval, Strength, Box<Formula>),
+    /// Bounded always: `G[a,b] φ` (weak), Spot's `G[a..b] φ` (weak) and `G[a..b!] φ`
+    /// (strong): `φ` at every position `a..=b` steps ahead.
+    GloballyIn(Interval, Strength, Box<Formula>),
+    /// Spot's `X[n] φ` (weak, `X` n times) and `X[n!] φ` (strong, `X[!]` n times).
+    NextN(Bound, Strength, Box<Formula>),
+    /// Previous `Y φ` (strong): `φ` held at the previous position; false at the first one.
+    Yesterday(Box<Formula>),
+    /// Weak previous `Z φ`: as `Y φ`, but true at the first position (rtamt's `prev`).
+    WeakYesterday(Box<Formula>),
+    /// Once `O φ` / `O[a,b] φ`: `φ` held at some position (`a..=b` steps back), this one
+    /// included for `a = 0`.
+    Once(Option<Interval>, Box<Formula>),
+    /// Historically `H φ` / `H[a,b] φ`: `φ` held at every position (`a..=b` steps back) that
+    /// exists.
+    Historically(Option<Interval>, Box<Formula>),
+    /// `φ S ψ` (since): `ψ` held at some position up to this one, and `φ` at every position
+    /// after it up to this one.
+    Since(Box<Formula>, Box<Formula>),
+    /// `φ T ψ` (trigger, the dual of since: `!(!φ S !ψ)`): `ψ` held at every position back to
+    /// the last one where `φ` held (that one included), or back to the first position.
+    Trigger(Box<Formula>, Box<Formula>),
 }
 
 impl Formula {
@@ -113,7 +248,14 @@ impl Formula {
             | Formula::Next(a)
             | Formula::StrongNext(a)
             | Formula::Finally(a)
-            | Formula::Globally(a) => a.collect_atoms(out),
+            | Formula::Globally(a)
+            | Formula::FinallyIn(_, _, a)
+            | Formula::GloballyIn(_, _, a)
+            | Formula::NextN(_, _, a)
+            | Formula::Yesterday(a)
+            | Formula::WeakYesterday(a)
+            | Formula::Once(_, a)
+            | Formula::Historically(_, a) => a.collect_atoms(out),
             Formula::And(a, b)
             | Formula::Or(a, b)
             | Formula::Xor(a, b)
@@ -122,10 +264,105 @@ impl Formula {
             | Formula::Until(a, b)
             | Formula::Release(a, b)
             | Formula::WeakUntil(a, b)
-            | Formula::StrongRelease(a, b) => {
+            | Formula::StrongRelease(a, b)
+            | Formula::Since(a, b)
+            | Formula::Trigger(a, b) => {
                 a.collect_atoms(out);
                 b.collect_atoms(out);
             }
+        }
+    }
+
+    /// The operands of the formula's top operator (none for atoms and constants).
+    pub fn children(&self) -> Vec<&Formula> {
+        match self {
+            Formula::Const(_) | Formula::Atom(_) => Vec::new(),
+            Formula::Not(a)
+            | Formula::Next(a)
+            | Formula::StrongNext(a)
+            | Formula::Finally(a)
+            | Formula::Globally(a)
+            | Formula::FinallyIn(_, _, a)
+            | Formula::GloballyIn(_, _, a)
+            | Formula::NextN(_, _, a)
+            | Formula::Yesterday(a)
+            | Formula::WeakYesterday(a)
+            | Formula::Once(_, a)
+            | Formula::Historically(_, a) => vec![a],
+            Formula::And(a, b)
+            | Formula::Or(a, b)
+            | Formula::Xor(a, b)
+            | Formula::Implies(a, b)
+            | Formula::Equiv(a, b)
+            | Formula::Until(a, b)
+            | Formula::Release(a, b)
+            | Formula::WeakUntil(a, b)
+            | Formula::StrongRelease(a, b)
+            | Formula::Since(a, b)
+            | Formula::Trigger(a, b) => vec![a, b],
+        }
+    }
+
+    /// Whether the top operator is a past operator (`Y Z O H S T`, bounded or not).
+    pub fn is_past_operator(&self) -> bool {
+        matches!(
+            self,
+            Formula::Yesterday(_)
+                | Formula::WeakYesterday(_)
+                | Formula::Once(..)
+                | Formula::Historically(..)
+                | Formula::Since(..)
+                | Formula::Trigger(..)
+        )
+    }
+
+    /// Whether the top operator is a future operator (`X X[!] F G U R W M`, bounded or not).
+    pub fn is_future_operator(&self) -> bool {
+        matches!(
+            self,
+            Formula::Next(_)
+                | Formula::StrongNext(_)
+                | Formula::Finally(_)
+                | Formula::Globally(_)
+                | Formula::Until(..)
+                | Formula::Release(..)
+                | Formula::WeakUntil(..)
+                | Formula::StrongRelease(..)
+                | Formula::FinallyIn(..)
+                | Formula::GloballyIn(..)
+                | Formula::NextN(..)
+        )
+    }
+
+    /// Whether some sub-formula (the formula included) satisfies `pred`.
+    pub fn any(&self, pred: &mut impl FnMut(&Formula) -> bool) -> bool {
+        pred(self) || self.children().into_iter().any(|c| c.any(pred))
+    }
+
+    /// Whether the formula uses a past operator: its automaton then carries past memory in its
+    /// states and a violation restarts the future obligations only ([`crate::Dfa::reset_target`]).
+    pub fn has_past(&self) -> bool {
+        self.any(&mut |f| f.is_past_operator())
+    }
+
+    /// Every bound written in the formula, in reading order.
+    pub fn bounds(&self) -> Vec<Bound> {
+        let mut out = Vec::new();
+        self.collect_bounds(&mut out);
+        out
+    }
+
+    fn collect_bounds(&self, out: &mut Vec<Bound>) {
+        match self {
+            Formula::FinallyIn(i, _, _)
+            | Formula::GloballyIn(i, _, _)
+            | Formula::Once(Some(i), _)
+            | Formula::Historically(Some(i), _) => out.extend([i.lo, i.hi]),
+            Formula::NextN(n, _, _) => out.push(*n),
+            _ => {}
+        }
+        for c in self.children() {
+            c.collect_bounds(out);
         }
     }
 
@@ -149,7 +386,9 @@ impl Formula {
             Formula::Until(..)
             | Formula::Release(..)
             | Formula::WeakUntil(..)
-            | Formula::StrongRelease(..) => 5,
+            | Formula::StrongRelease(..)
+            | Formula::Since(..)
+            | Formula::Trigger(..) => 5,
             _ => 6,
         }
     }
@@ -216,7 +455,54 @@ impl fmt::Display for Formula {
             Formula::Release(a, b) => binary(f, "R", self, a, b),
             Formula::WeakUntil(a, b) => binary(f, "W", self, a, b),
             Formula::StrongRelease(a, b) => binary(f, "M", self, a, b),
+            Formula::Since(a, b) => binary(f, "S", self, a, b),
+            Formula::Trigger(a, b) => binary(f, "T", self, a, b),
+            Formula::FinallyIn(i, s, a) => {
+                // `F[a,b]` is the strong one, like rtamt's `eventually[a,b]`
+                let op = match s {
+                    Strength::Strong => format!("F{}", interval(i)),
+                    Strength::Weak => format!("F{}", spot_interval(i, false)),
+                };
+                unary(f, &op, a)
+            }
+            Formula::GloballyIn(i, s, a) => {
+                // `G[a,b]` is the weak one, like rtamt's `always[a,b]`
+                let op = match s {
+                    Strength::Weak => format!("G{}", interval(i)),
+                    Strength::Strong => format!("G{}", spot_interval(i, true)),
+                };
+                unary(f, &op, a)
+            }
+            Formula::NextN(n, s, a) => {
+                let bang = if *s == Strength::Strong { "!" } else { "" };
+                unary(f, &format!("X[{n}{bang}]"), a)
+            }
+            Formula::Yesterday(a) => unary(f, "Y", a),
+            Formula::WeakYesterday(a) => unary(f, "Z", a),
+            Formula::Once(None, a) => unary(f, "O", a),
+            Formula::Once(Some(i), a) => unary(f, &format!("O{}", interval(i)), a),
+            Formula::Historically(None, a) => unary(f, "H", a),
+            Formula::Historically(Some(i), a) => unary(f, &format!("H{}", interval(i)), a),
         }
+    }
+}
+
+/// `[a,b]`; a lower bound of 0 seconds is printed `0` (it takes the upper bound's unit).
+fn interval(i: &Interval) -> String {
+    if i.lo.amount == Amount::Nanos(0) {
+        format!("[0,{}]", i.hi)
+    } else {
+        format!("[{},{}]", i.lo, i.hi)
+    }
+}
+
+/// Spot's `[a..b]` or `[a..b!]`.
+fn spot_interval(i: &Interval, strong: bool) -> String {
+    let bang = if strong { "!" } else { "" };
+    if i.lo.amount == Amount::Nanos(0) {
+        format!("[0..{}{bang}]", i.hi)
+    } else {
+        format!("[{}..{}{bang}]", i.lo, i.hi)
     }
 }
 

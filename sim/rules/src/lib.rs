@@ -23,15 +23,20 @@
 //! * [`Rule`], [`Monitor`], [`MonitorState`]: the per-instance monitor (hot path).
 //! * [`RuleInstances`]: instantiation over ordered tuples of distinct other agents.
 
+pub mod bounds;
 pub mod compile;
+pub mod eval;
 pub mod formula;
 pub mod instances;
 pub mod lint;
 pub mod monitor;
 pub mod parse;
+mod past;
 
+pub use bounds::{StepSize, StepSizeError};
 pub use compile::{CompileError, CompileOptions, Dfa};
-pub use formula::{Atom, Formula};
-pub use instances::{Instance, RuleInstances, SyncSummary};
+pub use eval::Evaluator;
+pub use formula::{Amount, Atom, Bound, Formula, Interval, Strength};
+pub use instances::{Instance, Quantifier, RuleInstances, SyncSummary};
 pub use monitor::{Monitor, MonitorError, MonitorState, Rule, RuleError, Valuation};
 pub use parse::{MAX_NESTING, MAX_TOKENS, ParseError};

@@ -5,8 +5,13 @@
 //!
 //! All findings follow from the minimal DFA and the monitor's semantics (DESIGN.md §4): a
 //! trace violates the rule iff it does not satisfy the formula (a dead state on the way, or a
-//! rejected end). The analysis enumerates letters, so it is meant for rules of a few atoms
-//! (each atom doubles the work; [`MAX_LINT_ATOMS`]).
+//! rejected end). "Reachable" means where the monitor can be: the states reached from the
+//! initial one, where entering a dead state (a violation) continues at its reset target, so
+//! with past operators the states after a violation, which remember the past, are analysed
+//! too. The analysis enumerates letters, so it is meant for rules of a few atoms (each atom
+//! doubles the work; [`MAX_LINT_ATOMS`]). `tests/lint.rs` checks every finding against a
+//! brute-force enumeration of traces run through a reference monitor built on the offline
+//! evaluator.
 
 use std::collections::BTreeSet;
 
@@ -93,7 +98,10 @@ pub fn lint(rule: &str, dfa: &Dfa) -> Vec<Finding> {
             None => a.name.clone(),
         }
     };
-    let starts: BTreeSet<u32> = after_one.iter().copied().chain([dfa.initial()]).collect();
+    // where the monitor can be after at least one step (a violation continues at its reset
+    // target), and the initial state
+    let resting = monitor_after_one(dfa);
+    let starts: BTreeSet<u32> = resting.iter().copied().chain([dfa.initial()]).collect();
     for i in 0..dfa.num_atoms() as usize {
         let bit = 1u64 << i;
         if !read(dfa, &starts, bit) {
@@ -112,9 +120,11 @@ pub fn lint(rule: &str, dfa: &Dfa) -> Vec<Finding> {
         {
             continue;
         }
+        // the initial state is judged as the start of a trace (the empty continuation does
+        // not count there); reached again after a step, the stricter judgement is implied
         if starts
             .iter()
-            .any(|&q| postponable_at(dfa, q, bit, after_one.contains(&q)))
+            .any(|&q| postponable_at(dfa, q, bit, q != dfa.initial()))
         {
             let l = name(i);
             out.push(Finding {
@@ -130,6 +140,31 @@ pub fn lint(rule: &str, dfa: &Dfa) -> Vec<Finding> {
         }
     }
     out
+}
+
+/// The monitor's step: the successor, or the reset target when the successor is dead.
+fn monitor_step(dfa: &Dfa, q: u32, l: u64) -> u32 {
+    let t = dfa.step(q, l);
+    if dfa.is_dead(t) {
+        dfa.reset_target(t)
+    } else {
+        t
+    }
+}
+
+/// The states the monitor can be in after at least one step.
+fn monitor_after_one(dfa: &Dfa) -> BTreeSet<u32> {
+    let q0 = dfa.initial();
+    let mut seen = BTreeSet::new();
+    let mut todo: Vec<u32> = (0..dfa.num_letters())
+        .map(|l| monitor_step(dfa, q0, l))
+        .collect();
+    while let Some(q) = todo.pop() {
+        if seen.insert(q) {
+            todo.extend((0..dfa.num_letters()).map(|l| monitor_step(dfa, q, l)));
+        }
+    }
+    seen
 }
 
 /// From `q` (reached by at least one letter when `reached`): every continuation keeping the
@@ -210,110 +245,6 @@ mod tests {
             .collect()
     }
 
-    /// A direct finite-trace evaluator (no automaton): the oracle.
-    fn sat(f: &Formula, t: &[u64], atoms: &[crate::Atom], i: usize) -> bool {
-        use Formula::*;
-        let last = t.len() - 1;
-        match f {
-            Const(b) => *b,
-            Atom(a) => {
-                let k = atoms.iter().position(|x| x == a).unwrap();
-                t[i] >> k & 1 == 1
-            }
-            Not(a) => !sat(a, t, atoms, i),
-            And(a, b) => sat(a, t, atoms, i) && sat(b, t, atoms, i),
-            Or(a, b) => sat(a, t, atoms, i) || sat(b, t, atoms, i),
-            Xor(a, b) => sat(a, t, atoms, i) != sat(b, t, atoms, i),
-            Implies(a, b) => !sat(a, t, atoms, i) || sat(b, t, atoms, i),
-            Equiv(a, b) => sat(a, t, atoms, i) == sat(b, t, atoms, i),
-            Next(a) => i == last || sat(a, t, atoms, i + 1),
-            StrongNext(a) => i < last && sat(a, t, atoms, i + 1),
-            Finally(a) => (i..=last).any(|j| sat(a, t, atoms, j)),
-            Globally(a) => (i..=last).all(|j| sat(a, t, atoms, j)),
-            Until(a, b) => {
-                (i..=last).any(|j| sat(b, t, atoms, j) && (i..j).all(|k| sat(a, t, atoms, k)))
-            }
-            Release(a, b) => {
-                !(i..=last).any(|j| !sat(b, t, atoms, j) && (i..j).all(|k| !sat(a, t, atoms, k)))
-            }
-            WeakUntil(a, b) => {
-                (i..=last).any(|j| sat(b, t, atoms, j) && (i..j).all(|k| sat(a, t, atoms, k)))
-                    || (i..=last).all(|j| sat(a, t, atoms, j))
-            }
-            StrongRelease(a, b) => (i..=last).any(|j| {
-                sat(a, t, atoms, j) && sat(b, t, atoms, j) && (i..j).all(|k| sat(b, t, atoms, k))
-            }),
-        }
-    }
-
-    fn traces(letters: u64, len: usize) -> Vec<Vec<u64>> {
-        let mut out = vec![Vec::new()];
-        for _ in 0..len {
-            out = out
-                .into_iter()
-                .flat_map(|t| (0..letters).map(move |l| [t.clone(), vec![l]].concat()))
-                .collect();
-        }
-        out
-    }
-
-    /// The findings by brute force over traces up to `n` letters (enough when `n` is at
-    /// least the automaton's number of states).
-    fn brute(f: &str, n: usize) -> Vec<(FindingKind, Vec<String>)> {
-        let formula = Formula::parse(f).unwrap();
-        let d = dfa(f);
-        let atoms = d.atoms().to_vec();
-        let letters = d.num_letters();
-        let good = |t: &[u64]| sat(&formula, t, &atoms, 0);
-        let all: Vec<Vec<u64>> = (1..=n).flat_map(|k| traces(letters, k)).collect();
-        let mut out = Vec::new();
-        if all.iter().all(|t| !good(t)) {
-            out.push((FindingKind::AlwaysViolated, vec![]));
-        } else if all.iter().all(|t| good(t)) {
-            out.push((FindingKind::NeverViolable, vec![]));
-        }
-        let upto: Vec<Vec<u64>> = (0..=n).flat_map(|k| traces(letters, k)).collect();
-        for (i, a) in atoms.iter().enumerate() {
-            let bit = 1u64 << i;
-            let name = match a.placeholder {
-                Some(k) => format!("{}#{k}", a.name),
-                None => a.name.clone(),
-            };
-            // unused: flipping the atom anywhere never changes satisfaction
-            let unused = all.iter().all(|t| {
-                (0..t.len()).all(|j| {
-                    let mut u = t.clone();
-                    u[j] ^= bit;
-                    good(t) == good(&u)
-                })
-            });
-            if unused {
-                out.push((FindingKind::UnusedAtom, vec![name]));
-                continue;
-            }
-            if a.placeholder.is_some()
-                || out.first().is_some_and(|x| x.0 != FindingKind::UnusedAtom)
-            {
-                continue;
-            }
-            let post = upto.iter().any(|p| {
-                let cont = |c: &Vec<u64>| [p.clone(), c.clone()].concat();
-                let falses = upto.iter().filter(|c| c.iter().all(|l| l & bit == 0));
-                let trues: Vec<&Vec<u64>> = upto
-                    .iter()
-                    .filter(|c| c.iter().any(|l| l & bit != 0))
-                    .collect();
-                falses.map(cont).filter(|t| !t.is_empty()).all(|t| good(&t))
-                    && trues.iter().any(|c| !good(&cont(c)))
-                    && trues.iter().any(|c| good(&cont(c)))
-            });
-            if post {
-                out.push((FindingKind::Postponable, vec![name]));
-            }
-        }
-        out
-    }
-
     #[test]
     fn the_issues_examples_and_the_merge_rules() {
         assert_eq!(
@@ -335,32 +266,5 @@ mod tests {
             kinds("G(a | !a) & G b"),
             vec![(FindingKind::UnusedAtom, vec!["a".to_string()])]
         );
-    }
-
-    #[test]
-    fn the_findings_agree_with_a_brute_force_enumeration_of_traces() {
-        for f in [
-            "G(m -> G !f#0)",
-            "G(m -> f#0)",
-            "G !m",
-            "G m",
-            "F m",
-            "m U f#0",
-            "G(m -> X f#0)",
-            "false",
-            "true",
-            "G(m | !m)",
-            "(m & !m) | G f#0",
-            "G(f#0 -> F m)",
-            "X[!] m",
-            "m W f#0",
-            "m R f#0",
-            "m M f#0",
-            "G(a -> (b U m))",
-        ] {
-            let d = dfa(f);
-            let n = (d.num_states() as usize + 1).min(5);
-            assert_eq!(kinds(f), brute(f, n), "{f} ({} states)", d.num_states());
-        }
     }
 }

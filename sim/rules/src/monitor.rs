@@ -6,6 +6,7 @@
 
 use crate::compile::{CompileError, CompileOptions, Dfa};
 use crate::formula::{Atom, Formula};
+use crate::instances::Quantifier;
 use crate::parse::ParseError;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -150,11 +151,18 @@ impl Monitor {
             dfa.num_states() < VIOLATION,
             "automaton too large for a monitor"
         );
-        let init = dfa.initial();
+        // a violation restarts at the dead state's reset target: the initial state, with the
+        // past memory kept for a formula with past operators
         let table: Vec<u32> = dfa
             .transition_table()
             .iter()
-            .map(|&t| if dfa.is_dead(t) { init | VIOLATION } else { t })
+            .map(|&t| {
+                if dfa.is_dead(t) {
+                    dfa.reset_target(t) | VIOLATION
+                } else {
+                    t
+                }
+            })
             .collect();
         let accepts_end: Vec<bool> = (0..dfa.num_states()).map(|q| dfa.accepts_end(q)).collect();
         Monitor {
@@ -219,6 +227,7 @@ pub struct Rule {
     dfa: Arc<Dfa>,
     monitor: Monitor,
     placeholders: u32,
+    quantifier: Quantifier,
 }
 
 impl Rule {
@@ -272,7 +281,18 @@ impl Rule {
             dfa,
             monitor,
             placeholders,
+            quantifier: Quantifier::ForAll,
         })
+    }
+
+    /// The rule with its instances combined by `quantifier` (default [`Quantifier::ForAll`]).
+    pub fn with_quantifier(self, quantifier: Quantifier) -> Rule {
+        Rule { quantifier, ..self }
+    }
+
+    /// How the rule's instances combine into its violations.
+    pub fn quantifier(&self) -> Quantifier {
+        self.quantifier
     }
 
     /// The rule's name.
@@ -343,6 +363,28 @@ impl Rule {
                     return Err(MonitorError::MissingAtom {
                         atom: a.name.clone(),
                         agent,
+                    });
+                }
+            }
+        }
+        Ok(letter)
+    }
+
+    /// The letter of the absent agent of an existential rule ([`Quantifier::Exists`]): the
+    /// atoms without placeholder from `valuation`, every `name#k` atom false.
+    pub fn absent_letter<V: Valuation + ?Sized>(&self, valuation: &V) -> Result<u64, MonitorError> {
+        let mut letter = 0u64;
+        for (i, a) in self.dfa.atoms().iter().enumerate() {
+            if a.placeholder.is_some() {
+                continue;
+            }
+            match valuation.value(&a.name, None) {
+                Some(true) => letter |= 1 << i,
+                Some(false) => {}
+                None => {
+                    return Err(MonitorError::MissingAtom {
+                        atom: a.name.clone(),
+                        agent: None,
                     });
                 }
             }

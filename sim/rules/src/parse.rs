@@ -7,15 +7,25 @@
 //! or     := xor (("|" | "||" | "\/") xor)*                   left-associative
 //! xor    := and (("xor" | "^") and)*                         left-associative
 //! and    := bin (("&" | "&&" | "/\") bin)*                   left-associative
-//! bin    := unary (("U" | "R" | "W" | "M") bin)?             right-associative
-//! unary  := ("!" | "~" | "X" | "X[!]" | "F" | "G" | "<>" | "[]") unary | primary
+//! bin    := unary (("U" | "R" | "W" | "M" | "S" | "T") bin)? right-associative
+//! unary  := ("!" | "~" | "X" | "X[!]" | "F" | "G" | "<>" | "[]"
+//!           | "Y" | "Z" | "O" | "H"
+//!           | ("F" | "G" | "O" | "H") interval | "X[" bound "!"? "]") unary
+//!         | primary
+//! interval := "[" bound ("," | "..") bound "!"? "]"   ("!" only after "..", for F and G)
+//! bound  := digits ("." digits)? ("s" | "ms")?
 //! primary:= atom ("#" digits)? | "true" | "false" | "1" | "0" | "(" imp ")"
 //! ```
 //!
 //! Atoms are `[a-z_][a-z0-9_]*`, so upper-case operator letters can touch their operand
-//! (`GFa`, `!Xa`, `aUb`).
+//! (`GFa`, `!Xa`, `aUb`, `O[0,3s]a`). Interval rules, each refused with its column:
+//! a bound without a unit takes the other bound's unit when that one has one (`[0,3s]`, as
+//! rtamt reads it), a lower bound in seconds with an upper bound in steps is refused;
+//! `a <= b`; at most 9 decimals of a second; `!` (Spot's strong variant) only in Spot's `a..b`
+//! form of `F` and `G`; past operators (`Y Z O H S T`) take past formulas only (no future
+//! operator inside them: the compiler keeps their values in a finite memory of the past).
 
-use crate::formula::{Atom, Formula};
+use crate::formula::{Amount, Atom, Bound, Formula, Interval, Strength};
 use thiserror::Error;
 
 /// A syntax error, with the 1-based column (in characters) where it was detected.
@@ -48,6 +58,14 @@ enum Tok {
     Release,
     WeakUntil,
     StrongRelease,
+    Yesterday,
+    WeakYesterday,
+    Once,
+    Historically,
+    Since,
+    Trigger,
+    /// `[a,b]`, `[a..b]`, `[a..b!]` or `[n]`, `[n!]`, right after an operator letter.
+    Bracket(Bracket),
     Const(bool),
     Atom(Atom),
     End,
@@ -72,6 +90,13 @@ impl Tok {
             Tok::Release => "'R'".into(),
             Tok::WeakUntil => "'W'".into(),
             Tok::StrongRelease => "'M'".into(),
+            Tok::Yesterday => "'Y'".into(),
+            Tok::WeakYesterday => "'Z'".into(),
+            Tok::Once => "'O'".into(),
+            Tok::Historically => "'H'".into(),
+            Tok::Since => "'S'".into(),
+            Tok::Trigger => "'T'".into(),
+            Tok::Bracket(_) => "a bound in brackets".into(),
             Tok::Const(b) => format!("constant '{b}'"),
             Tok::Atom(a) => format!("atom '{a}'"),
             Tok::End => "end of formula".into(),
@@ -80,6 +105,206 @@ impl Tok {
 }
 
 const OPERAND: &str = "an operand (atom, constant, unary operator or '(')";
+
+/// A unary operator's constructor, its bracket already read.
+type Unary = Box<dyn FnOnce(Box<Formula>) -> Formula>;
+
+/// A binary operator's constructor.
+type Binary = fn(Box<Formula>, Box<Formula>) -> Formula;
+
+/// A bracketed bound as lexed: `[lo,hi]`, `[lo..hi]`, `[lo..hi!]`, `[n]` or `[n!]`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Bracket {
+    lo: Bound,
+    /// `None` for `[n]`.
+    hi: Option<Bound>,
+    /// Spot's `..` form.
+    dots: bool,
+    /// A `!` before `]`.
+    bang: bool,
+    /// Column of the `[`.
+    column: usize,
+}
+
+/// A number as written in a bracket, before units are reconciled.
+struct Number {
+    /// The text, for messages.
+    text: String,
+    /// Its value in nanoseconds if read as seconds (`s`, or no unit) or as milliseconds
+    /// (`ms`); `None` when it does not fit.
+    nanos: Option<u64>,
+    /// Its value as a step count: a whole number without unit that fits a `u32`.
+    steps: Option<u32>,
+    /// Written with `s` or `ms`.
+    timed: bool,
+    column: usize,
+}
+
+/// Lexes one number with an optional unit starting at `chars[*i]` (whitespace skipped).
+fn lex_number(chars: &[char], i: &mut usize) -> Result<Number, ParseError> {
+    while *i < chars.len() && chars[*i].is_whitespace() {
+        *i += 1;
+    }
+    let column = *i + 1;
+    let start = *i;
+    while *i < chars.len() && chars[*i].is_ascii_digit() {
+        *i += 1;
+    }
+    let whole: String = chars[start..*i].iter().collect();
+    if whole.is_empty() {
+        let found = chars
+            .get(*i)
+            .map_or("end of formula".to_string(), |c| format!("'{c}'"));
+        return Err(err(
+            column,
+            "a bound: a number of steps (15) or of seconds (3s, 0.5s, 500ms)",
+            found,
+        ));
+    }
+    // a '.' followed by a digit is a decimal point; '..' separates the bounds
+    let mut frac = String::new();
+    let mut fractional = false;
+    if *i + 1 < chars.len() && chars[*i] == '.' && chars[*i + 1].is_ascii_digit() {
+        fractional = true;
+        *i += 1;
+        let fs = *i;
+        while *i < chars.len() && chars[*i].is_ascii_digit() {
+            *i += 1;
+        }
+        frac = chars[fs..*i].iter().collect();
+    }
+    let us = *i;
+    while *i < chars.len() && chars[*i].is_ascii_alphabetic() {
+        *i += 1;
+    }
+    let unit: String = chars[us..*i].iter().collect();
+    let text: String = chars[start..*i].iter().collect();
+    let scale_digits = match unit.as_str() {
+        "" | "s" => 9,
+        "ms" => 6,
+        other => {
+            return Err(err(
+                us + 1,
+                "a unit 's' or 'ms' after the number (or none, for steps)",
+                format!("'{other}'"),
+            ));
+        }
+    };
+    if frac.len() > scale_digits {
+        return Err(err(
+            column,
+            "a duration to the nanosecond (at most 9 decimals of a second)",
+            text,
+        ));
+    }
+    let mut digits = whole.clone();
+    digits.push_str(&frac);
+    digits.extend(std::iter::repeat_n('0', scale_digits - frac.len()));
+    Ok(Number {
+        nanos: digits.parse().ok(),
+        steps: if fractional { None } else { whole.parse().ok() },
+        timed: !unit.is_empty(),
+        text,
+        column,
+    })
+}
+
+/// The bound `n` stands for, in seconds when `timed` (the unit of its interval).
+fn bound_of(n: &Number, timed: bool) -> Result<Bound, ParseError> {
+    let amount = if timed {
+        Amount::Nanos(n.nanos.ok_or_else(|| {
+            err(
+                n.column,
+                "a duration of at most 18446744073 s",
+                n.text.clone(),
+            )
+        })?)
+    } else {
+        Amount::Steps(n.steps.ok_or_else(|| {
+            err(
+                n.column,
+                "a whole number of steps below 2^32 (or a duration: 0.5s)",
+                n.text.clone(),
+            )
+        })?)
+    };
+    Ok(Bound {
+        amount,
+        column: n.column,
+    })
+}
+
+/// Lexes a bracket `[...]` starting at `chars[*i] == '['`.
+fn lex_bracket(chars: &[char], i: &mut usize) -> Result<Bracket, ParseError> {
+    let column = *i + 1;
+    *i += 1;
+    let first = lex_number(chars, i)?;
+    let skip_ws = |i: &mut usize| {
+        while *i < chars.len() && chars[*i].is_whitespace() {
+            *i += 1;
+        }
+    };
+    skip_ws(i);
+    let mut dots = false;
+    let mut second = None;
+    if *i < chars.len() && chars[*i] == ',' {
+        *i += 1;
+        second = Some(lex_number(chars, i)?);
+    } else if *i + 1 < chars.len() && chars[*i] == '.' && chars[*i + 1] == '.' {
+        *i += 2;
+        dots = true;
+        second = Some(lex_number(chars, i)?);
+    }
+    skip_ws(i);
+    let mut bang = false;
+    if *i < chars.len() && chars[*i] == '!' {
+        bang = true;
+        *i += 1;
+        skip_ws(i);
+    }
+    if *i >= chars.len() || chars[*i] != ']' {
+        let found = chars
+            .get(*i)
+            .map_or("end of formula".to_string(), |c| format!("'{c}'"));
+        let expected = if second.is_none() && !bang {
+            format!("',', '..', '!' or ']' in the bracket opened at column {column}")
+        } else {
+            format!("']' closing the bracket opened at column {column}")
+        };
+        return Err(err(*i + 1, expected, found));
+    }
+    *i += 1;
+    let (lo, hi) = match &second {
+        None => (bound_of(&first, first.timed)?, None),
+        Some(second) => {
+            if first.timed && !second.timed {
+                return Err(err(
+                    second.column,
+                    "an upper bound in seconds (the lower bound is in seconds)",
+                    format!("'{}' (steps)", second.text),
+                ));
+            }
+            // a lower bound without a unit takes the upper bound's (rtamt reads `[0,3s]` so)
+            let timed = second.timed;
+            let (lo, hi) = (bound_of(&first, timed)?, bound_of(second, timed)?);
+            if lo.amount > hi.amount {
+                return Err(err(
+                    second.column,
+                    format!("an upper bound at least the lower bound {lo}"),
+                    format!("{hi}"),
+                ));
+            }
+            (lo, Some(hi))
+        }
+    };
+    Ok(Bracket {
+        lo,
+        hi,
+        dots,
+        bang,
+        column,
+    })
+}
 
 /// Longest accepted formula, in tokens (keeps every recursion over the tree shallow).
 pub const MAX_TOKENS: usize = 4096;
@@ -140,7 +365,7 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
                 out.push((Tok::RParen, col));
                 i += 1;
             }
-            'X' | 'F' | 'G' | 'U' | 'R' | 'W' | 'M' => {
+            'X' | 'F' | 'G' | 'U' | 'R' | 'W' | 'M' | 'Y' | 'Z' | 'O' | 'H' | 'S' | 'T' => {
                 let t = match c {
                     'X' => Tok::Next,
                     'F' => Tok::Finally,
@@ -148,10 +373,29 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
                     'U' => Tok::Until,
                     'R' => Tok::Release,
                     'W' => Tok::WeakUntil,
-                    _ => Tok::StrongRelease,
+                    'M' => Tok::StrongRelease,
+                    'Y' => Tok::Yesterday,
+                    'Z' => Tok::WeakYesterday,
+                    'O' => Tok::Once,
+                    'H' => Tok::Historically,
+                    'S' => Tok::Since,
+                    _ => Tok::Trigger,
                 };
                 out.push((t, col));
                 i += 1;
+                // a bracket right after an operator that takes one (`[]` is `G`, not a bound)
+                if matches!(c, 'X' | 'F' | 'G' | 'O' | 'H') {
+                    let mut j = i;
+                    while j < chars.len() && chars[j].is_whitespace() {
+                        j += 1;
+                    }
+                    if j + 1 < chars.len() && chars[j] == '[' && chars[j + 1] != ']' {
+                        let bcol = j + 1;
+                        let b = lex_bracket(&chars, &mut j)?;
+                        out.push((Tok::Bracket(b), bcol));
+                        i = j;
+                    }
+                }
             }
             '0'..='9' => {
                 let start = i;
@@ -307,35 +551,180 @@ impl Parser {
     }
 
     fn bin(&mut self) -> Result<Formula, ParseError> {
+        let start = self.pos;
         let lhs = self.unary()?;
-        let ctor: fn(Box<Formula>, Box<Formula>) -> Formula = match self.peek() {
-            Tok::Until => Formula::Until,
-            Tok::Release => Formula::Release,
-            Tok::WeakUntil => Formula::WeakUntil,
-            Tok::StrongRelease => Formula::StrongRelease,
+        let (ctor, past): (Binary, bool) = match self.peek() {
+            Tok::Until => (Formula::Until, false),
+            Tok::Release => (Formula::Release, false),
+            Tok::WeakUntil => (Formula::WeakUntil, false),
+            Tok::StrongRelease => (Formula::StrongRelease, false),
+            Tok::Since => (Formula::Since, true),
+            Tok::Trigger => (Formula::Trigger, true),
             _ => return Ok(lhs),
         };
+        let op = self.pos;
         self.bump();
         self.enter()?;
         let rhs = self.bin()?;
         self.depth -= 1;
+        if past {
+            self.pure_past(start, op)?;
+            self.pure_past(op + 1, self.pos)?;
+        }
         Ok(ctor(Box::new(lhs), Box::new(rhs)))
     }
 
+    /// Refuses a future operator among the tokens `from..to` (an operand of a past operator,
+    /// whose column it names).
+    fn pure_past(&self, from: usize, to: usize) -> Result<(), ParseError> {
+        let future = self.toks[from..to].iter().find(|(t, _)| {
+            matches!(
+                t,
+                Tok::Next
+                    | Tok::StrongNext
+                    | Tok::Finally
+                    | Tok::Globally
+                    | Tok::Until
+                    | Tok::Release
+                    | Tok::WeakUntil
+                    | Tok::StrongRelease
+            )
+        });
+        match future {
+            Some((t, col)) => Err(err(
+                *col,
+                "a past formula inside a past operator (no future operator: X F G U R W M)",
+                t.describe(),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The bracket after an operator, if any.
+    fn bracket(&mut self) -> Option<Bracket> {
+        match self.peek() {
+            Tok::Bracket(b) => {
+                let b = b.clone();
+                self.bump();
+                Some(b)
+            }
+            _ => None,
+        }
+    }
+
     fn unary(&mut self) -> Result<Formula, ParseError> {
-        let ctor: fn(Box<Formula>) -> Formula = match self.peek() {
-            Tok::Not => Formula::Not,
-            Tok::Next => Formula::Next,
-            Tok::StrongNext => Formula::StrongNext,
-            Tok::Finally => Formula::Finally,
-            Tok::Globally => Formula::Globally,
-            _ => return self.primary(),
-        };
+        let tok = self.peek().clone();
+        let bracketed = matches!(
+            tok,
+            Tok::Next | Tok::Finally | Tok::Globally | Tok::Once | Tok::Historically
+        );
+        if !bracketed
+            && !matches!(
+                tok,
+                Tok::Not | Tok::StrongNext | Tok::Yesterday | Tok::WeakYesterday
+            )
+        {
+            return self.primary();
+        }
         self.bump();
+        let build: Unary = match tok {
+            Tok::Not => Box::new(Formula::Not),
+            Tok::StrongNext => Box::new(Formula::StrongNext),
+            Tok::Yesterday => Box::new(Formula::Yesterday),
+            Tok::WeakYesterday => Box::new(Formula::WeakYesterday),
+            _ => {
+                let bracket = self.bracket();
+                self.bounded(&tok, bracket)?
+            }
+        };
+        let past = matches!(
+            tok,
+            Tok::Yesterday | Tok::WeakYesterday | Tok::Once | Tok::Historically
+        );
         self.enter()?;
+        let start = self.pos;
         let operand = self.unary()?;
         self.depth -= 1;
-        Ok(ctor(Box::new(operand)))
+        if past {
+            self.pure_past(start, self.pos)?;
+        }
+        Ok(build(Box::new(operand)))
+    }
+
+    /// The constructor of operator `tok` with its optional bracket, checked.
+    fn bounded(&self, tok: &Tok, bracket: Option<Bracket>) -> Result<Unary, ParseError> {
+        let Some(b) = bracket else {
+            return Ok(match tok {
+                Tok::Next => Box::new(Formula::Next),
+                Tok::Finally => Box::new(Formula::Finally),
+                Tok::Globally => Box::new(Formula::Globally),
+                Tok::Once => Box::new(|x| Formula::Once(None, x)),
+                _ => Box::new(|x| Formula::Historically(None, x)),
+            });
+        };
+        let name = match tok {
+            Tok::Next => 'X',
+            Tok::Finally => 'F',
+            Tok::Globally => 'G',
+            Tok::Once => 'O',
+            _ => 'H',
+        };
+        if name == 'X' {
+            if b.hi.is_some() {
+                return Err(err(
+                    b.column,
+                    "one bound after X: X[n] or X[n!] (an interval needs F or G)",
+                    "an interval",
+                ));
+            }
+            let s = if b.bang {
+                Strength::Strong
+            } else {
+                Strength::Weak
+            };
+            let n = b.lo;
+            return Ok(Box::new(move |x| Formula::NextN(n, s, x)));
+        }
+        let Some(hi) = b.hi else {
+            return Err(err(
+                b.column,
+                format!("an interval after {name}: {name}[a,b]"),
+                format!("one bound [{}]", b.lo),
+            ));
+        };
+        if b.bang && !(b.dots && matches!(name, 'F' | 'G')) {
+            return Err(err(
+                b.column,
+                format!(
+                    "no '!' in {name}'s interval ('!' marks Spot's strong F[a..b!] and G[a..b!])"
+                ),
+                "'!'",
+            ));
+        }
+        let iv = Interval { lo: b.lo, hi };
+        let strong = |default: Strength| {
+            if !b.dots {
+                default
+            } else if b.bang {
+                Strength::Strong
+            } else {
+                Strength::Weak
+            }
+        };
+        Ok(match name {
+            // F[a,b] is strong (rtamt's eventually), Spot's F[a..b] weak
+            'F' => {
+                let s = strong(Strength::Strong);
+                Box::new(move |x| Formula::FinallyIn(iv, s, x))
+            }
+            // G[a,b] is weak (rtamt's always), as Spot's G[a..b]
+            'G' => {
+                let s = strong(Strength::Weak);
+                Box::new(move |x| Formula::GloballyIn(iv, s, x))
+            }
+            'O' => Box::new(move |x| Formula::Once(Some(iv), x)),
+            _ => Box::new(move |x| Formula::Historically(Some(iv), x)),
+        })
     }
 
     fn primary(&mut self) -> Result<Formula, ParseError> {

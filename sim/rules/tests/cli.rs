@@ -49,7 +49,8 @@ fn dfa_json_of_g_a() {
         v,
         json!({
             "atoms": ["a"], "states": 2, "initial": 0, "accepting": [0], "dead": [1],
-            "safety": true, "transitions": [[0, 0, 1], [0, 1, 0], [1, 0, 1], [1, 1, 1]]
+            "resets": [[1, 0]], "safety": true,
+            "transitions": [[0, 0, 1], [0, 1, 0], [1, 0, 1], [1, 1, 1]]
         })
     );
 }

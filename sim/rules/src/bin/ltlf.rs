@@ -1,13 +1,15 @@
-//! `ltlf`: compile LTLf formulas to DFAs and monitor traces (the formats are relied on by
-//! other tools; see the crate README in the issue / DESIGN.md §4).
+//! `ltlf`: compile LTLf formulas to DFAs, monitor traces and evaluate them offline (the
+//! formats are relied on by other tools: the cross-checks against Spot and rtamt in
+//! `tests/`; DESIGN.md §4).
 //!
-//! * `ltlf dfa FORMULA [--format json|dot]`
-//! * `ltlf monitor FORMULA --traces FILE [--weight W]`
+//! * `ltlf dfa FORMULA [--format json|dot] [--step SECONDS]`
+//! * `ltlf monitor FORMULA --traces FILE [--weight W] [--step SECONDS]`
+//! * `ltlf eval FORMULA --traces FILE [--step SECONDS]`
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use rulesim_rules::{CompileOptions, Dfa, Formula, Rule};
+use rulesim_rules::{CompileOptions, Dfa, Evaluator, Formula, Rule, StepSize};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -24,19 +26,32 @@ struct Cli {
     cmd: Cmd,
 }
 
+/// The formula syntax, for the help of every command.
+const SYNTAX: &str = "FORMULA is Spot's infix LTL (! & | xor -> <-> X X[!] F G U R W M) with \
+bounded future F[a,b] (strong) G[a,b] (weak), Spot's F[a..b] G[a..b] (weak) F[a..b!] G[a..b!] \
+(strong) X[n] X[n!], and past operators Y (previous, false at the first position), Z (weak \
+previous, true there: rtamt's prev), O / O[a,b] (once), H / H[a,b] (historically), S (since), \
+T (trigger); bounds in steps ([0,15]) or seconds ([0,3s], [0,500ms]: --step converts them, \
+exactly)";
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Compile FORMULA to a minimal complete DFA and print it.
+    #[command(after_help = SYNTAX)]
     Dfa {
-        /// The formula, in Spot's infix syntax.
+        /// The formula (see below).
         formula: String,
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Json)]
         format: Format,
+        /// The trace step in seconds, for bounds in seconds.
+        #[arg(long)]
+        step: Option<f64>,
     },
     /// Run the rule monitor of FORMULA over traces (one JSON array of steps per line).
+    #[command(after_help = SYNTAX)]
     Monitor {
-        /// The formula, in Spot's infix syntax.
+        /// The formula (see below).
         formula: String,
         /// File with one trace per line: a JSON array of steps, each an object atom -> bool.
         #[arg(long)]
@@ -44,7 +59,32 @@ enum Cmd {
         /// Penalty per violation (<= 0).
         #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
         weight: f64,
+        /// The trace step in seconds, for bounds in seconds.
+        #[arg(long)]
+        step: Option<f64>,
     },
+    /// Evaluate FORMULA offline at every position of traces (the direct semantics, no
+    /// automaton): one line {"truth": [...], "holds": bool} per trace.
+    #[command(after_help = SYNTAX)]
+    Eval {
+        /// The formula (see below).
+        formula: String,
+        /// File with one trace per line: a JSON array of steps, each an object atom -> bool.
+        #[arg(long)]
+        traces: PathBuf,
+        /// The trace step in seconds, for bounds in seconds.
+        #[arg(long)]
+        step: Option<f64>,
+    },
+}
+
+/// The compile options with the step given on the command line.
+fn options(step: Option<f64>) -> Result<CompileOptions> {
+    let options = CompileOptions::default();
+    Ok(match step {
+        None => options,
+        Some(s) => options.with_step(StepSize::from_seconds(s).context("--step")?),
+    })
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -78,13 +118,19 @@ fn dfa_json(d: &Dfa) -> String {
             let _ = write!(tr, "[{}, {}, {}]", q, l, d.step(q, l));
         }
     }
+    let resets: Vec<String> = d
+        .dead_states()
+        .iter()
+        .map(|&q| format!("[{q}, {}]", d.reset_target(q)))
+        .collect();
     format!(
-        "{{\"atoms\": [{}], \"states\": {}, \"initial\": {}, \"accepting\": [{}], \"dead\": [{}], \"safety\": {}, \"transitions\": [{}]}}",
+        "{{\"atoms\": [{}], \"states\": {}, \"initial\": {}, \"accepting\": [{}], \"dead\": [{}], \"resets\": [{}], \"safety\": {}, \"transitions\": [{}]}}",
         atoms.join(", "),
         d.num_states(),
         d.initial(),
         list(d.accepting_states()),
         list(d.dead_states()),
+        resets.join(", "),
         d.is_safety(),
         tr
     )
@@ -160,15 +206,14 @@ fn dfa_dot(d: &Dfa) -> String {
     s
 }
 
-fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
+/// The letters of one trace line over `atoms` (bit `i` = `atoms[i]`).
+fn trace_letters(atoms: &[rulesim_rules::Atom], line: &str, lineno: usize) -> Result<Vec<u64>> {
     let value: serde_json::Value =
         serde_json::from_str(line).map_err(|e| anyhow!("line {lineno}: malformed trace: {e}"))?;
     let steps = value
         .as_array()
         .ok_or_else(|| anyhow!("line {lineno}: malformed trace: expected a JSON array of steps"))?;
-    let mon = rule.monitor();
-    let mut state = mon.initial_state();
-    let mut penalties = Vec::with_capacity(steps.len());
+    let mut letters = Vec::with_capacity(steps.len());
     for (si, step) in steps.iter().enumerate() {
         let obj = step.as_object().ok_or_else(|| {
             anyhow!(
@@ -177,7 +222,7 @@ fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
             )
         })?;
         let mut letter = 0u64;
-        for (i, a) in rule.atoms().iter().enumerate() {
+        for (i, a) in atoms.iter().enumerate() {
             let key = a.to_string();
             match obj.get(&key) {
                 Some(serde_json::Value::Bool(b)) => letter |= (*b as u64) << i,
@@ -188,6 +233,31 @@ fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
                 None => bail!("line {lineno}: step {}: no value for atom `{key}`", si + 1),
             }
         }
+        letters.push(letter);
+    }
+    Ok(letters)
+}
+
+fn eval_line(ev: &Evaluator, line: &str, lineno: usize) -> Result<String> {
+    let letters = trace_letters(ev.atoms(), line, lineno)?;
+    let truth: Vec<&str> = ev
+        .truth(&letters)
+        .iter()
+        .map(|&b| if b { "true" } else { "false" })
+        .collect();
+    Ok(format!(
+        "{{\"truth\": [{}], \"holds\": {}}}",
+        truth.join(", "),
+        ev.holds(&letters)
+    ))
+}
+
+fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
+    let letters = trace_letters(rule.atoms(), line, lineno)?;
+    let mon = rule.monitor();
+    let mut state = mon.initial_state();
+    let mut penalties = Vec::with_capacity(letters.len());
+    for &letter in &letters {
         penalties.push(mon.step(&mut state, letter));
     }
     let fin = mon.final_transit(&state);
@@ -203,11 +273,36 @@ fn monitor_line(rule: &Rule, line: &str, lineno: usize) -> Result<String> {
     ))
 }
 
+/// Runs `line_of` over every non-empty line of `traces`, writing each result as it is
+/// computed: the lines before a bad trace are kept when it stops the run.
+fn per_line(
+    traces: &PathBuf,
+    mut line_of: impl FnMut(&str, usize) -> Result<String>,
+) -> Result<()> {
+    let text = std::fs::read_to_string(traces)
+        .with_context(|| format!("cannot read traces file {}", traces.display()))?;
+    let stdout = std::io::stdout();
+    let mut lock = stdout.lock();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let l = line_of(line, i + 1).with_context(|| format!("in {}", traces.display()))?;
+        writeln!(lock, "{l}")?;
+        lock.flush()?;
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
-    let options = CompileOptions::default();
     let out = match cli.cmd {
-        Cmd::Dfa { formula, format } => {
+        Cmd::Dfa {
+            formula,
+            format,
+            step,
+        } => {
             let _span = tracing::info_span!("dfa", %formula).entered();
+            let options = options(step)?;
             let f = parse_formula(&formula)?;
             let d = Dfa::compile(&f, &options).context("cannot compile formula")?;
             tracing::info!(states = d.num_states(), atoms = d.atoms().len(), "compiled");
@@ -220,29 +315,29 @@ fn run(cli: Cli) -> Result<()> {
             formula,
             traces,
             weight,
+            step,
         } => {
             let _span =
                 tracing::info_span!("monitor", %formula, traces = %traces.display()).entered();
             if !weight.is_finite() || weight > 0.0 {
                 bail!("--weight must be a finite number <= 0, got {weight}");
             }
+            let options = options(step)?;
             let f = parse_formula(&formula)?;
             let rule = Rule::new("ltlf", f, weight, &options)?;
-            let text = std::fs::read_to_string(&traces)
-                .with_context(|| format!("cannot read traces file {}", traces.display()))?;
-            // one output line per trace, written as it is computed: the lines before a bad
-            // trace are kept when it stops the run
-            let stdout = std::io::stdout();
-            let mut lock = stdout.lock();
-            for (i, line) in text.lines().enumerate() {
-                if line.trim().is_empty() {
-                    continue;
-                }
-                let l = monitor_line(&rule, line, i + 1)
-                    .with_context(|| format!("in {}", traces.display()))?;
-                writeln!(lock, "{l}")?;
-                lock.flush()?;
-            }
+            per_line(&traces, |line, n| monitor_line(&rule, line, n))?;
+            String::new()
+        }
+        Cmd::Eval {
+            formula,
+            traces,
+            step,
+        } => {
+            let _span = tracing::info_span!("eval", %formula, traces = %traces.display()).entered();
+            let options = options(step)?;
+            let f = parse_formula(&formula)?;
+            let ev = Evaluator::new(&f, &options).context("cannot evaluate formula")?;
+            per_line(&traces, |line, n| eval_line(&ev, line, n))?;
             String::new()
         }
     };
