@@ -538,6 +538,23 @@ mod tests {
             ("a | (b | c)", "a | (b | c)"),
             ("a xor b & c", "a xor b & c"),
             ("G true", "G1"),
+            ("F[0,3] a", "F[0,3]a"),
+            ("F[0..3] a", "F[0..3]a"),
+            ("F[0..3!] a", "F[0,3]a"),
+            ("G [1,2] a", "G[1,2]a"),
+            ("G[1..2] a", "G[1,2]a"),
+            ("G[1..2!]a", "G[1..2!]a"),
+            ("X[3!] a", "X[3!]a"),
+            ("X[2s] a", "X[2s]a"),
+            ("F[0,500ms]a", "F[0,0.5s]a"),
+            ("O[0, 0.5s] a", "O[0,0.5s]a"),
+            ("H[1s,2s] a", "H[1s,2s]a"),
+            ("G(p -> !O[0,3s](c & Z !c))", "G(p -> !O[0,3s](c & Z!c))"),
+            ("a S b S c", "a S b S c"),
+            ("(a S b) T c", "(a S b) T c"),
+            ("a & b S c", "a & b S c"),
+            ("Y !a", "Y!a"),
+            ("Z(a & b)", "Z(a & b)"),
             (
                 "in_direct_front#0 & !merged_ego",
                 "in_direct_front#0 & !merged_ego",
@@ -559,5 +576,12 @@ mod tests {
         assert_eq!(f.placeholders(), 1);
         assert_eq!(p("G(a#0 & b#1)").placeholders(), 2);
         assert_eq!(p("G a").placeholders(), 0);
+        let f = p("G(p#0 -> O[0,3s](c S Y d#1)) & F[1..2] e");
+        let names: Vec<String> = f.atoms().iter().map(|a| a.to_string()).collect();
+        assert_eq!(names, ["c", "d#1", "e", "p#0"]);
+        assert_eq!(f.placeholders(), 2);
+        assert!(f.has_past() && !p("G F[0,3] a").has_past());
+        let bounds: Vec<String> = f.bounds().iter().map(|b| b.to_string()).collect();
+        assert_eq!(bounds, ["0s", "3s", "1", "2"]);
     }
 }

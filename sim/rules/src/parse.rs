@@ -924,4 +924,139 @@ mod tests {
             "column 3: expected a binary operator or end of formula, found ')'"
         );
     }
+
+    fn iv(a: u32, b: u32) -> Interval {
+        Interval::steps(a, b)
+    }
+
+    #[test]
+    fn bounded_future_operators_in_both_spellings() {
+        use Strength::*;
+        assert_eq!(p("F[0,3]a"), F::FinallyIn(iv(0, 3), Strong, a("a")));
+        assert_eq!(p("F [0, 3] a"), p("F[0,3]a"));
+        assert_eq!(p("F[0..3!]a"), p("F[0,3]a"), "Spot's strong form is ours");
+        assert_eq!(p("F[0..3]a"), F::FinallyIn(iv(0, 3), Weak, a("a")));
+        assert_eq!(p("G[1,2]a"), F::GloballyIn(iv(1, 2), Weak, a("a")));
+        assert_eq!(p("G[1..2]a"), p("G[1,2]a"), "Spot's weak G is ours");
+        assert_eq!(p("G[1..2!]a"), F::GloballyIn(iv(1, 2), Strong, a("a")));
+        assert_eq!(p("X[3]a"), F::NextN(Bound::steps(3), Weak, a("a")));
+        assert_eq!(p("X[3!]a"), F::NextN(Bound::steps(3), Strong, a("a")));
+        // the old spellings are untouched: `X[!]`, `[]` as G, `G[]` as G G
+        assert_eq!(p("X[!]a"), F::StrongNext(a("a")));
+        assert_eq!(p("G[]a"), F::Globally(Box::new(F::Globally(a("a")))));
+        assert_eq!(p("[]F[0,1]a"), F::Globally(Box::new(p("F[0,1]a"))));
+    }
+
+    #[test]
+    fn bounds_in_seconds() {
+        let s = |ns: u64| Bound::nanos(ns);
+        let f = p("F[0,3s]a");
+        assert_eq!(
+            f,
+            F::FinallyIn(
+                Interval {
+                    lo: s(0),
+                    hi: s(3_000_000_000)
+                },
+                Strength::Strong,
+                a("a")
+            )
+        );
+        assert_eq!(p("F[0s, 3s] a"), f);
+        assert_eq!(p("F[0, 3000ms] a"), f);
+        assert_eq!(p("F[0,3.0s]a"), f);
+        assert_eq!(
+            p("O[0, 0.5s] a"),
+            F::Once(
+                Some(Interval {
+                    lo: s(0),
+                    hi: s(500_000_000)
+                }),
+                a("a")
+            )
+        );
+        // a lower bound without a unit takes the upper bound's, as rtamt reads it
+        assert_eq!(p("H[1,2s]a"), p("H[1s,2s]a"));
+        assert_eq!(
+            p("X[2s]a"),
+            F::NextN(s(2_000_000_000), Strength::Weak, a("a"))
+        );
+        assert_eq!(p("F[0,0.000000001s]a").to_string(), "F[0,0.000000001s]a");
+        // bounds keep their columns for the compiler's messages
+        let Formula::FinallyIn(i, _, _) = p("F[1, 22s] a") else {
+            unreachable!()
+        };
+        assert_eq!((i.lo.column, i.hi.column), (3, 6));
+    }
+
+    #[test]
+    fn past_operators() {
+        assert_eq!(p("Y a"), F::Yesterday(a("a")));
+        assert_eq!(p("Za"), F::WeakYesterday(a("a")));
+        assert_eq!(p("O a"), F::Once(None, a("a")));
+        assert_eq!(p("H a"), F::Historically(None, a("a")));
+        assert_eq!(p("O[1,3] a"), F::Once(Some(iv(1, 3)), a("a")));
+        assert_eq!(p("H[0..2] a"), F::Historically(Some(iv(0, 2)), a("a")));
+        assert_eq!(p("a S b"), F::Since(a("a"), a("b")));
+        assert_eq!(p("a T b"), F::Trigger(a("a"), a("b")));
+        // S and T bind as U and are right-associative with it
+        assert_eq!(
+            p("a S b S c"),
+            F::Since(a("a"), Box::new(F::Since(a("b"), a("c"))))
+        );
+        assert_eq!(
+            p("a U b S c"),
+            F::Until(a("a"), Box::new(F::Since(a("b"), a("c"))))
+        );
+        assert_eq!(
+            p("!O[0,3](c & Z !c)"),
+            F::Not(Box::new(F::Once(
+                Some(iv(0, 3)),
+                Box::new(F::And(
+                    a("c"),
+                    Box::new(F::WeakYesterday(Box::new(F::Not(a("c")))))
+                ))
+            )))
+        );
+        // future over past is fine
+        assert!(parse("G(p -> !O[0,3s](c & Z !c))").is_ok());
+        assert!(parse("F(a S b)").is_ok());
+    }
+
+    #[test]
+    fn bound_and_past_errors_name_the_column() {
+        let cases: [(&str, usize, &str); 16] = [
+            ("F[3,1]a", 5, "at least the lower bound 3"),
+            (
+                "F[0,3s,4]a",
+                7,
+                "']' closing the bracket opened at column 2",
+            ),
+            ("F[0,3x]a", 6, "a unit 's' or 'ms'"),
+            ("F[0,1.5]a", 5, "a whole number of steps"),
+            ("F[1s,3]a", 6, "an upper bound in seconds"),
+            ("F[0,]a", 5, "a bound: a number of steps"),
+            ("F[3]a", 2, "an interval after F"),
+            ("X[1,2]a", 2, "one bound after X"),
+            ("O[0..2!]a", 2, "no '!' in O's interval"),
+            ("F[0,2!]a", 2, "no '!' in F's interval"),
+            ("F[0,0.0000000001s]a", 5, "to the nanosecond"),
+            ("F[0,99999999999]a", 5, "below 2^32"),
+            ("O(F a)", 3, "a past formula inside a past operator"),
+            ("Y X a", 3, "a past formula inside a past operator"),
+            ("(a U b) S c", 4, "a past formula inside a past operator"),
+            ("a S (b R c)", 8, "a past formula inside a past operator"),
+        ];
+        for (text, column, expected) in cases {
+            let e = parse(text).unwrap_err();
+            assert_eq!(e.column, column, "{text}: {e}");
+            assert!(e.expected.contains(expected), "{text}: {e}");
+        }
+        let e = parse("F[0,2").unwrap_err();
+        assert_eq!(e.found, "end of formula");
+        assert_eq!(
+            parse("H[0,3s] (a U b)").unwrap_err().to_string(),
+            "column 12: expected a past formula inside a past operator (no future operator: X F G U R W M), found 'U'"
+        );
+    }
 }

@@ -1,9 +1,13 @@
 //! The reference acceptance cases (DESIGN.md §4 and its acceptance cases): rule monitors,
 //! the zipper rules (`zipper_simple`, rule-monitoring's grid-world formula, and the map-aware
-//! `zipper` of BARK's `EvaluatorZipMergeDeu`) and multi-agent instantiation. Penalty weight -1
-//! throughout.
+//! `zipper` of BARK's `EvaluatorZipMergeDeu`), multi-agent instantiation, and the catalogue's
+//! shapes with time bounds, the past and existential quantification (R_G1's cut-in exception
+//! at 0.1 s and 0.2 s, R_G2's "some vehicle in front"). Penalty weight -1 throughout.
 
-use rulesim_rules::{CompileOptions, MonitorError, MonitorState, Rule, RuleInstances};
+use rulesim_rules::{
+    CompileOptions, Evaluator, MonitorError, MonitorState, Quantifier, Rule, RuleInstances,
+    StepSize,
+};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -481,4 +485,266 @@ fn zipper_map_compiles_to_a_small_safety_automaton() {
     assert!(r.is_safety());
     assert!(r.dfa().num_states() <= 8, "{} states", r.dfa().num_states());
     assert_eq!(r.atoms().len(), 7);
+}
+
+// ---------------------------------------------------------------- time bounds and the past
+
+/// R_G1 as crmonitor writes it (`traffic_rules_rtamt.yaml`), for one other vehicle #0:
+/// `(in_front_of and in_same_lane and !once[0, 3s](cut_in and prev(not cut_in))) implies
+/// keeps_safe_distance_prec`, rtamt's `prev` being the weak previous `Z`.
+const R_G1: &str = "G((front#0 & same#0 & !O[0,3s](cut#0 & Z !cut#0)) -> safe#0)";
+
+fn at_step(seconds: f64) -> CompileOptions {
+    CompileOptions::default().with_step(StepSize::from_seconds(seconds).unwrap())
+}
+
+/// Runs R_G1 at step `dt` over a scenario given as functions of time: the vehicle is in
+/// front in the same lane throughout; `cut(t)`, `safe(t)`. Returns the violating times (in
+/// steps) and checks them against the offline evaluator's failing positions.
+fn r_g1(
+    dt: f64,
+    seconds: f64,
+    cut: impl Fn(f64) -> bool,
+    safe: impl Fn(f64) -> bool,
+) -> Vec<usize> {
+    let o = at_step(dt);
+    let r = Arc::new(Rule::parse("R_G1", R_G1, -1.0, &o).unwrap());
+    let mut inst = RuleInstances::new(r.clone());
+    inst.sync_agents(&[7]);
+    let steps = (seconds / dt).round() as usize;
+    let mut violating = Vec::new();
+    let mut letters = Vec::new();
+    let ev = Evaluator::new(r.formula(), &o).unwrap();
+    for i in 0..=steps {
+        let t = i as f64 * dt;
+        let (c, s) = (cut(t), safe(t));
+        let v = move |name: &str, agent: Option<u32>| -> Option<bool> {
+            match (name, agent) {
+                ("front" | "same", Some(7)) => Some(true),
+                ("cut", Some(7)) => Some(c),
+                ("safe", Some(7)) => Some(s),
+                _ => None,
+            }
+        };
+        if inst.step(&v).unwrap() != 0.0 {
+            violating.push(i);
+        }
+        letters.push(r.letter(&v, &[7]).unwrap());
+    }
+    assert_eq!(
+        ev.failures(&letters),
+        violating,
+        "monitor and evaluator at {dt} s"
+    );
+    assert_eq!(
+        inst.final_transit(),
+        0.0,
+        "a past body pays nothing at the end"
+    );
+    violating
+}
+
+#[test]
+fn r_g1_a_cut_in_excuses_the_distance_for_3_s_at_both_steps() {
+    // the vehicle cuts in at 1.0 s; the ego keeps too little distance from 1.0 s to 5.0 s
+    let cut = |t: f64| (1.0 - 1e-9..1.3).contains(&t);
+    let unsafe_ = |t: f64| (1.0 - 1e-9..=5.0 + 1e-9).contains(&t);
+    let at_01 = r_g1(0.1, 6.0, cut, |t| !unsafe_(t));
+    assert_eq!(
+        at_01,
+        (41..=50).collect::<Vec<_>>(),
+        "after 4.0 s, at 0.1 s"
+    );
+    let at_02 = r_g1(0.2, 6.0, cut, |t| !unsafe_(t));
+    assert_eq!(
+        at_02,
+        (21..=25).collect::<Vec<_>>(),
+        "after 4.0 s, at 0.2 s"
+    );
+}
+
+#[test]
+fn r_g1_a_violation_does_not_renew_the_cut_in() {
+    // cutting in since the first step (an event there: the weak previous holds at the first
+    // position) and too close from 2.0 s: excused until 3.0 s, then every step violates.
+    // Right after a violation the monitor keeps the past: cut#0 held at the step before, so
+    // `Z !cut#0` is false and no new cut-in starts (a monitor that forgot the past would see
+    // one and excuse the next 3 s).
+    let at_01 = r_g1(0.1, 5.0, |_| true, |t| t < 2.0 - 1e-9);
+    assert_eq!(at_01, (31..=50).collect::<Vec<_>>());
+    let at_02 = r_g1(0.2, 5.0, |_| true, |t| t < 2.0 - 1e-9);
+    assert_eq!(at_02, (16..=25).collect::<Vec<_>>());
+}
+
+#[test]
+fn r_g1_refuses_a_step_that_does_not_divide_3_s() {
+    let e = Rule::parse("R_G1", R_G1, -1.0, &at_step(0.4)).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "rule `R_G1`: column 28: bound 3s is 7.5 steps of 0.4s, not a whole number: a bound in seconds must be a multiple of the step"
+    );
+    let e = Rule::parse("R_G1", R_G1, -1.0, &CompileOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("no step size"), "{e}");
+}
+
+#[test]
+fn once_within_3_steps_counts_every_uncovered_step_also_after_a_violation() {
+    let r = rule("G(p -> O[0,3] q)");
+    let out = run(
+        &r,
+        &[
+            &["q"],
+            &[],
+            &["p"],
+            &["p"],
+            &["p"],
+            &["p"],
+            &["p"],
+            &["p", "q"],
+            &["p"],
+        ],
+    );
+    assert_eq!(out.violations, [0, 0, 0, 0, 1, 2, 3, 3, 3]);
+    assert_eq!(r.final_transit(&out.state), 0.0);
+}
+
+#[test]
+fn bounded_eventually_in_seconds_pays_when_the_window_closes() {
+    // at 0.2 s, F[0,0.4s] is F[0,2]: b within 2 steps of every a
+    let r = Rule::parse("r", "G(a -> F[0,0.4s] b)", -1.0, &at_step(0.2)).unwrap();
+    let out = run(&r, &[&["a"], &[], &[], &["b"]]);
+    assert_eq!(
+        out.penalties,
+        [0.0, 0.0, -1.0, 0.0],
+        "the window of step 0 closes at 2"
+    );
+    let out = run(&r, &[&["a"], &[], &["b"]]);
+    assert_eq!(out.penalties, [0.0; 3]);
+    // pending at the end of the trace: F[0,2] is strong, the final transit pays
+    let out = run(&r, &[&["a"], &[]]);
+    assert_eq!(r.final_transit(&out.state), -1.0);
+    // Spot's weak F[0..2] does not
+    let w = Rule::parse("r", "G(a -> F[0..2] b)", -1.0, &at_step(0.2)).unwrap();
+    let out = run(&w, &[&["a"], &[]]);
+    assert_eq!(w.final_transit(&out.state), 0.0);
+    assert!(w.is_safety() && !r.is_safety());
+}
+
+#[test]
+fn previous_is_false_and_weak_previous_true_at_the_first_position() {
+    let r = rule("G(a -> Y a)");
+    assert_eq!(
+        run(&r, &[&["a"], &["a"], &[], &["a"]]).penalties,
+        [-1.0, 0.0, 0.0, -1.0]
+    );
+    let r = rule("G(a -> Z a)");
+    assert_eq!(
+        run(&r, &[&["a"], &["a"], &[], &["a"]]).penalties,
+        [0.0, 0.0, 0.0, -1.0]
+    );
+    // since and historically
+    let r = rule("G(a -> (b S c))");
+    let out = run(&r, &[&["a"], &["c"], &["b"], &["a", "b"], &["a"]]);
+    assert_eq!(out.penalties, [-1.0, 0.0, 0.0, 0.0, -1.0]);
+    let r = rule("G(a -> H[1,2] !b)");
+    let out = run(&r, &[&["a", "b"], &["a"], &["a"], &["a"], &["b"], &["a"]]);
+    assert_eq!(out.penalties, [0.0, -1.0, -1.0, 0.0, 0.0, -1.0]);
+}
+
+// ---------------------------------------------------------------- existential rules
+
+/// R_G2's shape as an existential rule (crmonitor: `brakes_abruptly(a0) implies E a1:
+/// ($precedes(a0, a1) and (not keeps_safe_distance_prec(a0, a1) or not
+/// brakes_abruptly_relative(a0, a1)))`).
+const R_G2: &str = "G(brakes -> (precedes#0 & (!safe#0 | !brakes_rel#0)))";
+
+/// A vehicle present at a step: (id, precedes, safe, brakes_rel).
+type Other = (u32, bool, bool, bool);
+
+/// Per step: whether the ego brakes abruptly, and the vehicles present. Returns the rule's
+/// penalties and final transit.
+fn r_g2(steps: &[(bool, Vec<Other>)]) -> (Vec<f64>, f64) {
+    let r = Rule::parse("R_G2", R_G2, -1.0, &CompileOptions::default())
+        .unwrap()
+        .with_quantifier(Quantifier::Exists);
+    let mut inst = RuleInstances::new(Arc::new(r));
+    let mut pens = Vec::new();
+    for (brakes, others) in steps {
+        let ids: Vec<u32> = others.iter().map(|o| o.0).collect();
+        inst.sync_agents(&ids);
+        let v = |name: &str, agent: Option<u32>| -> Option<bool> {
+            let Some(id) = agent else {
+                return (name == "brakes").then_some(*brakes);
+            };
+            let o = others.iter().find(|o| o.0 == id)?;
+            match name {
+                "precedes" => Some(o.1),
+                "safe" => Some(o.2),
+                "brakes_rel" => Some(o.3),
+                _ => None,
+            }
+        };
+        pens.push(inst.step(&v).unwrap());
+    }
+    (pens, inst.final_transit())
+}
+
+#[test]
+fn r_g2_with_nobody_around_is_violated_exactly_when_the_ego_brakes_abruptly() {
+    let (p, fin) = r_g2(&[
+        (false, vec![]),
+        (true, vec![]),
+        (false, vec![]),
+        (true, vec![]),
+    ]);
+    assert_eq!(p, [0.0, -1.0, 0.0, -1.0]);
+    assert_eq!(fin, 0.0);
+}
+
+#[test]
+fn r_g2_braking_is_justified_by_some_preceding_vehicle() {
+    let far = (3, false, true, true); // not the one in front
+    let front_ok = (5, true, true, true); // in front, distance kept, braking relatively hard
+    let front_close = (5, true, false, true); // in front, too close
+    let (p, _) = r_g2(&[
+        (true, vec![far, front_ok]), // nobody justifies it: one violation, not two
+        (true, vec![far, front_close]), // the one in front is too close: justified
+        (true, vec![far]),           // the one in front left: violated again
+        (true, vec![]),              // nobody: violated
+        (false, vec![far]),
+    ]);
+    assert_eq!(p, [-1.0, 0.0, -1.0, -1.0, 0.0]);
+}
+
+#[test]
+fn an_existential_rule_counts_one_violation_per_step_in_totals_and_states() {
+    let r = Rule::parse("e", "G near#0", -1.0, &CompileOptions::default())
+        .unwrap()
+        .with_quantifier(Quantifier::Exists);
+    assert_eq!(r.quantifier(), Quantifier::Exists);
+    let mut inst = RuleInstances::new(Arc::new(r));
+    assert!(inst.absent().is_some());
+    inst.sync_agents(&[1, 2, 3]);
+    let none = |_: &str, a: Option<u32>| a.map(|_| false);
+    assert_eq!(inst.step(&none).unwrap(), -1.0);
+    assert_eq!(inst.last_violations(), 1);
+    assert_eq!(inst.total_violations(), 1);
+    let one = |_: &str, a: Option<u32>| a.map(|id| id == 2);
+    assert_eq!(inst.step(&one).unwrap(), 0.0);
+    assert_eq!(inst.last_violations(), 0);
+    // the instances and the absent agent, restored together
+    let saved = inst.states();
+    assert_eq!(saved.len(), 4);
+    assert_eq!(inst.step(&none).unwrap(), -1.0);
+    inst.restore_states(&saved).unwrap();
+    assert_eq!(inst.states(), saved);
+    assert!(inst.restore_states(&saved[..3]).is_err());
+    // a rule without placeholders has one instance and no absent agent either way
+    let plain = RuleInstances::new(Arc::new(rule("G a").with_quantifier(Quantifier::Exists)));
+    assert!(plain.absent().is_none());
+    assert_eq!(plain.quantifier(), Quantifier::ForAll);
+    assert_eq!(Quantifier::Exists.violations(3, 3, false), 1);
+    assert_eq!(Quantifier::Exists.violations(3, 2, true), 0);
+    assert_eq!(Quantifier::Exists.violations(0, 0, true), 1);
+    assert_eq!(Quantifier::ForAll.violations(3, 2, true), 2);
 }

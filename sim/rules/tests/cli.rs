@@ -252,3 +252,97 @@ fn monitor_other_errors() {
     let o = ltlf(&["monitor", "G a U", "--traces", f.to_str().unwrap()]);
     assert_one_line_error(&o, "column 6");
 }
+
+#[test]
+fn eval_gives_the_truth_at_every_position() {
+    let f = temp_file(
+        "eval.jsonl",
+        "[{\"a\": true}, {\"a\": true}, {\"a\": false}, {\"a\": true}]\n[]\n",
+    );
+    let o = ltlf(&["eval", "G(a -> Y a)", "--traces", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out: Vec<Value> = stdout(&o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        out,
+        [
+            json!({"truth": [false, false, false, false], "holds": false}),
+            json!({"truth": [], "holds": true}),
+        ]
+    );
+    let o = ltlf(&["eval", "a -> Y a", "--traces", f.to_str().unwrap()]);
+    let first: Value = serde_json::from_str(stdout(&o).lines().next().unwrap()).unwrap();
+    assert_eq!(first["truth"], json!([false, true, true, false]));
+}
+
+#[test]
+fn bounds_in_seconds_need_the_step() {
+    let o = ltlf(&["dfa", "G(a -> F[0,0.4s] b)"]);
+    assert_one_line_error(&o, "column 12: bound 0.4s is in seconds");
+    let o = ltlf(&["dfa", "G(a -> F[0,0.4s] b)", "--step", "0.3"]);
+    assert_one_line_error(&o, "1.333 steps of 0.3s");
+    let o = ltlf(&["dfa", "G(a -> F[0,0.4s] b)", "--step", "-1"]);
+    assert_one_line_error(&o, "--step");
+    let o = ltlf(&["dfa", "G(a -> F[0,0.4s] b)", "--step", "0.2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let steps = ltlf(&["dfa", "G(a -> F[0,2] b)"]);
+    assert_eq!(stdout(&o), stdout(&steps), "0.4 s at 0.2 s is 2 steps");
+    let f = temp_file(
+        "window.jsonl",
+        "[{\"a\": true, \"b\": false}, {\"a\": false, \"b\": false}, {\"a\": false, \"b\": false}]\n",
+    );
+    let o = ltlf(&[
+        "monitor",
+        "G(a -> F[0,0.4s] b)",
+        "--step",
+        "0.2",
+        "--traces",
+        f.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        serde_json::from_str::<Value>(stdout(&o).trim()).unwrap(),
+        json!({"penalties": [0.0, 0.0, -1.0], "violations": 1, "final_penalty": 0.0})
+    );
+    let o = ltlf(&["eval", "F[0,1s] a", "--traces", f.to_str().unwrap()]);
+    assert_one_line_error(&o, "no step size");
+}
+
+#[test]
+fn dfa_json_lists_the_reset_targets_of_past_memory() {
+    let o = ltlf(&["dfa", "Y a"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // the first step always violates (nothing before it); the restart remembers a: two
+    // dead markers restart at 0 (a was false) and at another state (a held); the initial
+    // state is dead too (every step from it violates) and restarts where it is
+    let resets = v["resets"].as_array().unwrap();
+    assert_eq!(resets.len(), 3, "{v}");
+    assert!(resets.contains(&json!([0, 0])), "{v}");
+    let dead: Vec<u64> = v["dead"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    assert!(dead.contains(&0), "the initial state is dead: {v}");
+    let targets: Vec<u64> = resets.iter().map(|r| r[1].as_u64().unwrap()).collect();
+    assert!(
+        targets.contains(&0) && targets.iter().any(|&t| t != 0),
+        "{v}"
+    );
+}
+
+#[test]
+fn help_states_the_syntax() {
+    let o = ltlf(&["dfa", "--help"]);
+    assert!(o.status.success());
+    let h = stdout(&o);
+    for needle in ["F[a,b] (strong)", "Z (weak", "O[a,b]", "--step", "seconds"] {
+        assert!(h.contains(needle), "{needle} not in {h}");
+    }
+    let o = ltlf(&["--help"]);
+    assert!(stdout(&o).contains("eval"));
+}

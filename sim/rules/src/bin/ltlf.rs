@@ -45,7 +45,7 @@ enum Cmd {
         #[arg(long, value_enum, default_value_t = Format::Json)]
         format: Format,
         /// The trace step in seconds, for bounds in seconds.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         step: Option<f64>,
     },
     /// Run the rule monitor of FORMULA over traces (one JSON array of steps per line).
@@ -60,7 +60,7 @@ enum Cmd {
         #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
         weight: f64,
         /// The trace step in seconds, for bounds in seconds.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         step: Option<f64>,
     },
     /// Evaluate FORMULA offline at every position of traces (the direct semantics, no
@@ -73,7 +73,7 @@ enum Cmd {
         #[arg(long)]
         traces: PathBuf,
         /// The trace step in seconds, for bounds in seconds.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         step: Option<f64>,
     },
 }
