@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rulesim_rules::{
-    CompileOptions, Dfa, Evaluator, Formula, Quantifier, Rule, RuleInstances, StepSize,
+    CompileOptions, Dfa, Evaluator, Formula, Monitor, Quantifier, Rule, RuleInstances, StepSize,
 };
 use std::hint::black_box;
 use std::sync::Arc;
@@ -58,25 +58,7 @@ fn step(c: &mut Criterion) {
         })
     });
     let letters: Vec<u64> = (0..1024u64).map(|i| ((i * 2654435761) >> 7) & 7).collect();
-    c.bench_function("monitor 1024 steps (zipper)", |b| {
-        b.iter(|| {
-            let mut s = m.initial_state();
-            let mut p = 0.0;
-            for &l in black_box(&letters) {
-                p += m.step(&mut s, l);
-            }
-            black_box((p, s))
-        })
-    });
-    // the same loop over automata with past memory and bounded windows: still one lookup
-    for (name, f) in [
-        ("monitor 1024 steps (R_G1 at 0.1 s)", R_G1),
-        ("monitor 1024 steps (G(a -> F[0,3s] b) at 0.1 s)", RESPONSE),
-    ] {
-        let rule = Rule::parse("r", f, -1.0, &tenth()).unwrap();
-        let m = rule.monitor().clone();
-        let mask = rule.dfa().num_letters() - 1;
-        let letters: Vec<u64> = letters.iter().map(|l| l & mask).collect();
+    let steps = |c: &mut Criterion, name: &str, m: Monitor, letters: Vec<u64>| {
         c.bench_function(name, |b| {
             b.iter(|| {
                 let mut s = m.initial_state();
@@ -87,6 +69,17 @@ fn step(c: &mut Criterion) {
                 black_box((p, s))
             })
         });
+    };
+    steps(c, "monitor 1024 steps (zipper)", m, letters.clone());
+    // the same loop over automata with past memory and bounded windows: still one lookup
+    for (name, f) in [
+        ("monitor 1024 steps (R_G1 at 0.1 s)", R_G1),
+        ("monitor 1024 steps (G(a -> F[0,3s] b) at 0.1 s)", RESPONSE),
+    ] {
+        let rule = Rule::parse("r", f, -1.0, &tenth()).unwrap();
+        let mask = rule.dfa().num_letters() - 1;
+        let letters = letters.iter().map(|l| l & mask).collect();
+        steps(c, name, rule.monitor().clone(), letters);
     }
 }
 

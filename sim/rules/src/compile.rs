@@ -1,28 +1,56 @@
-//! LTLf -> minimal complete DFA, by formula progression with normalisation, then minimisation.
+//! LTLf (with bounded and past operators) -> minimal complete DFA, by formula progression
+//! with normalisation, then minimisation.
 //!
 //! # Construction
 //!
 //! 1. The formula is put in negation normal form (NNF) over the operators
-//!    `& | X X[!] F G U R W M` and literals, with two extra propositions: `end` (the remaining
-//!    suffix is empty) and `more` (it is not). Sub-formulas are hash-consed in an arena.
+//!    `& | X X[!] F G U R W M`, the bounded `F[a,b]` and `G[a,b]` (each strong or weak at the
+//!    end of the trace, [`crate::Strength`]; `X[n]` is `G[n..n]`, `X[n!]` `F[n..n!]`) and
+//!    literals, with two extra propositions: `end` (the remaining suffix is empty) and `more`
+//!    (it is not). Bounds are converted to steps first ([`crate::bounds`]). Every maximal
+//!    sub-formula whose top operator is a past operator (`Y Z O H S T`) becomes a literal of
+//!    a *past bit*, an extra letter bit after the atoms (see 6.). Sub-formulas are hash-consed
+//!    in an arena.
 //! 2. A *residual* (an automaton state) is a positive boolean combination of *elements* (literals,
 //!    `end`, `more` and temporal sub-formulas), kept as a canonical DNF: a sorted antichain of
 //!    sorted cubes, with absorption, `a & !a` cubes removed and `end & C` reduced to `end` or
-//!    `false` by the end check of `C`. Only existing sub-formulas ever occur, so there are
-//!    finitely many residuals and the exploration terminates.
+//!    `false` by the end check of `C`. Bounded elements of one operand and strength also
+//!    absorb by the implication of nested windows (`F[1,2] c` implies `F[0,3] c`, `G[0,3] c`
+//!    implies `G[1,2] c`), so pending deadlines of `G(a -> F[0,30] b)` are one element, not a
+//!    set. Only existing sub-formulas ever occur, so there are finitely many residuals and the
+//!    exploration terminates.
 //! 3. Each element has an *expansion*: a list of (guard, next) pairs, where the guard is a cube
 //!    of literals over the current letter and `next` is the residual that the rest of the trace
 //!    must satisfy. This is the LTLf unfolding (`G φ = φ & X G φ` with `G` true on the empty
 //!    suffix, `F φ = φ | X[!] F φ`, weak `X φ` leaves `φ | end`, strong `X[!] φ` leaves
-//!    `φ & more`, ...). The successor of a residual on a letter is the disjunction of the nexts
-//!    of the satisfied pairs; it is computed once per block of letters that satisfy the same
-//!    pairs, by splitting on atom bits.
-//! 4. A residual accepts the end of the trace when its *end check* holds: `end`, `G`, `W`, `R`
-//!    and weak `X` true; `more`, literals, `F`, `U`, `M` and strong `X[!]` false
-//!    (DESIGN.md §4). For the initial state that is the end check on the formula itself.
-//! 5. The reachable DFA is minimised with Moore's partition refinement, renumbered in BFS order
-//!    from the initial state (so the result is canonical), and each state is labelled dead (no
-//!    accepting state reachable) and accepting-at-end.
+//!    `φ & more`, ...). A bounded element expands by its one-step unfolding:
+//!    `F[a,b] φ = X[!] F[a-1,b-1] φ` for `a > 0` and `F[0,b] φ = φ | X[!] F[0,b-1] φ`
+//!    (`X` for the weak one), `G[a,b] φ = X G[a-1,b-1] φ` and `G[0,b] φ = φ & X G[0,b-1] φ`
+//!    (`X[!]` for the strong one), `F[0,0] φ = G[0,0] φ = φ`. The successor of a residual on
+//!    a letter is the disjunction of the nexts of the satisfied pairs; it is computed once per
+//!    block of letters that satisfy the same pairs, by splitting on atom bits.
+//! 4. A residual accepts the end of the trace when its *end check* holds: `end`, `G`, `W`, `R`,
+//!    weak `X` and the weak bounded elements true; `more`, literals (past bits included), `F`,
+//!    `U`, `M`, strong `X[!]` and the strong bounded elements false (DESIGN.md §4). For the
+//!    initial state that is the end check on the formula itself.
+//! 5. Without past bits, the reachable DFA is minimised with Moore's partition refinement,
+//!    renumbered in BFS order from the initial state (so the result is canonical), and each
+//!    state is labelled dead (no accepting state reachable) and accepting-at-end. A violation
+//!    (entering the dead state) restarts the monitor at the initial state.
+//! 6. With past bits, a state is a pair (residual, *memory*): the memory is a canonical
+//!    finite summary of the letters read so far, enough to give every past bit at the next
+//!    position from the letter (bits for `Y Z S T` and unbounded `O H`, a counter of the most
+//!    recent hit and bits for the first `a - 1` steps of a bounded window; `crate::past`).
+//!    On a letter the past bits are computed from (memory, letter), the residual reads the
+//!    letter extended by them, and the memory is updated. The *reset target* of a state is
+//!    (initial residual, its memory): a violation restarts the future obligations and keeps
+//!    what happened, so `G(p -> O[0,3] q)` counts every step with `p` and no `q` in the last
+//!    3 steps, also right after a violation. The product is minimised as the monitor's Mealy
+//!    machine over the states the monitor rests in (letter -> violation or not, next resting
+//!    state; end acceptance per state), then written as a DFA with one dead *marker* state per
+//!    reset class, a sink whose [`Dfa::reset_target`] is that class, renumbered in BFS order
+//!    (letters ascending, then a marker's reset target). Without past bits this gives exactly
+//!    the automaton of 5., state numbers included (a unit test checks it).
 //!
 //! # Soundness
 //!
@@ -30,13 +58,30 @@
 //! `(g, n)` of its expansion has `σ ⊨ g` and `n` holds on `w`, where "holds on the empty
 //! suffix" is the end check. Each expansion is the LTLf unfolding law of its operator (e.g.
 //! `G φ` on `σ·w` iff `φ` on `σ·w` and (`w` empty or `G φ` on `w`), and the end check of `G`
-//! is true), so by induction on the trace length the DFA accepts a non-empty trace iff it
-//! satisfies the formula. The canonicalisation steps are boolean identities that also preserve
-//! the end check, so they never change a state's language, and minimisation only merges states
-//! with equal languages. Literals only reach the end check guarded by `end`/`more` (from `X`
-//! and `X[!]`), except at the top level of the formula, which is exactly DESIGN.md's end check
-//! on the formula itself for the empty trace. The property tests check all of this against a
-//! direct recursive evaluation of the semantics, and `tests/spot_crosscheck.py` against Spot.
+//! is true; `F[0,b] φ` strong on `σ·w` iff `φ` there or `w` non-empty and `F[0,b-1] φ` on `w`,
+//! which is its definition "`φ` at a position `0..=b` steps ahead that exists"), so by
+//! induction on the trace length the DFA accepts a non-empty trace iff it satisfies the
+//! formula. The canonicalisation steps are boolean identities, or implications valid at every
+//! position and on the empty suffix (nested windows of one operand and strength), that also
+//! preserve the end check, so they never change a state's language, and minimisation only
+//! merges states with equal languages. Literals only reach the end check guarded by
+//! `end`/`more` (from `X` and `X[!]`), except at the top level of the formula, which is
+//! exactly DESIGN.md's end check on the formula itself for the empty trace.
+//!
+//! With past bits: a pure past formula's value at position `i` is a function of the letters
+//! `0..=i` only, and the memory after `0..i-1` determines it from the letter at `i` (each
+//! memory field is the value, at `i - 1`, of the recursion that defines its operator, e.g.
+//! `S` at `i` is `ψ ∨ (φ ∧ S at i-1)`; for a bounded window the dropped hits are exactly those
+//! a more recent hit outlives). So the product, read from (initial residual, memory of the
+//! positions before `s`), accepts a continuation from `s` iff the formula holds at `s` with
+//! the whole trace as its past: the monitor after a violation at `s - 1` judges the formula
+//! from `s` (DESIGN.md §4). Minimisation merges resting states only when every continuation
+//! gives the same violations (with their restarts) and the same final transit, which is the
+//! monitor's counting semantics; a violation, read as a language, is a dead sink, so the
+//! automaton also accepts exactly the formula's traces. The property tests check all of this
+//! against a direct evaluation of the semantics (`tests/common`: the monitor's violations and
+//! final transit after resets included), `tests/spot_crosscheck.py` against Spot and
+//! `tests/rtamt_crosscheck.py` against rtamt.
 //!
 //! # Determinism
 //!
@@ -1183,25 +1228,24 @@ struct Fill<'a> {
     index: &'a mut BTreeMap<Dnf, u32>,
 }
 
-/// Moore partition refinement, BFS renumbering from state 0, dead states and safety.
-fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
-    let n_atoms = atoms.len() as u32;
-    let letters = 1usize << n_atoms;
-    let n = accepting.len();
-    let mut class: Vec<u32> = accepting.iter().map(|&a| a as u32).collect();
+/// Moore's partition refinement from the partition `class` (ids `0..`): splits classes until
+/// every member of a class has the same `signature` (written by `signature(q, class, out)`
+/// after the class itself). Returns the stable partition, its classes numbered in order of
+/// first member, and one member (the first) of every class.
+fn refine(
+    mut class: Vec<u32>,
+    mut signature: impl FnMut(usize, &[u32], &mut Vec<u32>),
+) -> (Vec<u32>, Vec<usize>) {
+    let n = class.len();
     let mut count = usize::MAX;
+    let mut sig = Vec::new();
     loop {
         let mut ids: BTreeMap<Vec<u32>, u32> = BTreeMap::new();
         let mut next = vec![0u32; n];
-        let mut sig = Vec::with_capacity(letters + 1);
         for q in 0..n {
             sig.clear();
             sig.push(class[q]);
-            sig.extend(
-                trans[q * letters..(q + 1) * letters]
-                    .iter()
-                    .map(|&t| class[t as usize]),
-            );
+            signature(q, &class, &mut sig);
             let fresh = ids.len() as u32;
             next[q] = *ids.entry(sig.clone()).or_insert(fresh);
         }
@@ -1212,20 +1256,40 @@ fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
         }
         count = c;
     }
-    // BFS renumbering from the class of the initial state.
     let mut repr: Vec<Option<usize>> = vec![None; count];
     for q in 0..n {
         if repr[class[q] as usize].is_none() {
             repr[class[q] as usize] = Some(q);
         }
     }
+    let repr = repr
+        .into_iter()
+        .map(|r| r.expect("class has a member"))
+        .collect();
+    (class, repr)
+}
+
+/// Moore partition refinement, BFS renumbering from state 0, dead states and safety.
+fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
+    let n_atoms = atoms.len() as u32;
+    let letters = 1usize << n_atoms;
+    let init: Vec<u32> = accepting.iter().map(|&a| a as u32).collect();
+    let (class, repr) = refine(init, |q, class, sig| {
+        sig.extend(
+            trans[q * letters..(q + 1) * letters]
+                .iter()
+                .map(|&t| class[t as usize]),
+        );
+    });
+    let count = repr.len();
+    // BFS renumbering from the class of the initial state.
     let mut order: Vec<u32> = Vec::with_capacity(count); // new id -> class
     let mut new_id: Vec<u32> = vec![u32::MAX; count]; // class -> new id
     new_id[class[0] as usize] = 0;
     order.push(class[0]);
     let mut head = 0;
     while head < order.len() {
-        let q = repr[order[head] as usize].expect("class has a member");
+        let q = repr[order[head] as usize];
         for l in 0..letters {
             let c = class[trans[q * letters + l] as usize] as usize;
             if new_id[c] == u32::MAX {
@@ -1239,7 +1303,7 @@ fn minimise(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool]) -> Dfa {
     let mut mtrans = vec![0u32; m * letters];
     let mut macc = vec![false; m];
     for (i, &c) in order.iter().enumerate() {
-        let q = repr[c as usize].expect("class has a member");
+        let q = repr[c as usize];
         macc[i] = accepting[q];
         for l in 0..letters {
             mtrans[i * letters + l] = new_id[class[trans[q * letters + l] as usize] as usize];
@@ -1324,7 +1388,6 @@ fn dead_states(trans: &[u32], accepting: &[bool], letters: usize) -> Vec<bool> {
 fn minimise_monitor(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool], reset: &[u32]) -> Dfa {
     let n_atoms = atoms.len() as u32;
     let letters = 1usize << n_atoms;
-    let n = accepting.len();
     let dead = dead_states(trans, accepting, letters);
     // the monitor's step from raw state q: (violation, next resting raw state)
     let out = |q: usize, l: usize| -> (bool, usize) {
@@ -1335,36 +1398,14 @@ fn minimise_monitor(atoms: Vec<Atom>, trans: &[u32], accepting: &[bool], reset: 
             (false, t)
         }
     };
-    let mut class: Vec<u32> = accepting.iter().map(|&a| u32::from(a)).collect();
-    let mut count = usize::MAX;
-    loop {
-        let mut ids: BTreeMap<Vec<u32>, u32> = BTreeMap::new();
-        let mut next = vec![0u32; n];
-        let mut sig = Vec::with_capacity(letters + 1);
-        for q in 0..n {
-            sig.clear();
-            sig.push(class[q]);
-            sig.extend((0..letters).map(|l| {
-                let (v, t) = out(q, l);
-                class[t] << 1 | u32::from(v)
-            }));
-            let fresh = ids.len() as u32;
-            next[q] = *ids.entry(sig.clone()).or_insert(fresh);
-        }
-        let c = ids.len();
-        class = next;
-        if c == count {
-            break;
-        }
-        count = c;
-    }
-    let mut repr: Vec<Option<usize>> = vec![None; count];
-    for q in 0..n {
-        if repr[class[q] as usize].is_none() {
-            repr[class[q] as usize] = Some(q);
-        }
-    }
-    let rep = |c: u32| repr[c as usize].expect("class has a member");
+    let init: Vec<u32> = accepting.iter().map(|&a| u32::from(a)).collect();
+    let (class, repr) = refine(init, |q, class, sig| {
+        sig.extend((0..letters).map(|l| {
+            let (v, t) = out(q, l);
+            class[t] << 1 | u32::from(v)
+        }));
+    });
+    let rep = |c: u32| repr[c as usize];
     // a dead resting class whose every letter restarts at itself is its own marker
     let own_marker = |c: u32| {
         let q = rep(c);

@@ -242,33 +242,11 @@ impl Formula {
 
     fn collect_atoms(&self, out: &mut Vec<Atom>) {
         match self {
-            Formula::Const(_) => {}
             Formula::Atom(a) => out.push(a.clone()),
-            Formula::Not(a)
-            | Formula::Next(a)
-            | Formula::StrongNext(a)
-            | Formula::Finally(a)
-            | Formula::Globally(a)
-            | Formula::FinallyIn(_, _, a)
-            | Formula::GloballyIn(_, _, a)
-            | Formula::NextN(_, _, a)
-            | Formula::Yesterday(a)
-            | Formula::WeakYesterday(a)
-            | Formula::Once(_, a)
-            | Formula::Historically(_, a) => a.collect_atoms(out),
-            Formula::And(a, b)
-            | Formula::Or(a, b)
-            | Formula::Xor(a, b)
-            | Formula::Implies(a, b)
-            | Formula::Equiv(a, b)
-            | Formula::Until(a, b)
-            | Formula::Release(a, b)
-            | Formula::WeakUntil(a, b)
-            | Formula::StrongRelease(a, b)
-            | Formula::Since(a, b)
-            | Formula::Trigger(a, b) => {
-                a.collect_atoms(out);
-                b.collect_atoms(out);
+            _ => {
+                for c in self.children() {
+                    c.collect_atoms(out);
+                }
             }
         }
     }

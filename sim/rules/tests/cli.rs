@@ -30,6 +30,14 @@ fn temp_file(name: &str, content: &str) -> PathBuf {
     p
 }
 
+/// The JSON values of the output's lines.
+fn json_lines(o: &Output) -> Vec<Value> {
+    stdout(o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 fn assert_one_line_error(o: &Output, needle: &str) {
     assert!(!o.status.success(), "expected failure, got {:?}", o.status);
     let err = stderr(o);
@@ -150,10 +158,7 @@ fn monitor_zipper_cases() {
     let f = temp_file("zipper.jsonl", &(lines.join("\n") + "\n"));
     let o = ltlf(&["monitor", ZIPPER, "--traces", f.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let out: Vec<Value> = stdout(&o)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let out = json_lines(&o);
     assert_eq!(
         out,
         [
@@ -183,10 +188,7 @@ fn monitor_weight_and_final_penalty() {
         a.extend(args);
         let o = ltlf(&a);
         assert!(o.status.success(), "{}", stderr(&o));
-        let out: Vec<Value> = stdout(&o)
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
+        let out = json_lines(&o);
         assert_eq!(
             out,
             [
@@ -261,10 +263,7 @@ fn eval_gives_the_truth_at_every_position() {
     );
     let o = ltlf(&["eval", "G(a -> Y a)", "--traces", f.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let out: Vec<Value> = stdout(&o)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let out = json_lines(&o);
     assert_eq!(
         out,
         [

@@ -87,6 +87,29 @@ fn brute(f: &str, n: usize, horizon: usize) -> Vec<(FindingKind, Vec<String>)> {
 }
 
 #[test]
+fn the_issues_examples_and_the_merge_rules() {
+    assert_eq!(
+        kinds("G(sd_front & !sd_front)")[0].0,
+        FindingKind::AlwaysViolated
+    );
+    assert_eq!(
+        kinds("G((merged_ego & !merged_ego) -> collide)")[0].0,
+        FindingKind::NeverViolable
+    );
+    assert_eq!(kinds("G !collide"), vec![]);
+    assert_eq!(kinds("G sd_front"), vec![]);
+    let zipper = "G(((right#1 & behind#1 & near#1 & at_lane_end#1) & in_direct_front#0 & !merged_ego & (in_direct_front#0 | merged#0) U merged_ego) -> G(merged_ego & merged#0 -> !in_direct_front#0))";
+    assert_eq!(
+        kinds(zipper),
+        vec![(FindingKind::Postponable, vec!["merged_ego".to_string()])]
+    );
+    assert_eq!(
+        kinds("G(a | !a) & G b"),
+        vec![(FindingKind::UnusedAtom, vec!["a".to_string()])]
+    );
+}
+
+#[test]
 fn the_findings_agree_with_a_brute_force_enumeration_of_traces() {
     for f in [
         "G(m -> G !f#0)",

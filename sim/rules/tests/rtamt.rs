@@ -7,41 +7,15 @@
 //! states how rtamt's semantics map onto ours. Skipped, with a message, where the venv or
 //! rtamt cannot be installed.
 
-#![allow(clippy::print_stderr)]
-
 mod python;
-
-use std::process::Command;
 
 #[test]
 fn evaluator_automata_and_monitors_agree_with_rtamt() {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let py = match python::oracle_python("rtamt") {
-        Ok(py) => py,
-        Err(why) => {
-            eprintln!("skipping the rtamt cross-check: {why}");
-            return;
-        }
-    };
-    let out = Command::new(py)
-        .arg(format!("{dir}/tests/rtamt_crosscheck.py"))
-        .arg(env!("CARGO_BIN_EXE_ltlf"))
-        .args(["--formulas", "400", "--traces", "30"])
-        .output()
-        .expect("run python");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success(),
-        "rtamt cross-check failed:\n{stdout}\n{stderr}"
+    python::crosscheck(
+        "rtamt",
+        "rtamt",
+        "rtamt_crosscheck.py",
+        &["--formulas", "400", "--traces", "30"],
+        "traces",
     );
-    let summary = stdout.lines().last().unwrap_or_default();
-    assert!(summary.ends_with(" 0 mismatches"), "{summary}");
-    let traces: usize = summary
-        .split(", ")
-        .find_map(|p| p.strip_suffix(" traces"))
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
-    assert!(traces >= 10_000, "{summary}");
-    eprintln!("{summary}");
 }
