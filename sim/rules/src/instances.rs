@@ -78,11 +78,15 @@ impl Instance {
     pub fn state(&self) -> MonitorState {
         self.state
     }
-    /// Violations counted since the instance was created.
+    /// Violations of this instance's monitor since the instance was created (for an
+    /// existential rule, the instance's own: [`RuleInstances::total_violations`] counts the
+    /// rule's).
     pub fn violations(&self) -> u32 {
         self.state.violations
     }
-    /// The penalty returned by the last step (0 before any step).
+    /// The penalty of this instance's monitor at the last step (0 before any step). For an
+    /// existential rule that is the instance's own verdict, not the rule's
+    /// ([`RuleInstances::last_violations`]).
     pub fn last_penalty(&self) -> f64 {
         self.last_penalty
     }

@@ -10,7 +10,8 @@ mod common;
 use common::Sem;
 use proptest::prelude::*;
 use rulesim_rules::{
-    CompileOptions, Dfa, Evaluator, Formula, Interval, Quantifier, Rule, RuleInstances, Strength,
+    CompileError, CompileOptions, Dfa, Evaluator, Formula, Interval, Quantifier, Rule,
+    RuleInstances, Strength,
 };
 use std::sync::Arc;
 
@@ -177,6 +178,17 @@ fn compile(f: &Formula) -> Dfa {
     Dfa::compile(f, &CompileOptions::default()).unwrap()
 }
 
+/// The automaton of a formula with every operator, `None` when it exceeds the compiler's
+/// resource limits (random nestings of bounded past windows can need thousands of states:
+/// `O[3,3] H[3,3] a` remembers 6 steps); any other error fails the test.
+fn compile_within_limits(f: &Formula) -> Option<Dfa> {
+    match Dfa::compile(f, &CompileOptions::default()) {
+        Ok(d) => Some(d),
+        Err(CompileError::StateLimit { .. } | CompileError::TermLimit { .. }) => None,
+        Err(e) => panic!("{f}: {e}"),
+    }
+}
+
 /// Steps (as u8 over ATOMS) for every DFA letter.
 fn steps_of_letters(d: &Dfa) -> Vec<u8> {
     (0..d.num_letters())
@@ -242,7 +254,9 @@ proptest! {
 
     #[test]
     fn dead_states_match_the_semantics(f in rich_formula(), u in trace(5)) {
-        let d = compile(&f);
+        let d = compile_within_limits(&f);
+        prop_assume!(d.is_some());
+        let d = d.unwrap();
         let word: Vec<u64> = u.iter().map(|&s| letter(&d, s)).collect();
         let q = d.run(&word);
         let steps = steps_of_letters(&d);
@@ -342,7 +356,9 @@ proptest! {
         f in rich_formula(),
         traces in prop::collection::vec(trace(8), 8),
     ) {
-        let d = compile(&f);
+        let d = compile_within_limits(&f);
+        prop_assume!(d.is_some());
+        let d = d.unwrap();
         prop_assert_eq!(d.has_memory(), f.has_past());
         for t in &traces {
             let word: Vec<u64> = t.iter().map(|&s| letter(&d, s)).collect();
@@ -377,7 +393,9 @@ proptest! {
         f in prop_oneof![rich_formula(), formula_with_past()],
         t in trace(12),
     ) {
-        let rule = Rule::new("r", f.clone(), -1.0, &CompileOptions::default()).unwrap();
+        let d = compile_within_limits(&f);
+        prop_assume!(d.is_some());
+        let rule = Rule::from_dfa("r", f.clone(), -1.0, Arc::new(d.unwrap())).unwrap();
         let d = rule.dfa().clone();
         let steps = steps_of_letters(&d);
         let exts: Vec<Vec<u8>> = (0..=2).flat_map(|k| common::traces(steps.len() as u64, k))
@@ -413,7 +431,9 @@ proptest! {
     /// final transit, and every dead state is a marker the monitor restarts from.
     #[test]
     fn monitor_automaton_is_minimal(f in formula_with_past()) {
-        let d = compile(&f);
+        let d = compile_within_limits(&f);
+        prop_assume!(d.is_some());
+        let d = d.unwrap();
         prop_assert!(d.has_memory());
         let mstep = |q: u32, l: u64| {
             let t = d.step(q, l);
@@ -467,9 +487,11 @@ proptest! {
         // a rule over the ego's a and the other agent's b#0, c#0
         let g = with_placeholders(&f);
         prop_assume!(g.placeholders() == 1);
-        let o = CompileOptions::default();
-        let forall = Arc::new(Rule::new("r", g.clone(), -2.0, &o).unwrap());
-        let exists = Arc::new(Rule::new("r", g, -2.0, &o).unwrap().with_quantifier(Quantifier::Exists));
+        let d = compile_within_limits(&g);
+        prop_assume!(d.is_some());
+        let d = Arc::new(d.unwrap());
+        let forall = Arc::new(Rule::from_dfa("r", g.clone(), -2.0, d.clone()).unwrap());
+        let exists = Arc::new(Rule::from_dfa("r", g, -2.0, d).unwrap().with_quantifier(Quantifier::Exists));
         let mut all = RuleInstances::new(forall.clone());
         let mut some = RuleInstances::new(exists);
         prop_assert_eq!(some.quantifier(), Quantifier::Exists);
@@ -638,4 +660,32 @@ proptest! {
         let text = spell(&f, &mut pick);
         prop_assert_eq!(Formula::parse(&text).unwrap(), f, "{}", text);
     }
+}
+
+/// The resource limits are rare for the generated formulas: the properties above skip at most
+/// a few in a hundred of them, so they test what they say.
+#[test]
+#[allow(clippy::print_stderr)]
+fn few_generated_formulas_exceed_the_limits() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::{Config, TestRng, TestRunner};
+    let mut runner = TestRunner::new_with_rng(
+        Config::default(),
+        TestRng::deterministic_rng(proptest::test_runner::RngAlgorithm::ChaCha),
+    );
+    let (mut over, mut total) = (0, 0);
+    for strategy in [rich_formula().boxed(), formula_with_past().boxed()] {
+        for _ in 0..500 {
+            let f = strategy.new_tree(&mut runner).unwrap().current();
+            total += 1;
+            if compile_within_limits(&f).is_none() {
+                over += 1;
+            }
+        }
+    }
+    eprintln!("{over} of {total} generated formulas exceed the limits");
+    assert!(
+        over * 50 <= total,
+        "{over} of {total} formulas exceed the limits"
+    );
 }
