@@ -1,7 +1,7 @@
 //! `rulesim-e2e`: end-to-end tests of rulesim over real processes and real files.
 //!
-//! Owns: helpers to locate the `rulesim` binary (which cargo builds: the suite's files are
-//! the `rulesim` package's test targets), to make per-test scratch folders,
+//! Owns: helpers to build and locate the `rulesim` binary (the suite's files are this
+//! package's `[[test]]` targets, listed in `tests/Cargo.toml`), to make per-test scratch folders,
 //! and, for the IPC tests, a per-test iceoryx2 prefix ([`Ipc`]) with process guards ([`Proc`])
 //! that kill their child on drop and wait with timeouts only; the tests themselves live in
 //! `tests/tests/`.
@@ -35,26 +35,57 @@ pub fn hand_scenario_count() -> usize {
         .count()
 }
 
-/// The `rulesim` binary the suite drives. The suite's files are targets of the `rulesim`
-/// package (tools/rulesim/Cargo.toml), so cargo builds the binary before it runs them, into
-/// the folder above the test executables' `deps/`.
+/// The `rulesim` binary the suite drives, built once per test process by
+/// `cargo build -p rulesim --bin rulesim` in the profile the suite itself was built with (the
+/// folder name above the test executable's `deps/`: `debug` is `dev`), so a warm build costs
+/// cargo's freshness check only. The suite is its own package (`rulesim-e2e`), and a package
+/// cannot depend on another's binary on stable cargo, so cargo does not build it for the
+/// suite. The path comes from cargo's own artifact message, so `CARGO_TARGET_DIR`, a
+/// `build-dir` or a `--target` are honoured as cargo honours them.
 pub fn rulesim_bin() -> PathBuf {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let exe = std::env::current_exe().expect("the test executable");
-        let bin = exe
-            .parent()
-            .and_then(Path::parent)
-            .map(|dir| dir.join("rulesim"))
-            .expect("the test executable is in <target>/<profile>/deps/");
-        assert!(
-            bin.exists(),
-            "{} missing: run the end-to-end tests with cargo test -p rulesim (which builds it)",
-            bin.display()
-        );
-        bin
-    })
-    .clone()
+    BIN.get_or_init(build_rulesim).clone()
+}
+
+/// The cargo profile the running test executable was built with.
+fn test_profile() -> String {
+    let exe = std::env::current_exe().expect("the test executable");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .and_then(Path::file_name)
+        .and_then(|d| d.to_str())
+        .expect("the test executable is in <target>/<profile>/deps/");
+    match dir {
+        "debug" => "dev".into(),
+        other => other.into(),
+    }
+}
+
+fn build_rulesim() -> PathBuf {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let profile = test_profile();
+    let o = Command::new(&cargo)
+        .args(["build", "-p", "rulesim", "--bin", "rulesim", "--profile"])
+        .arg(&profile)
+        .args(["--message-format", "json-render-diagnostics"])
+        .current_dir(root())
+        .stdin(Stdio::null())
+        .output()
+        .expect("cargo runs");
+    assert!(
+        o.status.success(),
+        "cargo build -p rulesim --profile {profile} failed:\n{}",
+        stderr(&o)
+    );
+    let bin = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|m| m["reason"] == "compiler-artifact" && m["target"]["name"] == "rulesim")
+        .find_map(|m| m["executable"].as_str().map(PathBuf::from))
+        .expect("cargo's artifact message names the rulesim executable");
+    assert!(bin.exists(), "{} missing after cargo build", bin.display());
+    bin
 }
 
 /// Runs `rulesim` with arguments from the workspace root.

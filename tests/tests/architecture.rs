@@ -1,7 +1,7 @@
 //! `docs/ARCHITECTURE.md`'s crate map is generated from `cargo metadata` and each crate's
 //! `Cargo.toml` description, so it cannot drift from the workspace: this test renders it and
 //! compares it with the part of the file between the `crate-map` markers.
-//! `RULESIM_BLESS=1 cargo test -p rulesim --test architecture` rewrites that part.
+//! `RULESIM_BLESS=1 cargo test -p rulesim-e2e --test architecture` rewrites that part.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
@@ -216,21 +216,41 @@ fn the_engine_and_the_viewer_have_no_iceoryx2_in_their_tree() {
 }
 
 #[test]
-fn every_file_of_the_suite_is_a_test_target_of_the_rulesim_package() {
+fn every_file_of_the_suite_is_a_test_target_of_the_e2e_package() {
     let root = rulesim_e2e::root();
     let meta = metadata();
-    let rulesim = meta["packages"]
+    let package = |name: &str| {
+        meta["packages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name)
+            .unwrap_or_else(|| panic!("the {name} package"))
+    };
+    let tests_of = |name: &str| -> Vec<String> {
+        package(name)["targets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|t| t["kind"].as_array().unwrap().iter().any(|k| k == "test"))
+            .map(|t| t["src_path"].as_str().unwrap().to_string())
+            .collect()
+    };
+    // the binary crate names none of the suite's files (it used to, to get itself built)
+    let cli_tests = tests_of("rulesim");
+    assert!(
+        cli_tests.iter().all(|p| !p.contains("/tests/tests/")),
+        "tools/rulesim/Cargo.toml registers suite files (they belong to tests/Cargo.toml): {cli_tests:?}"
+    );
+    let deps_on_suite = package("rulesim")["dependencies"]
         .as_array()
         .unwrap()
         .iter()
-        .find(|p| p["name"] == "rulesim")
-        .expect("the rulesim package");
-    let targets: BTreeSet<std::path::PathBuf> = rulesim["targets"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|t| t["kind"].as_array().unwrap().iter().any(|k| k == "test"))
-        .map(|t| std::path::PathBuf::from(t["src_path"].as_str().unwrap()))
+        .any(|d| d["name"] == "rulesim-e2e");
+    assert!(!deps_on_suite, "the rulesim package depends on the suite");
+    let targets: BTreeSet<std::path::PathBuf> = tests_of("rulesim-e2e")
+        .into_iter()
+        .map(std::path::PathBuf::from)
         .map(|p| p.canonicalize().unwrap_or(p))
         .collect();
     let files: BTreeSet<std::path::PathBuf> = std::fs::read_dir(root.join("tests/tests"))
@@ -242,7 +262,7 @@ fn every_file_of_the_suite_is_a_test_target_of_the_rulesim_package() {
     let missing: Vec<_> = files.difference(&targets).collect();
     assert!(
         missing.is_empty(),
-        "not registered as [[test]] in tools/rulesim/Cargo.toml, so never run: {missing:?}"
+        "not registered as [[test]] in tests/Cargo.toml, so never run: {missing:?}"
     );
     assert!(files.len() >= 18, "{files:?}");
 }

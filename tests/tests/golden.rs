@@ -7,7 +7,7 @@
 //! behaviour that is meant (another branch may make one) regenerates it:
 //!
 //! ```sh
-//! RULESIM_BLESS=1 cargo test -p rulesim --test golden
+//! RULESIM_BLESS=1 cargo test -p rulesim-e2e --test golden
 //! ```
 //!
 //! then review the diff of `tests/golden/hand.json` and commit it with the change.
