@@ -70,8 +70,10 @@ pub struct GridFile {
     pub name: String,
     /// Folders of scenario files.
     pub scenario_sets: Vec<String>,
-    /// Planner names: MCTS variant names, `idm` or `constant` (checked against the grid's
-    /// variants when its jobs are named).
+    /// Planner names, as `rulesim run --planner` takes them: a variant's name (MCTS with the
+    /// grid's budgets), a built-in planner (`idm`, `constant`, `mobil`, `script:PATH` with the
+    /// path relative to the grid file's folder) or `mcts:VARIANT`; checked when its jobs are
+    /// named (`rulesim_planners::parse`).
     pub variants: Vec<String>,
     /// A variants file (`rulesim-variants`, relative to the grid file's folder) whose variants
     /// are added to the bundled ones.

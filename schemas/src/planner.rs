@@ -1,30 +1,29 @@
 //! Which planner drives the ego: [`PlannerSpec`], the one description that `rulesim run`,
-//! `rulesim plan`, the batch grid and the report share, with its string form and the
-//! arguments of a planner process (`rulesim plan ...`) that runs it over the wire.
+//! `rulesim plan`, the batch grid, the evaluation daemon's jobs and the report share, with its
+//! string form.
 //!
-//! String form (the `--planner` value; [`fmt::Display`] writes it back):
+//! String form ([`fmt::Display`] writes it; `rulesim_planners::parse` reads it, the one parse
+//! of a planner's name, against the table of built-in planners there):
 //!
-//! | text | planner |
+//! | text | description |
 //! |---|---|
-//! | `idm` | IDM gap keeping at 14 m/s |
-//! | `constant` | keep speed and lane |
-//! | `mobil` | drive like the other agents (in-process only) |
-//! | `script:PATH` | replay an action script (in-process only) |
-//! | `mcts`, `mcts:VARIANT`, `mcts:VARIANT:ITERATIONS` | the MCTS family (a variant of a [`VariantSet`]; default `sa-lex-zip-sd`, iterations from the config) |
+//! | `idm`, `constant`, `mobil`, `script:PATH`, ... | [`PlannerSpec::Builtin`]: a row of the registry's table, with its argument |
+//! | `mcts`, `mcts:VARIANT`, `mcts:VARIANT:ITERATIONS`, or a variant's name | [`PlannerSpec::Mcts`]: the MCTS family (a variant of a [`VariantSet`](crate::VariantSet); default [`MctsSpec::DEFAULT_VARIANT`], iterations from the config) |
 //!
 //! A variant is named here, not resolved: which variants exist depends on the added variants
-//! files ([`MctsSpec::variants`]), which a planner process is given too (`--variants FILE`).
-//! A batch grid names planners by their row name instead ([`PlannerSpec::from_grid`]): `idm`,
-//! `constant`, or a variant name of its [`VariantSet`] (an MCTS planner with the grid's
-//! iteration budget).
+//! files ([`MctsSpec::variants`]), which a planner process is given too. A description crosses
+//! to a planner process whole, as its serde form (`rulesim_planners::plan_args`): its budget is
+//! the same `u32` on both sides, never command-line text parsed again.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use crate::variant::{UnknownVariant, VariantSet, check_name};
+use serde::{Deserialize, Serialize};
+
+use crate::variant::{UnknownVariant, check_name};
 
 /// The MCTS planner's options.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct MctsSpec {
     /// The variant's name (`None`: [`MctsSpec::DEFAULT_VARIANT`]).
     pub variant: Option<String>,
@@ -47,7 +46,9 @@ pub struct MctsSpec {
 }
 
 impl MctsSpec {
-    /// The default variant, `sa-lex-zip-sd`, with the config's iterations.
+    /// The variant an MCTS planner runs when none is named, `sa-lex-zip-sd` (the one place it
+    /// is written: `rulesim variants --json` marks it, and the Python environment reads it
+    /// there).
     pub const DEFAULT_VARIANT: &'static str = "sa-lex-zip-sd";
 
     /// A variant with an iteration budget, no config file, no overrides.
@@ -67,20 +68,44 @@ impl MctsSpec {
     pub fn variant(&self) -> &str {
         self.variant.as_deref().unwrap_or(Self::DEFAULT_VARIANT)
     }
+
+    /// The description of `mcts:ARG` (`text` is the whole planner text, for messages): `ARG`
+    /// is `VARIANT` or `VARIANT:ITERATIONS`, `None` for a bare `mcts`.
+    pub fn from_arg(text: &str, arg: Option<&str>) -> Result<MctsSpec, PlannerSpecError> {
+        let Some(rest) = arg else {
+            return Ok(MctsSpec::new(None, None));
+        };
+        let (variant, iterations) = match rest.split_once(':') {
+            Some((v, n)) => {
+                let n: u32 = n
+                    .parse()
+                    .ok()
+                    .filter(|&n| n > 0)
+                    .ok_or_else(|| PlannerSpecError::Iterations(text.to_string()))?;
+                (v, Some(n))
+            }
+            None => (rest, None),
+        };
+        check_name(variant).map_err(|message| PlannerSpecError::VariantName {
+            spec: text.to_string(),
+            message,
+        })?;
+        Ok(MctsSpec::new(Some(variant), iterations))
+    }
 }
 
 /// A planner for the ego.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PlannerSpec {
-    /// IDM gap keeping at 14 m/s (macro action `gap_keeping`).
-    Idm,
-    /// Keep the current speed and lane (macro action `keep_0`).
-    Constant,
-    /// MOBIL lane changes and IDM gap keeping, like the other agents (raw controls).
-    Mobil,
-    /// A scripted ego reading an action script file.
-    Script(PathBuf),
-    /// The MCTS family.
+    /// A built-in planner of the registry's table (`rulesim_planners::BUILTINS`): its name
+    /// and, for a row that takes one (`script:PATH`), its argument.
+    Builtin {
+        /// The row's name (`idm`).
+        name: String,
+        /// The text after `name:` (`None`: none).
+        arg: Option<String>,
+    },
+    /// The MCTS family, with its typed options.
     Mcts(MctsSpec),
 }
 
@@ -88,11 +113,22 @@ pub enum PlannerSpec {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PlannerSpecError {
     /// Not a planner's name.
-    #[error("unknown planner '{0}', expected idm, constant, mobil, mcts or script:PATH")]
-    Unknown(String),
-    /// `script:` without a path.
-    #[error("script: needs a path, as in script:actions.txt")]
-    ScriptPath,
+    #[error("unknown planner '{name}', expected {expected}")]
+    Unknown {
+        /// The text.
+        name: String,
+        /// The planners there are (the registry's table and the variants' names).
+        expected: String,
+    },
+    /// A planner that takes an argument without one (`script:`), or one that takes none with
+    /// one (`idm:x`).
+    #[error("planner '{spec}': {message}")]
+    Argument {
+        /// The planner text.
+        spec: String,
+        /// What the planner takes.
+        message: String,
+    },
     /// A grid's variant that is not one of its variants.
     #[error(transparent)]
     Variant(#[from] UnknownVariant),
@@ -107,6 +143,11 @@ pub enum PlannerSpecError {
     /// `mcts:VARIANT:N` with a bad budget.
     #[error("planner '{0}': the iterations must be a whole number of at least 1")]
     Iterations(String),
+    /// A grid's `mcts:VARIANT:N`: a grid's budgets are its `iterations`.
+    #[error(
+        "planner '{0}' in a grid: the grid's `iterations` give the budgets, name the variant alone"
+    )]
+    GridBudget(String),
     /// Two variants for one planner.
     #[error("planner '{spec}' and --variant {flag} name different variants")]
     VariantConflict {
@@ -123,8 +164,7 @@ pub enum PlannerSpecError {
         /// The `--iterations` value.
         flag: u32,
     },
-    /// A planner that exists only inside the simulator process.
-    /// A config path that cannot be made absolute for the planner process.
+    /// A path that cannot be made absolute for the planner process.
     #[error("cannot resolve {path}: {message}")]
     Resolve {
         /// The path.
@@ -135,30 +175,19 @@ pub enum PlannerSpecError {
 }
 
 impl PlannerSpec {
-    /// The planner a batch grid names by its row name: `idm`, `constant`, or a variant of
-    /// `variants` (MCTS with `iterations`, and the set's added files for its planner process).
-    pub fn from_grid(
-        name: &str,
-        iterations: u32,
-        variants: &VariantSet,
-    ) -> Result<PlannerSpec, PlannerSpecError> {
-        Ok(match name {
-            "idm" => PlannerSpec::Idm,
-            "constant" => PlannerSpec::Constant,
-            v => {
-                variants.get(v)?;
-                let mut m = MctsSpec::new(Some(v), Some(iterations));
-                m.variants = variants.added_files().to_vec();
-                PlannerSpec::Mcts(m)
-            }
-        })
+    /// A built-in planner without an argument (`idm`).
+    pub fn builtin(name: &str) -> PlannerSpec {
+        PlannerSpec::Builtin {
+            name: name.to_string(),
+            arg: None,
+        }
     }
 
     /// The variant's name, for an MCTS planner.
     pub fn variant(&self) -> Option<&str> {
         match self {
             PlannerSpec::Mcts(m) => Some(m.variant()),
-            _ => None,
+            PlannerSpec::Builtin { .. } => None,
         }
     }
 
@@ -203,88 +232,25 @@ impl PlannerSpec {
         Ok(PlannerSpec::Mcts(m))
     }
 
-    /// The arguments of `rulesim plan` (after `--instance NAME`) that run this planner in a
-    /// planner process (every planner can); config and variants paths are made absolute (the
-    /// process may run elsewhere), a script path is kept as given (it names the planner in
-    /// results).
-    pub fn plan_args(&self) -> Result<Vec<String>, PlannerSpecError> {
-        let mut v: Vec<String> = vec!["--planner".into()];
-        match self {
-            PlannerSpec::Idm => v.push("idm".into()),
-            PlannerSpec::Constant => v.push("constant".into()),
-            PlannerSpec::Mobil => v.push("mobil".into()),
-            // as given, so results name it alike in both modes: the planner processes of `run`
-            // and `batch` start in their working folder
-            PlannerSpec::Script(p) => v.push(format!("script:{}", p.display())),
-            PlannerSpec::Mcts(m) => {
-                v.extend(["mcts".into(), "--variant".into(), m.variant().into()]);
-                for f in &m.variants {
-                    v.extend(["--variants".into(), absolute(f)?]);
-                }
-                if let Some(n) = m.iterations {
-                    v.extend(["--iterations".into(), n.to_string()]);
-                }
-                if let Some(n) = m.threads {
-                    v.extend(["--threads".into(), n.to_string()]);
-                }
-                if let Some(c) = &m.config {
-                    v.extend(["--config".into(), absolute(c)?]);
-                }
-                for s in &m.sets {
-                    v.extend(["--set".into(), s.clone()]);
-                }
-                if let Some(r) = &m.rules {
-                    v.extend(["--planner-rules".into(), absolute(r)?]);
-                }
-            }
-        }
-        Ok(v)
-    }
-}
-
-fn absolute(p: &Path) -> Result<String, PlannerSpecError> {
-    std::path::absolute(p)
-        .map(|a| a.display().to_string())
-        .map_err(|e| PlannerSpecError::Resolve {
-            path: p.display().to_string(),
-            message: e.to_string(),
-        })
-}
-
-impl std::str::FromStr for PlannerSpec {
-    type Err = PlannerSpecError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        if let Some(path) = s.strip_prefix("script:") {
-            if path.is_empty() {
-                return Err(PlannerSpecError::ScriptPath);
-            }
-            return Ok(PlannerSpec::Script(PathBuf::from(path)));
-        }
-        if let Some(rest) = s.strip_prefix("mcts:") {
-            let (variant, iterations) = match rest.split_once(':') {
-                Some((v, n)) => {
-                    let n: u32 = n
-                        .parse()
-                        .ok()
-                        .filter(|&n| n > 0)
-                        .ok_or_else(|| PlannerSpecError::Iterations(s.to_string()))?;
-                    (v, Some(n))
-                }
-                None => (rest, None),
-            };
-            check_name(variant).map_err(|message| PlannerSpecError::VariantName {
-                spec: s.to_string(),
-                message,
-            })?;
-            return Ok(PlannerSpec::Mcts(MctsSpec::new(Some(variant), iterations)));
-        }
-        Ok(match s {
-            "idm" => PlannerSpec::Idm,
-            "constant" => PlannerSpec::Constant,
-            "mobil" => PlannerSpec::Mobil,
-            "mcts" => PlannerSpec::Mcts(MctsSpec::new(None, None)),
-            _ => return Err(PlannerSpecError::Unknown(s.to_string())),
-        })
+    /// The same description with its MCTS files (config, variants files, rule set) made
+    /// absolute, for a planner process that may run in another folder. A built-in's argument
+    /// is kept as given (a script's path names the planner in results, alike in both modes:
+    /// the planner processes of `run` and `batch` start in their working folder).
+    pub fn resolved(&self) -> Result<PlannerSpec, PlannerSpecError> {
+        let PlannerSpec::Mcts(m) = self else {
+            return Ok(self.clone());
+        };
+        let abs = |p: &PathBuf| {
+            std::path::absolute(p).map_err(|e| PlannerSpecError::Resolve {
+                path: p.display().to_string(),
+                message: e.to_string(),
+            })
+        };
+        let mut m = m.clone();
+        m.config = m.config.as_ref().map(abs).transpose()?;
+        m.variants = m.variants.iter().map(abs).collect::<Result<_, _>>()?;
+        m.rules = m.rules.as_ref().map(abs).transpose()?;
+        Ok(PlannerSpec::Mcts(m))
     }
 }
 
@@ -292,10 +258,8 @@ impl fmt::Display for PlannerSpec {
     /// The string form; an MCTS planner's config file and overrides are not part of it.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            PlannerSpec::Idm => f.write_str("idm"),
-            PlannerSpec::Constant => f.write_str("constant"),
-            PlannerSpec::Mobil => f.write_str("mobil"),
-            PlannerSpec::Script(p) => write!(f, "script:{}", p.display()),
+            PlannerSpec::Builtin { name, arg: None } => f.write_str(name),
+            PlannerSpec::Builtin { name, arg: Some(a) } => write!(f, "{name}:{a}"),
             PlannerSpec::Mcts(m) => {
                 f.write_str("mcts")?;
                 match (&m.variant, m.iterations) {
@@ -312,126 +276,77 @@ impl fmt::Display for PlannerSpec {
 mod tests {
     use super::*;
 
-    fn p(s: &str) -> PlannerSpec {
-        s.parse().unwrap()
+    fn mcts(arg: Option<&str>) -> PlannerSpec {
+        let text = arg.map_or("mcts".to_string(), |a| format!("mcts:{a}"));
+        PlannerSpec::Mcts(MctsSpec::from_arg(&text, arg).unwrap())
     }
 
     #[test]
-    fn the_string_form_round_trips() {
-        for s in [
-            "idm",
-            "mcts",
-            "constant",
-            "mobil",
-            "script:a/b.txt",
-            "mcts:sa",
-            "mcts:sa-lex-sd-zip:500",
-        ] {
-            assert_eq!(p(s).to_string(), s);
+    fn the_string_form_of_mcts_arguments_round_trips() {
+        for a in ["sa", "sa-lex-sd-zip:500"] {
+            assert_eq!(mcts(Some(a)).to_string(), format!("mcts:{a}"));
         }
-        assert_eq!(p("mcts").to_string(), "mcts");
-        assert_eq!(p("mcts").variant(), Some("sa-lex-zip-sd"));
-        let e = "magic".parse::<PlannerSpec>().unwrap_err().to_string();
-        assert_eq!(
-            e,
-            "unknown planner 'magic', expected idm, constant, mobil, mcts or script:PATH"
-        );
-        assert!("script:".parse::<PlannerSpec>().is_err());
-        assert!("mcts:sa:0".parse::<PlannerSpec>().is_err());
+        assert_eq!(mcts(None).to_string(), "mcts");
+        assert_eq!(mcts(None).variant(), Some("sa-lex-zip-sd"));
+        let script = PlannerSpec::Builtin {
+            name: "script".into(),
+            arg: Some("a/b.txt".into()),
+        };
+        assert_eq!(script.to_string(), "script:a/b.txt");
+        assert_eq!(PlannerSpec::builtin("idm").to_string(), "idm");
+        assert!(MctsSpec::from_arg("mcts:sa:0", Some("sa:0")).is_err());
         // a name is resolved against a variant set later; only its form is checked here
-        assert!("mcts:nope".parse::<PlannerSpec>().is_ok());
-        let e = "mcts:a b".parse::<PlannerSpec>().unwrap_err().to_string();
+        assert!(MctsSpec::from_arg("mcts:nope", Some("nope")).is_ok());
+        let e = MctsSpec::from_arg("mcts:a b", Some("a b"))
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("planner 'mcts:a b': variant name 'a b': ' '"),
             "{e}"
         );
-        assert!("mcts:".parse::<PlannerSpec>().is_err());
+        assert!(MctsSpec::from_arg("mcts:", Some("")).is_err());
     }
 
     #[test]
-    fn plan_args_are_those_of_rulesim_plan() {
-        assert_eq!(p("idm").plan_args().unwrap(), ["--planner", "idm"]);
-        let m = p("mcts")
+    fn command_line_options_join_the_mcts_description() {
+        let m = mcts(None)
             .with_mcts_options(
                 Some("sa".into()),
                 Some(50),
                 None,
                 vec!["horizon=10".into()],
-                Vec::new(),
+                vec![PathBuf::from("v.toml")],
             )
             .unwrap();
+        let PlannerSpec::Mcts(s) = &m else {
+            panic!("{m:?}")
+        };
         assert_eq!(
-            m.plan_args().unwrap(),
-            [
-                "--planner",
-                "mcts",
-                "--variant",
-                "sa",
-                "--iterations",
-                "50",
-                "--set",
-                "horizon=10"
-            ]
+            (s.variant(), s.iterations, s.sets.as_slice()),
+            ("sa", Some(50), ["horizon=10".to_string()].as_slice())
         );
-        assert_eq!(p("mobil").plan_args().unwrap(), ["--planner", "mobil"]);
-        assert_eq!(
-            p("script:dir/x.txt").plan_args().unwrap(),
-            ["--planner", "script:dir/x.txt"]
-        );
+        // made absolute for a planner process elsewhere
+        let PlannerSpec::Mcts(r) = m.resolved().unwrap() else {
+            panic!()
+        };
+        assert!(r.variants[0].is_absolute() && r.variants[0].ends_with("v.toml"));
         assert!(
-            p("mcts:sa:200")
+            mcts(Some("sa:200"))
                 .with_mcts_options(None, Some(300), None, Vec::new(), Vec::new())
                 .is_err()
         );
         assert!(
-            p("mcts:sa")
+            mcts(Some("sa"))
                 .with_mcts_options(Some("sa-lex".into()), None, None, Vec::new(), Vec::new())
                 .is_err()
         );
-    }
-
-    #[test]
-    fn grid_names() {
-        let set = VariantSet::bundled();
+        // other planners ignore them
+        let idm = PlannerSpec::builtin("idm");
         assert_eq!(
-            PlannerSpec::from_grid("idm", 200, set).unwrap(),
-            PlannerSpec::Idm
-        );
-        assert_eq!(
-            PlannerSpec::from_grid("sa-lex", 500, set)
-                .unwrap()
-                .to_string(),
-            "mcts:sa-lex:500"
-        );
-        let e = PlannerSpec::from_grid("sa-lexx", 1, set)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
-    }
-
-    #[test]
-    fn added_variants_files_reach_the_planner_process() {
-        let m = p("mcts:mine:300")
-            .with_mcts_options(
-                None,
-                None,
-                None,
-                Vec::new(),
-                vec![PathBuf::from("/abs/v.toml")],
-            )
-            .unwrap();
-        assert_eq!(
-            m.plan_args().unwrap(),
-            [
-                "--planner",
-                "mcts",
-                "--variant",
-                "mine",
-                "--variants",
-                "/abs/v.toml",
-                "--iterations",
-                "300"
-            ]
+            idm.clone()
+                .with_mcts_options(None, Some(5), None, Vec::new(), Vec::new())
+                .unwrap(),
+            idm
         );
     }
 }

@@ -104,21 +104,10 @@ pub struct EpisodeResult {
     /// Longest decision (ms).
     #[serde(default)]
     pub planning_ms_max: Option<f64>,
-    /// Search iterations per second of planning time (search planners only).
+    /// Search iterations per second of planning time (search planners only): the runner's
+    /// (`rulesim_engine::run_episode`), from the planner's budget per decision.
     #[serde(default)]
     pub iterations_per_s: Option<f64>,
-}
-
-impl EpisodeResult {
-    /// Sets [`EpisodeResult::iterations_per_s`] for a planner that searched `iterations` times
-    /// per decision (`None`: it does not search), from the mean planning time; whoever
-    /// started the planner knows the budget from its description.
-    pub fn set_search_rate(&mut self, iterations: Option<u32>) {
-        self.iterations_per_s = match (iterations, self.planning_ms_mean) {
-            (Some(n), Some(ms)) if ms > 0.0 => Some(f64::from(n) / (ms / 1e3)),
-            _ => None,
-        };
-    }
 }
 
 /// One violation of one rule instance.

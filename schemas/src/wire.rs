@@ -29,18 +29,18 @@ use crate::scenario::BehaviorSpec;
 
 /// Version of the wire layout; every fixed-size message and every bincode message carries it.
 /// Bump it on any change of a layout, a type name or a bincode message.
-pub const WIRE_SCHEMA_VERSION: u32 = 8;
+pub const WIRE_SCHEMA_VERSION: u32 = 9;
 /// Maximum number of other agents in a [`Snapshot`] (the nearest ones to the ego).
 pub const MAX_AGENTS: usize = 32;
 /// Maximum number of rules whose violation counts a [`Snapshot`] carries.
 pub const MAX_RULES: usize = 16;
 
 /// iceoryx2 type name of [`Snapshot`].
-pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v8";
+pub const SNAPSHOT_TYPE_NAME: &str = "rulesim::Snapshot.v9";
 /// iceoryx2 type name of [`AgentState`].
-pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v8";
+pub const AGENT_STATE_TYPE_NAME: &str = "rulesim::AgentState.v9";
 /// iceoryx2 type name of [`Action`].
-pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v8";
+pub const ACTION_TYPE_NAME: &str = "rulesim::Action.v9";
 
 /// `Snapshot::status`: the episode is running.
 pub const STATUS_RUNNING: u32 = 0;
@@ -58,7 +58,7 @@ pub const NO_INDEX: u32 = u32::MAX;
 #[cfg_attr(
     feature = "zero-copy",
     derive(ZeroCopySend),
-    type_name("rulesim::AgentState.v8")
+    type_name("rulesim::AgentState.v9")
 )]
 #[repr(C)]
 pub struct AgentState {
@@ -97,7 +97,7 @@ pub struct AgentState {
 #[cfg_attr(
     feature = "zero-copy",
     derive(ZeroCopySend),
-    type_name("rulesim::Snapshot.v8")
+    type_name("rulesim::Snapshot.v9")
 )]
 #[repr(C)]
 pub struct Snapshot {
@@ -308,12 +308,12 @@ pub const ACTION_GIVE_UP: u32 = 2;
 /// Capacity of `Action::reason` (bytes of UTF-8).
 pub const REASON_BYTES: usize = 200;
 
-/// The planner's reply to a [`Snapshot`]. 256 bytes, alignment 8.
+/// The planner's reply to a [`Snapshot`]. 248 bytes, alignment 8, no padding.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "zero-copy",
     derive(ZeroCopySend),
-    type_name("rulesim::Action.v8")
+    type_name("rulesim::Action.v9")
 )]
 #[repr(C)]
 pub struct Action {
@@ -327,17 +327,12 @@ pub struct Action {
     pub tick: u64,
     /// For [`ACTION_MACRO`]: the macro action's wire index ([`MacroAction::index`]).
     pub macro_action: u32,
-    /// Zero; ignored (up to rulesim 0.1 of wire version 7 it carried the search iterations,
-    /// which whoever starts a planner knows from the planner's description).
-    pub unused: u32,
+    /// For [`ACTION_GIVE_UP`]: the number of bytes of `reason` in use.
+    pub reason_len: u32,
     /// For [`ACTION_RAW`]: acceleration (m/s²), finite.
     pub accel: f64,
     /// For [`ACTION_RAW`]: steering angle (rad), finite.
     pub steer: f64,
-    /// For [`ACTION_GIVE_UP`]: the number of bytes of `reason` in use.
-    pub reason_len: u32,
-    /// Zero.
-    pub reserved: u32,
     /// For [`ACTION_GIVE_UP`]: why, as UTF-8 (the first `reason_len` bytes).
     pub reason: [u8; REASON_BYTES],
 }
@@ -350,11 +345,9 @@ impl Default for Action {
             episode_id: 0,
             tick: 0,
             macro_action: 0,
-            unused: 0,
+            reason_len: 0,
             accel: 0.0,
             steer: 0.0,
-            reason_len: 0,
-            reserved: 0,
             reason: [0; REASON_BYTES],
         }
     }
@@ -559,6 +552,10 @@ pub struct SessionAck {
     pub planner: String,
     /// Empty if the planner accepts the message; else why it cannot play the episode.
     pub error: String,
+    /// For an accepted header, the search iterations behind each of the planner's decisions
+    /// in this episode (`None`: it does not search, or does not say); the server computes
+    /// the result's `iterations_per_s` from it.
+    pub search_iterations: Option<u32>,
 }
 
 /// What a control client asks for one episode.
@@ -928,10 +925,13 @@ mod tests {
         assert_eq!(offset_of!(Snapshot, violations), 72);
         assert_eq!(offset_of!(Snapshot, ego), 136);
         assert_eq!(offset_of!(Snapshot, others), 232);
-        assert_eq!(size_of::<Action>(), 256);
+        assert_eq!(size_of::<Action>(), 248);
+        assert_eq!(align_of::<Action>(), 8);
+        assert_eq!(offset_of!(Action, macro_action), 24);
+        assert_eq!(offset_of!(Action, reason_len), 28);
         assert_eq!(offset_of!(Action, accel), 32);
-        assert_eq!(offset_of!(Action, reason_len), 48);
-        assert_eq!(offset_of!(Action, reason), 56);
+        assert_eq!(offset_of!(Action, steer), 40);
+        assert_eq!(offset_of!(Action, reason), 48);
     }
 
     #[test]
@@ -1071,15 +1071,22 @@ mod tests {
         assert_eq!(bytes[0], 1, "variant index first");
         assert_eq!(decode::<SessionMsg>("session", &bytes).unwrap(), msg);
         assert!(decode::<SessionMsg>("session", &bytes[..2]).is_err());
-        let ack = SessionAck {
+        let mut ack = SessionAck {
             schema_version: WIRE_SCHEMA_VERSION,
             planner: "idm".into(),
             error: String::new(),
+            search_iterations: None,
         };
         // the layout WIRE.md gives for other languages: varint version, varint len, bytes, ...
         assert_eq!(
             encode(&ack),
-            vec![WIRE_SCHEMA_VERSION as u8, 3, b'i', b'd', b'm', 0]
+            vec![WIRE_SCHEMA_VERSION as u8, 3, b'i', b'd', b'm', 0, 0]
+        );
+        ack.planner = "mcts".into();
+        ack.search_iterations = Some(300);
+        assert_eq!(
+            encode(&ack),
+            vec![9, 4, b'm', b'c', b't', b's', 0, 1, 251, 0x2c, 0x01]
         );
     }
 }

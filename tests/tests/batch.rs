@@ -1,7 +1,8 @@
 //! `rulesim batch` over real server and planner processes: resumption after a kill loses and
 //! repeats nothing, shards partition the grid, a crashing planner gives a failure row and the
 //! batch goes on, every rule of the grid's rule set has its columns (a rule beyond the paper's
-//! too), and a results file of result-row version 1 resumes.
+//! too), a results file of result-row version 1 resumes, and a grid runs every planner the
+//! command line takes (`mobil`, `script:PATH`, a variant's name).
 // waits for real processes with timeouts
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
 
@@ -254,6 +255,80 @@ fn a_crashing_planner_is_a_failure_row_and_the_batch_goes_on() {
     assert_eq!(failed.len(), 1, "{text}");
     assert!(failed[0].contains("vanished"), "{}", failed[0]);
     assert_eq!(text.lines().filter(|l| l.contains(",ok,")).count(), n - 1);
+}
+
+/// A grid names planners as `rulesim run --planner` does (one parse, `rulesim_planners::parse`):
+/// `mobil`, `constant`, a script relative to the grid file's folder and a variant's name run,
+/// each row the episode `rulesim run` plays with that planner in process (its digest), the MCTS
+/// row with its search rate from the budget the planner process acknowledged; a budget in a
+/// grid's planner name is refused, the grid's `iterations` give them.
+#[test]
+fn a_grid_runs_every_planner_the_command_line_takes() {
+    let ipc = Ipc::new("batch_planners");
+    std::fs::write(ipc.dir.join("steady.txt"), "gap_keeping x400\n").unwrap();
+    let g = grid_of(
+        &ipc.dir,
+        "variants = [\"mobil\", \"constant\", \"script:steady.txt\", \"sa\"]\niterations = [5]\nlimit = 1\n",
+    );
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    let s = ipc
+        .run(
+            "batch",
+            &["batch", "--grid", &g, "--out", &out_s, "--json"],
+            T,
+        )
+        .json();
+    assert_eq!(
+        (s["ran"].as_u64(), s["failed"].as_u64()),
+        (Some(4), Some(0)),
+        "{s}"
+    );
+    let (_, rows) = table(&out.join("results.csv"));
+    let scenario = "scenarios/hand/hand_01_single_merge.toml";
+    let script = ipc.dir.join("steady.txt").display().to_string();
+    for (variant, planner) in [
+        ("mobil", "mobil".to_string()),
+        ("constant", "constant".to_string()),
+        ("script:steady.txt", format!("script:{script}")),
+        ("sa", "mcts:sa:5".to_string()),
+    ] {
+        let row = rows
+            .iter()
+            .find(|r| r["variant"] == variant)
+            .unwrap_or_else(|| panic!("no row of {variant}: {rows:?}"));
+        assert_eq!(row["status"], "ok", "{row:?}");
+        assert_eq!(row["scenario"], "hand_01_single_merge");
+        let alone = ipc.in_process(scenario, &planner);
+        assert_eq!(
+            row["final_digest"],
+            alone["final_digest"].as_str().unwrap(),
+            "{variant}: the grid's episode is `rulesim run --planner {planner}`'s"
+        );
+        let rate: f64 = row["iterations_per_s"].parse().unwrap();
+        assert_eq!(rate > 0.0, variant == "sa", "{variant}: {row:?}");
+    }
+    let bad = grid_of(&ipc.dir, "variants = [\"mcts:sa:5\"]\niterations = [5]\n");
+    let o = ipc.run("budget", &["batch", "--grid", &bad, "--out", &out_s], T);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr
+            .contains("planner 'mcts:sa:5' in a grid: the grid's `iterations` give the budgets"),
+        "{}",
+        o.stderr
+    );
+    let bad = grid_of(
+        &ipc.dir,
+        "variants = [\"script:missing.txt\"]\niterations = [5]\n",
+    );
+    let o = ipc.run("missing", &["batch", "--grid", &bad, "--out", &out_s], T);
+    assert!(!o.status.success());
+    assert!(
+        o.stderr
+            .contains("the grid's planner script:missing.txt: cannot read action script"),
+        "{}",
+        o.stderr
+    );
 }
 
 #[test]

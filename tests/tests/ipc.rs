@@ -613,7 +613,7 @@ fn python_layouts_match_rust() {
         wire::ACTION_TYPE_NAME: {
             "size": size_of::<Action>(), "align": align_of::<Action>(),
             "offsets": offsets!(Action; schema_version, kind, episode_id, tick, macro_action,
-                unused, accel, steer, reason_len, reserved, reason),
+                reason_len, accel, steer, reason),
         },
     });
     assert_eq!(got, want);

@@ -244,13 +244,16 @@ fn rule_options_and_script_errors() {
         e.contains("bad.txt:2:1: unknown macro action 'keep_7'"),
         "{e}"
     );
-    // a usage error (clap's message, with its usage hint)
+    // an unknown planner names the table of built-in planners and the variants
     let o = rulesim(&["run", "--scenario", scenario, "--planner", "magic"]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains(
-            "unknown planner 'magic', expected idm, constant, mobil, mcts or script:PATH"
-        )
+            "unknown planner 'magic', expected idm, constant, mobil, script:PATH, \
+             mcts[:VARIANT[:ITERATIONS]] or a variant's name (sa, sa-lex,"
+        ),
+        "{}",
+        stderr(&o)
     );
     // a script that runs out ends the episode as aborted, with the reason
     std::fs::write(&bad, "keep_0 x3\n").unwrap();

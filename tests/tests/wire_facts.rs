@@ -103,15 +103,15 @@ fn refusal(control: &ControlClient, r: EpisodeRequest) -> String {
 enum Fields {
     /// As `Action::new` fills them: every field a kind does not use is zero.
     Clean,
-    /// The fields a kind does not use filled with garbage: `reason_len`, `reserved` and
-    /// `reason` for macro and raw actions, `accel` and `steer` (non-finite) for macro actions,
+    /// The fields a kind does not use filled with garbage: `reason_len` and `reason` for
+    /// macro and raw actions, `accel` and `steer` (non-finite) for macro actions,
     /// `macro_action` (out of range) for raw actions.
     Garbage,
 }
 
 /// A planner that remembers what the server sent (headers, every snapshot's tick and planner
 /// seed, the end messages) and answers with gap keeping on even ticks and a raw control on odd
-/// ones, or gives up at `give_up_at` (with `reserved` set).
+/// ones, or gives up at `give_up_at` (with `accel`, `steer` and `macro_action` set).
 struct Probe {
     fields: Fields,
     give_up_at: Option<u64>,
@@ -147,7 +147,9 @@ impl Planner for Probe {
         self.seeds.push((s.episode_id, s.tick, s.planner_seed));
         if self.give_up_at == Some(s.tick) {
             let mut a = Action::give_up(s.episode_id, s.tick, "stop here");
-            a.reserved = 0xdead_beef;
+            a.accel = f64::NAN;
+            a.steer = 3.0;
+            a.macro_action = 99;
             return a;
         }
         let macro_tick = s.tick.is_multiple_of(2);
@@ -169,7 +171,6 @@ impl Planner for Probe {
         };
         if self.fields == Fields::Garbage {
             a.reason_len = 9999;
-            a.reserved = 0xffff_ffff;
             a.reason = [0xff; wire::REASON_BYTES];
             if macro_tick {
                 a.accel = f64::NAN;
@@ -490,10 +491,10 @@ fn the_time_limit_is_rounded_to_the_nearest_whole_step() {
     shutdown(&control, &mut server);
 }
 
-/// Fact 5: the server reads of an action only the fields of its kind: non-zero `reason_len`,
-/// `reserved` and `reason` in macro and raw actions (and non-finite `accel`/`steer` in a macro
-/// action, an out-of-range `macro_action` in a raw one) are ignored, the episode is the same
-/// to the digest; `reserved` is not read for a give-up either.
+/// Fact 5: the server reads of an action only the fields of its kind: non-zero `reason_len`
+/// and `reason` in macro and raw actions (and non-finite `accel`/`steer` in a macro action, an
+/// out-of-range `macro_action` in a raw one) are ignored, the episode is the same to the
+/// digest; `accel`, `steer` and `macro_action` are not read for a give-up either.
 #[test]
 fn the_give_up_fields_of_macro_and_raw_actions_are_ignored() {
     let ipc = Ipc::new("wire_facts_reserved");
@@ -518,7 +519,7 @@ fn the_give_up_fields_of_macro_and_raw_actions_are_ignored() {
     assert_eq!(garbage.final_digest, clean.final_digest);
     // both kinds were sent, with the garbage
     assert!(p.seeds.len() >= 2);
-    // a give-up with `reserved` set still gives up with its reason
+    // a give-up with the other kinds' fields set still gives up with its reason
     let (gave_up, _) = run(Fields::Garbage, Some(3));
     assert_eq!(gave_up.outcome, Outcome::Aborted);
     assert_eq!(gave_up.steps, 3);

@@ -72,4 +72,9 @@ impl Planner for MirrorPlanner {
         self.world = None;
         self.policy = None;
     }
+
+    /// The budget of the policy the last header made (the one the in-process runner reads).
+    fn search_iterations(&self) -> Option<u32> {
+        self.policy.as_ref()?.iterations_per_decision()
+    }
 }

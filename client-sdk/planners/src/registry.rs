@@ -1,23 +1,24 @@
-//! The registry: a [`PlannerSpec`] to an in-process policy, to a planner process's planner, to
-//! its search budget; and the checks made before any planner starts.
+//! The registry: a [`PlannerSpec`] to an in-process policy, to a planner process's planner
+//! and to that process's arguments (through the table of [`crate::builtin`]); and the checks
+//! made before any planner starts.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rulesim_mcts::config::ConfigError;
-use rulesim_mcts::{MctsConfig, MctsPlanner, PlannerError};
+use rulesim_mcts::{MctsConfig, PlannerError};
 use rulesim_schemas::input::{MAX_TEXT_BYTES, read_text};
 use rulesim_schemas::variant::{LoadVariantsError, UnknownVariant};
 use rulesim_schemas::{
-    ActionScript, FormatError, MctsSpec, PlannerSpec, SourceText, VariantDef, VariantSet,
+    ActionScript, FormatError, MctsSpec, PlannerSpec, PlannerSpecError, SourceText, VariantDef,
+    VariantSet,
 };
-use rulesim_world::episode::{
-    ConstantPlanner, HeaderEpisode, IdmPlanner, MobilPlanner, ScriptPlanner,
-};
+use rulesim_world::episode::{HeaderEpisode, ScriptPlanner};
 use rulesim_world::map::Polygon;
 use rulesim_world::{Policy, RuleBook, RuleSetError};
 
-use crate::mirror::{Factory, MirrorPlanner};
+use crate::builtin;
+use crate::mirror::MirrorPlanner;
 
 /// Why a planner description does not give a planner.
 #[derive(Debug, thiserror::Error)]
@@ -66,6 +67,23 @@ pub enum RegistryError {
         /// What is missing.
         source: PlannerError,
     },
+    /// A grid's planner other than MCTS is refused (its script does not read).
+    #[error("the grid's planner {planner}: {source}")]
+    GridPlanner {
+        /// The grid's name of it.
+        planner: String,
+        /// Why.
+        source: Box<RegistryError>,
+    },
+    /// A planner name or description is refused.
+    #[error(transparent)]
+    Spec(#[from] PlannerSpecError),
+    /// MCTS options for a planner that is not MCTS.
+    #[error("'{0}' is not an MCTS planner")]
+    NotMcts(String),
+    /// A planner process's description (`rulesim plan --spec`) does not decode.
+    #[error("the planner description does not decode: {0}")]
+    Description(String),
 }
 
 /// The variants an MCTS description can name: the bundled ones and its variants files.
@@ -125,13 +143,14 @@ pub fn check_mcts(m: &MctsSpec, book: Option<&RuleBook>) -> Result<VariantDef, R
     Ok(v)
 }
 
-/// Checks the MCTS planners of a batch before any starts: the `--set` overrides are valid
-/// MCTS parameters and none of those the batch decides itself (`iterations`: the grid;
-/// `threads`: `--threads`), and the rule set has the rules each MCTS variant of the grid and
-/// each added variant names. Otherwise every episode would fail alike.
+/// Checks the planners of a batch before any starts: the `--set` overrides are valid MCTS
+/// parameters and none of those the batch decides itself (`iterations`: the grid; `threads`:
+/// `--threads`), the rule set has the rules each MCTS variant of the grid and each added
+/// variant names, and every other planner makes (a script reads). `planners` are the grid's
+/// names with their descriptions. Otherwise every episode would fail alike.
 pub fn check_batch_planners(
     set: &VariantSet,
-    variants: &[String],
+    planners: &[(String, PlannerSpec)],
     book: &RuleBook,
     sets: &[String],
 ) -> Result<(), RegistryError> {
@@ -151,17 +170,35 @@ pub fn check_batch_planners(
     for v in set.added_variants() {
         rulesim_mcts::drive::element_rules(v, Some(book))?;
     }
-    for v in variants {
-        if let Ok(PlannerSpec::Mcts(m)) = PlannerSpec::from_grid(v, 1, set) {
-            rulesim_mcts::drive::element_rules(set.get(m.variant())?, Some(book)).map_err(
-                |source| RegistryError::GridVariant {
-                    variant: v.clone(),
-                    source,
-                },
-            )?;
+    for (name, spec) in planners {
+        match spec {
+            PlannerSpec::Mcts(m) => {
+                rulesim_mcts::drive::element_rules(set.get(m.variant())?, Some(book)).map_err(
+                    |source| RegistryError::GridVariant {
+                        variant: name.clone(),
+                        source,
+                    },
+                )?;
+            }
+            PlannerSpec::Builtin { .. } => {
+                builtin::make(spec).map_err(|e| RegistryError::GridPlanner {
+                    planner: name.clone(),
+                    source: Box::new(e),
+                })?;
+            }
         }
     }
     Ok(())
+}
+
+/// What a planner process of `spec` would refuse, said before anything is spawned: an MCTS
+/// description is checked against the rule set `book` ([`check_mcts`]), any other one is made
+/// once (a script is read and parsed).
+pub fn check(spec: &PlannerSpec, book: Option<&RuleBook>) -> Result<(), RegistryError> {
+    match spec {
+        PlannerSpec::Mcts(m) => check_mcts(m, book).map(|_| ()),
+        PlannerSpec::Builtin { .. } => builtin::make(spec).map(|_| ()),
+    }
 }
 
 /// The scripted ego of an action script file, named `script:PATH` in results.
@@ -178,25 +215,14 @@ pub fn script_policy(path: &Path) -> Result<ScriptPlanner, RegistryError> {
     ))
 }
 
-/// The in-process policy of a description for one episode (a script is read and checked
+/// The in-process policy of a description for one episode (what it names is read and checked
 /// here; MCTS needs the episode's rule set and the ego's goal).
 pub fn policy(
     spec: &PlannerSpec,
     rules: Option<Arc<RuleBook>>,
     goal: &Polygon,
 ) -> Result<Box<dyn Policy>, RegistryError> {
-    Ok(match spec {
-        PlannerSpec::Idm => Box::new(IdmPlanner),
-        PlannerSpec::Constant => Box::new(ConstantPlanner),
-        PlannerSpec::Mobil => Box::new(MobilPlanner::default()),
-        PlannerSpec::Script(path) => Box::new(script_policy(path)?),
-        PlannerSpec::Mcts(m) => Box::new(MctsPlanner::new(
-            mcts_config(m)?,
-            variant_set(m)?.get(m.variant())?,
-            planner_rules(m)?.or(rules),
-            goal.clone(),
-        )?),
-    })
+    (builtin::make(spec)?.policy)(rules, goal)
 }
 
 /// The planner a planner process attaches with: the description's in-process policy on the
@@ -204,67 +230,56 @@ pub fn policy(
 /// Everything a description names is read and checked here, before attaching (an MCTS
 /// variant's rules are checked against each episode's rule set when its header arrives).
 pub fn planner_process(spec: &PlannerSpec) -> Result<MirrorPlanner, RegistryError> {
-    let (name, make): (String, Factory) = match spec {
-        PlannerSpec::Idm => (
-            "idm".into(),
-            Box::new(|_: &HeaderEpisode| Ok(boxed(IdmPlanner))),
-        ),
-        PlannerSpec::Constant => (
-            "constant".into(),
-            Box::new(|_: &HeaderEpisode| Ok(boxed(ConstantPlanner))),
-        ),
-        PlannerSpec::Mobil => (
-            "mobil".into(),
-            Box::new(|_: &HeaderEpisode| Ok(boxed(MobilPlanner::default()))),
-        ),
-        PlannerSpec::Script(path) => {
-            // read and checked once; every episode plays it from tick 0
-            let script = script_policy(path)?;
-            (
-                script.name(),
-                Box::new(move |_: &HeaderEpisode| Ok(boxed(script.clone()))),
-            )
-        }
-        PlannerSpec::Mcts(m) => {
-            let cfg = mcts_config(m)?;
-            let variant = variant_set(m)?.get(m.variant())?.clone();
-            let own = planner_rules(m)?;
-            let name = match &own {
-                None => format!("mcts:{}:{}", variant.name, cfg.iterations),
-                Some(b) => format!(
-                    "mcts:{}:{} rules={}",
-                    variant.name,
-                    cfg.iterations,
-                    b.name()
-                ),
-            };
-            (
-                name,
-                Box::new(move |copy: &HeaderEpisode| {
-                    MctsPlanner::new(
-                        cfg.clone(),
-                        &variant,
-                        own.clone().or_else(|| copy.rules.clone()),
-                        copy.episode.goal().clone(),
-                    )
-                    .map(boxed)
-                    .map_err(|e| e.to_string())
-                }),
-            )
-        }
-    };
-    Ok(MirrorPlanner::new(name, make))
+    let made = builtin::make(spec)?;
+    let policy = made.policy;
+    Ok(MirrorPlanner::new(
+        made.name,
+        Box::new(move |copy: &HeaderEpisode| {
+            policy(copy.rules.clone(), copy.episode.goal()).map_err(|e| e.to_string())
+        }),
+    ))
 }
 
-/// The search iterations behind each decision of a description's planner (`None`: it does
-/// not search), for the planning statistics of whoever started it.
-pub fn search_iterations(spec: &PlannerSpec) -> Result<Option<u32>, RegistryError> {
-    Ok(match spec {
-        PlannerSpec::Mcts(m) => Some(mcts_config(m)?.iterations),
-        _ => None,
-    })
+/// The arguments of `rulesim plan` (after `--instance NAME`) that run `spec` in a planner
+/// process: the description itself, its files made absolute, as its serde form (JSON), which
+/// [`spec_of_plan_arg`] reads back into the same typed value.
+pub fn plan_args(spec: &PlannerSpec) -> Result<Vec<String>, RegistryError> {
+    let json = serde_json::to_string(&spec.resolved()?)
+        .map_err(|e| RegistryError::Description(e.to_string()))?;
+    Ok(vec!["--spec".into(), json])
 }
 
-fn boxed(p: impl Policy + 'static) -> Box<dyn Policy> {
-    Box::new(p)
+/// The description [`plan_args`] passed to a planner process.
+pub fn spec_of_plan_arg(json: &str) -> Result<PlannerSpec, RegistryError> {
+    serde_json::from_str(json).map_err(|e| RegistryError::Description(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_description_crosses_to_the_planner_process_typed() {
+        let mut m = MctsSpec::new(Some("sa"), Some(50));
+        m.threads = Some(2);
+        m.sets = vec!["horizon=10".into()];
+        m.variants = vec!["rel/v.toml".into()];
+        let spec = PlannerSpec::Mcts(m);
+        let args = plan_args(&spec).unwrap();
+        assert_eq!(args[0], "--spec");
+        let back = spec_of_plan_arg(&args[1]).unwrap();
+        let PlannerSpec::Mcts(b) = &back else {
+            panic!("{back:?}")
+        };
+        assert_eq!((b.iterations, b.threads), (Some(50), Some(2)));
+        assert!(b.variants[0].is_absolute(), "{:?}", b.variants);
+        assert_eq!(back, spec.resolved().unwrap());
+        let script = builtin::parse("script:dir/x.txt", VariantSet::bundled()).unwrap();
+        assert_eq!(
+            spec_of_plan_arg(&plan_args(&script).unwrap()[1]).unwrap(),
+            script,
+            "a script's path is kept as given"
+        );
+        assert!(spec_of_plan_arg("{").is_err());
+    }
 }

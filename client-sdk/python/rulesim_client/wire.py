@@ -5,11 +5,11 @@ and field offsets must agree too (the end-to-end test `python_layouts_match_rust
 """
 
 import ctypes
-from typing import Any
+from typing import Any, Optional
 
 from .bincode import Reader, Writer
 
-WIRE_SCHEMA_VERSION = 8
+WIRE_SCHEMA_VERSION = 9
 MAX_AGENTS = 32
 MAX_RULES = 16
 
@@ -62,7 +62,7 @@ class AgentState(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::AgentState.v8"
+        return "rulesim::AgentState.v9"
 
 
 class Snapshot(ctypes.Structure):
@@ -89,11 +89,11 @@ class Snapshot(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Snapshot.v8"
+        return "rulesim::Snapshot.v9"
 
 
 class Action(ctypes.Structure):
-    """The planner's reply (256 bytes, alignment 8)."""
+    """The planner's reply (248 bytes, alignment 8)."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),
@@ -101,18 +101,16 @@ class Action(ctypes.Structure):
         ("episode_id", ctypes.c_uint64),
         ("tick", ctypes.c_uint64),
         ("macro_action", ctypes.c_uint32),
-        ("unused", ctypes.c_uint32),
+        ("reason_len", ctypes.c_uint32),
         ("accel", ctypes.c_double),
         ("steer", ctypes.c_double),
-        ("reason_len", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
         ("reason", ctypes.c_uint8 * REASON_BYTES),
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name shared with Rust."""
-        return "rulesim::Action.v8"
+        return "rulesim::Action.v9"
 
 
 def others(snapshot: Snapshot) -> "list[AgentState]":
@@ -248,9 +246,12 @@ def parse_end(buf: bytes) -> "dict[str, Any]":
     return end
 
 
-def session_ack(planner: str, error: str = "") -> bytes:
-    """A SessionAck { schema_version, planner, error }."""
-    return write_varint(WIRE_SCHEMA_VERSION) + write_string(planner) + write_string(error)
+def session_ack(planner: str, error: str = "", search_iterations: Optional[int] = None) -> bytes:
+    """A SessionAck { schema_version, planner, error, search_iterations } (the search
+    iterations behind each decision, for a planner that searches; the server computes
+    `iterations_per_s` from them)."""
+    w = Writer().varint(WIRE_SCHEMA_VERSION).string(planner).string(error)
+    return w.option(search_iterations, w.varint).finish()
 
 
 def layout() -> "dict[str, Any]":

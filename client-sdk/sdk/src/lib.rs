@@ -146,6 +146,13 @@ pub trait Planner {
     }
     /// The episode ended.
     fn end(&mut self, _end: &EpisodeEnd) {}
+    /// For a planner that searches, the search iterations behind each decision of the episode
+    /// it just began (`None`: it does not search). Sent with the header's acknowledgement
+    /// (`SessionAck.search_iterations`): the server divides it by the planning times it
+    /// measures into the result's `iterations_per_s`.
+    fn search_iterations(&self) -> Option<u32> {
+        None
+    }
 }
 
 /// Why [`Attachment::run`] returned without an error.
@@ -319,6 +326,7 @@ impl Attachment {
                     schema_version: WIRE_SCHEMA_VERSION,
                     planner: planner.name(),
                     error: String::new(),
+                    search_iterations: None,
                 };
                 let mut stop = None;
                 match &msg {
@@ -333,6 +341,7 @@ impl Attachment {
                         } else {
                             mode = Some(h.wait_mode);
                             begun += 1;
+                            ack.search_iterations = planner.search_iterations();
                         }
                         tracing::info!(episode = h.episode_id, scenario = %h.scenario_name, "episode header");
                     }

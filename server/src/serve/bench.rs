@@ -42,7 +42,7 @@ impl SimServer {
         if !ack.error.is_empty() {
             return Err(ack.error);
         }
-        let mut remote = RemotePlanner::new(self, ack.planner, episode_id, 0, step_timeout);
+        let mut remote = RemotePlanner::new(self, ack, episode_id, 0, step_timeout);
         let mut rtts = Vec::with_capacity(steps as usize);
         let t0 = Instant::now();
         for tick in 0..steps {

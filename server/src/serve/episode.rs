@@ -120,7 +120,7 @@ impl SimServer {
             ));
         }
         let n_rules = prepared.rules.as_ref().map_or(0, |b| b.rules().len());
-        let mut remote = RemotePlanner::new(self, ack.planner, episode_id, r.seed, step_timeout);
+        let mut remote = RemotePlanner::new(self, ack, episode_id, r.seed, step_timeout);
         remote.violations = vec![0; n_rules];
         let record = record.as_deref();
         let result = run_episode(&prepared, &mut remote, record, None);

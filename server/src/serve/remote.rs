@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use rulesim_schemas::wire::{self, Action, Snapshot, WaitMode};
+use rulesim_schemas::wire::{self, Action, SessionAck, Snapshot, WaitMode};
 use rulesim_world::episode::{CANCELLED, PlanError, snapshot_of};
 use rulesim_world::{Policy, World};
 
@@ -15,6 +15,8 @@ use super::control::Busy;
 pub(super) struct RemotePlanner<'a> {
     server: &'a mut SimServer,
     name: String,
+    /// The search iterations per decision the planner acknowledged the header with.
+    search_iterations: Option<u32>,
     episode_id: u64,
     seed: u64,
     timeout: Duration,
@@ -48,6 +50,10 @@ impl Policy for RemotePlanner<'_> {
         self.exchange(snap)
     }
 
+    fn iterations_per_decision(&self) -> Option<u32> {
+        self.search_iterations
+    }
+
     fn observe(&mut self, e: &rulesim_world::Episode) {
         if let Some(l) = e.ltl() {
             self.violations.clear();
@@ -62,17 +68,19 @@ impl Policy for RemotePlanner<'_> {
 }
 
 impl<'a> RemotePlanner<'a> {
-    /// The planner `name` (as it acknowledged the header) of an episode.
+    /// The planner of an episode, as its acknowledgement of the header describes it (its name
+    /// and search budget).
     pub(super) fn new(
         server: &'a mut SimServer,
-        name: String,
+        ack: SessionAck,
         episode_id: u64,
         seed: u64,
         timeout: Duration,
     ) -> Self {
         Self {
             server,
-            name,
+            name: ack.planner,
+            search_iterations: ack.search_iterations,
             episode_id,
             seed,
             timeout,

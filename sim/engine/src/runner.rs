@@ -3,7 +3,7 @@
 //! [`Planner`] to its end, writes the recording frame by frame (each tick's violations after
 //! its tick frame) and returns the [`EpisodeResult`] with violations and planning-time
 //! statistics (wall time around each decision: this crate may read the clock, the world and
-//! the planners may not).
+//! the planners may not), the search rate among them (the only place it is computed).
 
 // the planning-time statistics are this module's job (the one clock of the engine)
 #![allow(clippy::disallowed_types, clippy::disallowed_methods)]
@@ -167,9 +167,10 @@ pub fn run_episode(
     let mut result = result_of(loaded, &episode, &timed.name(), record);
     if !timed.ms.is_empty() {
         let total: f64 = timed.ms.iter().sum();
-        result.planning_ms_mean = Some(total / timed.ms.len() as f64);
+        let mean = total / timed.ms.len() as f64;
+        result.planning_ms_mean = Some(mean);
         result.planning_ms_max = Some(timed.ms.iter().copied().fold(0.0, f64::max));
-        result.set_search_rate(timed.iterations_per_decision());
+        result.iterations_per_s = search_rate(timed.iterations_per_decision(), mean);
     }
     if let Some(mut w) = writer {
         // final transits of an episode that ended outside a step (an abort)
@@ -189,6 +190,16 @@ pub fn run_episode(
         w.finish().map_err(RunError::Closing)?;
     }
     Ok(result)
+}
+
+/// Search iterations per second of planning time: the budget behind each decision over the
+/// mean decision time (`None` for a planner that does not search). The one place the rate is
+/// computed, in process and on a server alike: over the wire the budget is the one the planner
+/// acknowledged the header with, the time the server's wait for each action.
+fn search_rate(iterations: Option<u32>, mean_ms: f64) -> Option<f64> {
+    iterations
+        .filter(|_| mean_ms > 0.0)
+        .map(|n| f64::from(n) / (mean_ms / 1e3))
 }
 
 /// The result of a finished episode.

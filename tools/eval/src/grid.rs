@@ -20,12 +20,14 @@ pub struct Job {
     pub set: String,
     /// The scenario file.
     pub file: PathBuf,
-    /// The grid's name of the planner (an MCTS variant, or `idm` / `constant`): the result
-    /// row's `variant` column.
+    /// The grid's name of the planner (a variant's name, or a built-in planner such as `idm`,
+    /// `mobil` or `script:PATH`, as `--planner` takes them): the result row's `variant` column.
     pub variant: String,
     /// The planner that runs it.
     pub planner: PlannerSpec,
-    /// Iterations per planning step.
+    /// The grid's `iterations` value of this job: an MCTS planner's budget per planning step,
+    /// and the row's `iterations` column for every planner (the grid's axis, which a planner
+    /// that does not search ignores).
     pub iterations: u32,
     /// Episode seed.
     pub seed: u64,
@@ -207,15 +209,46 @@ pub fn grid_variants(
     Ok(VariantSet::load(&files)?)
 }
 
+/// The planner a grid names `name` with the budget `iterations`: the command line's parse
+/// (`rulesim_planners::parse`: a built-in planner, or a variant of `variants`), an MCTS
+/// planner with the grid's budget and the set's added variants files (a budget in the name is
+/// refused: the grid's `iterations` give them), a file argument (`script:PATH`) relative to
+/// the grid's folder.
+pub fn grid_planner(
+    name: &str,
+    iterations: u32,
+    variants: &VariantSet,
+    base: &GridBase,
+) -> Result<PlannerSpec, PlannerSpecError> {
+    match rulesim_planners::parse(name, variants)? {
+        PlannerSpec::Mcts(mut m) => {
+            if m.iterations.is_some() {
+                return Err(PlannerSpecError::GridBudget(name.to_string()));
+            }
+            variants.get(m.variant())?;
+            m.iterations = Some(iterations);
+            m.variants = variants.added_files().to_vec();
+            Ok(PlannerSpec::Mcts(m))
+        }
+        spec => Ok(match rulesim_planners::builtin::file_arg(&spec) {
+            Some(f) => PlannerSpec::Builtin {
+                name: rulesim_planners::builtin::row(&spec)?.name.to_string(),
+                arg: Some(base.join(f).display().to_string()),
+            },
+            None => spec,
+        }),
+    }
+}
+
 /// The jobs of a grid (paths relative to `base`, the grid file's folder), in the fixed order;
-/// its planner names are those of `variants` (or `idm`, `constant`).
+/// its planners are named as [`grid_planner`] reads them.
 pub fn jobs(
     grid: &GridFile,
     base: &GridBase,
     variants: &VariantSet,
 ) -> Result<Vec<Job>, GridError> {
     for v in &grid.variants {
-        PlannerSpec::from_grid(v, 1, variants)?;
+        grid_planner(v, 1, variants, base)?;
     }
     let mut out = Vec::new();
     for set in &grid.scenario_sets {
@@ -249,7 +282,7 @@ pub fn jobs(
                             set: set.clone(),
                             file: f.clone(),
                             variant: v.clone(),
-                            planner: PlannerSpec::from_grid(v, it, variants)?,
+                            planner: grid_planner(v, it, variants, base)?,
                             iterations: it,
                             seed,
                         });
@@ -371,7 +404,20 @@ mod tests {
         let e = jobs(&g, &GridBase::new(root()), VariantSet::bundled())
             .unwrap_err()
             .to_string();
-        assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
+        assert!(
+            e.contains("unknown planner 'sa-lexx', expected idm,"),
+            "{e}"
+        );
+        assert!(e.contains("or a variant's name (sa, sa-lex,"), "{e}");
+        // a grid's budgets are its `iterations`
+        g.variants = vec!["mcts:sa:5".into()];
+        let e = jobs(&g, &GridBase::new(root()), VariantSet::bundled())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("the grid's `iterations` give the budgets"),
+            "{e}"
+        );
         let e = jobs(
             &grid(&["scenarios/nope"], None),
             &GridBase::new(root()),

@@ -6,7 +6,8 @@
 //! that merges them into `report.md` and `report.svg` ([`report`]), the evaluation daemon
 //! that runs submitted grids as jobs on one worker pool ([`daemon`]), and the rule-set study
 //! that runs one grid per planner rule set and compares them side by side ([`study`]). The planner of a row is a
-//! [`rulesim_schemas::PlannerSpec`]; the variants (names, labels, order) are a
+//! [`rulesim_schemas::PlannerSpec`], named as the command line names planners
+//! (`rulesim_planners::parse`, [`grid::grid_planner`]); the variants (names, labels, order) are a
 //! [`rulesim_schemas::VariantSet`]'s.
 //!
 //! May depend on: `rulesim-schemas`, `rulesim-client` (control requests), `rulesim-ipc` (the
@@ -26,7 +27,7 @@ pub use batch::{
     BatchControl, BatchError, BatchOptions, BatchSummary, Progress, Quiet, check_grid, job_work,
     planner_sets, read_grid, run_grid, run_grid_file,
 };
-pub use grid::{GridBase, GridError, Job, Shard, grid_variants, jobs, shard_jobs};
+pub use grid::{GridBase, GridError, Job, Shard, grid_planner, grid_variants, jobs, shard_jobs};
 pub use rows::{
     CsvAppender, ResultsFile, RowsError, read_csv, read_parquet, read_results, read_rows,
     write_parquet,

@@ -28,6 +28,11 @@ pub struct Args {
     /// The planner: idm, constant, mobil, script:PATH or mcts (with the MCTS options).
     #[command(flatten)]
     planner: PlannerArgs,
+    /// The planner's whole description, as `rulesim run` and batch workers pass it to the
+    /// planner processes they start (`rulesim_planners::plan_args`: JSON of the typed
+    /// description), instead of --planner and the MCTS options.
+    #[arg(long, hide = true, conflicts_with = "planner")]
+    spec: Option<String>,
     /// Exit after this many episodes.
     #[arg(long)]
     episodes: Option<u64>,
@@ -170,7 +175,10 @@ impl Planner for Faulty {
 
 /// Attaches and plans until the server shuts down (or `--episodes` episodes ended).
 pub fn command(a: Args) -> Result<()> {
-    let spec = a.planner.spec()?;
+    let spec = match &a.spec {
+        Some(json) => rulesim_planners::spec_of_plan_arg(json)?,
+        None => a.planner.spec()?,
+    };
     // everything the description names is read and checked before attaching
     let inner = rulesim_planners::planner_process(&spec)?;
     let mut opts = ClientOptions::new(&a.instance);

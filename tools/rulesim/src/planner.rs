@@ -4,15 +4,15 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use rulesim_schemas::PlannerSpec;
+use rulesim_schemas::{PlannerSpec, VariantSet};
 
 /// `--planner` and the MCTS options.
 #[derive(clap::Args, Clone, Debug)]
 pub struct PlannerArgs {
-    /// The ego's planner: idm, constant, mobil, mcts[:VARIANT[:ITERATIONS]], or script:PATH
-    /// (an action script).
-    #[arg(long, default_value = "idm")]
-    pub planner: PlannerSpec,
+    /// The ego's planner (the help text is the table of built-in planners,
+    /// `rulesim_planners::BUILTINS`).
+    #[arg(long, default_value = "idm", help = rulesim_planners::builtin::help())]
+    pub planner: String,
     /// MCTS variant: sa, sa-lex, sa-lex-zip, sa-lex-sd, sa-lex-zip-sd (default), sa-lex-sd-zip
     /// (scenarios/mcts/variants.toml), or one of a --variants file.
     #[arg(long)]
@@ -41,9 +41,12 @@ pub struct PlannerArgs {
 }
 
 impl PlannerArgs {
-    /// The planner these options name.
+    /// The planner these options name (the name parsed as a grid's are,
+    /// `rulesim_planners::parse`, against the bundled variants and those of `--variants`).
     pub fn spec(&self) -> Result<PlannerSpec> {
-        let mut spec = self.planner.clone().with_mcts_options(
+        let variants = VariantSet::load(&self.variants)?;
+        let planner = rulesim_planners::parse(&self.planner, &variants)?;
+        let mut spec = planner.with_mcts_options(
             self.variant.clone(),
             self.iterations,
             self.mcts_config.clone(),

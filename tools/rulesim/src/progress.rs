@@ -183,10 +183,11 @@ mod tests {
             set: "set".into(),
             file: "s.toml".into(),
             variant: "sa".into(),
-            planner: rulesim_schemas::PlannerSpec::from_grid(
+            planner: rulesim_eval::grid_planner(
                 "sa",
                 1000,
                 rulesim_schemas::VariantSet::bundled(),
+                &rulesim_eval::GridBase::new("."),
             )
             .unwrap(),
             iterations: 1000,

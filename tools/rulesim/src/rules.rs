@@ -40,9 +40,11 @@ enum RulesCommand {
         /// per rule in how many episodes it was activated, violated, and pending at the end.
         #[arg(long, value_name = "DIR")]
         scenarios: Option<PathBuf>,
-        /// The ego's planner for --scenarios (as `rulesim run --planner`).
+        /// The ego's planner for --scenarios (as `rulesim run --planner`, with the bundled
+        /// variants: idm, constant, mobil, script:PATH, mcts[:VARIANT[:ITERATIONS]] or a
+        /// variant's name).
         #[arg(long, default_value = "idm")]
-        planner: rulesim_schemas::PlannerSpec,
+        planner: String,
     },
 }
 
@@ -54,7 +56,12 @@ pub fn command(a: Args) -> Result<()> {
             json,
             scenarios,
             planner,
-        } => lint(&path, json, scenarios.as_deref(), &planner),
+        } => lint(
+            &path,
+            json,
+            scenarios.as_deref(),
+            &rulesim_planners::parse(&planner, rulesim_schemas::VariantSet::bundled())?,
+        ),
     }
 }
 
@@ -67,9 +74,7 @@ fn lint(
 ) -> Result<()> {
     let _span = tracing::info_span!("rules_lint", path = %path.display()).entered();
     let book = load(path)?;
-    if let rulesim_schemas::PlannerSpec::Mcts(m) = planner {
-        rulesim_planners::check_mcts(m, Some(&book))?;
-    }
+    rulesim_planners::check(planner, Some(&book))?;
     let coverage = match scenarios {
         Some(dir) => Some(crate::coverage::coverage(
             &book,

@@ -116,15 +116,7 @@ pub fn command(a: Args) -> Result<()> {
     };
     // the planner process would refuse these; say so before anything is spawned (the
     // variants are checked against the rule set in both modes, before any episode)
-    match &runner.planner {
-        PlannerSpec::Mcts(m) => {
-            rulesim_planners::check_mcts(m, runner.rules.as_deref())?;
-        }
-        PlannerSpec::Script(path) if over_wire => {
-            rulesim_planners::script_policy(path)?;
-        }
-        _ => {}
-    }
+    rulesim_planners::check(&runner.planner, runner.rules.as_deref())?;
     if a.scenario.is_dir() {
         return runner.folder(&a.scenario, a.record.as_deref(), a.json, over_wire);
     }
@@ -176,7 +168,7 @@ impl Runner {
         self.pair = Some(Pair::spawn(
             &exe,
             &["--wait", "event", "--data-dir", &dir],
-            &self.planner.plan_args()?,
+            &rulesim_planners::plan_args(&self.planner)?,
         )?);
         Ok(())
     }
@@ -216,10 +208,7 @@ impl Runner {
             no_rules: self.rules.is_none(),
             behavior: self.behavior.clone(),
         };
-        let mut r = request_episode(&pair.client, &req, EPISODE_TIMEOUT)?;
-        // the planner process does not report its budget: this run knows it
-        r.set_search_rate(rulesim_planners::search_iterations(&self.planner)?);
-        Ok(r)
+        Ok(request_episode(&pair.client, &req, EPISODE_TIMEOUT)?)
     }
 
     /// Runs every `*.toml` scenario of a folder (sorted by file name); with `--record DIR` each

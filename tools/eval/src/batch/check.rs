@@ -35,6 +35,12 @@ pub fn check_grid(
     })?;
     let set = grid_variants(grid, base, variants)?;
     let all = jobs(grid, base, &set)?;
-    rulesim_planners::check_batch_planners(&set, &grid.variants, &book, &planner_sets(grid, sets))?;
+    let mut planners: Vec<(String, rulesim_schemas::PlannerSpec)> = Vec::new();
+    for j in &all {
+        if !planners.iter().any(|(n, _)| *n == j.variant) {
+            planners.push((j.variant.clone(), j.planner.clone()));
+        }
+    }
+    rulesim_planners::check_batch_planners(&set, &planners, &book, &planner_sets(grid, sets))?;
     Ok(all)
 }

@@ -1,7 +1,6 @@
 //! Unit tests of the batch runner.
 
 use super::*;
-use rulesim_schemas::PlannerSpec;
 
 fn job(scenario: &str, variant: &str, it: u32) -> Job {
     Job {
@@ -9,8 +8,13 @@ fn job(scenario: &str, variant: &str, it: u32) -> Job {
         set: "set".into(),
         file: format!("{scenario}.toml").into(),
         variant: variant.into(),
-        planner: PlannerSpec::from_grid(variant, it, rulesim_schemas::VariantSet::bundled())
-            .unwrap(),
+        planner: crate::grid::grid_planner(
+            variant,
+            it,
+            rulesim_schemas::VariantSet::bundled(),
+            &GridBase::new("."),
+        )
+        .unwrap(),
         iterations: it,
         seed: 0,
     }

@@ -137,7 +137,7 @@ impl<'a> Worker<'a> {
             m.sets.extend(self.pool.opts.planner_sets.iter().cloned());
             m.rules = self.pool.opts.planner_rules.clone();
         }
-        let mut args = spec.plan_args()?;
+        let mut args = rulesim_planners::plan_args(&spec)?;
         if let Some(f) = self.fault.take() {
             args.extend(["--fault".into(), f]);
         }
@@ -257,12 +257,6 @@ pub fn row_of(job: &Job, r: Result<EpisodeResult, RequestError>, rule_set: &str)
                 .collect();
             row.planning_ms_mean = r.planning_ms_mean.unwrap_or(0.0);
             row.planning_ms_max = r.planning_ms_max.unwrap_or(0.0);
-            // the batch knows its planner's budget from the job's description
-            let mut r = r;
-            r.set_search_rate(match &job.planner {
-                rulesim_schemas::PlannerSpec::Mcts(m) => m.iterations,
-                _ => None,
-            });
             row.iterations_per_s = r.iterations_per_s.unwrap_or(0.0);
             row.final_digest = r.final_digest;
             row.recording = r.recording.unwrap_or_default();

@@ -184,15 +184,21 @@ impl Store {
             .map(Shard::parse)
             .transpose()?
             .unwrap_or(Shard::ALL);
-        let episodes = shard_jobs(all, shard).len() as u64;
+        let episodes = shard_jobs(all.clone(), shard).len() as u64;
 
-        // the grid and what it reads: its rule set, variants files, every scenario of its sets
+        // the grid and what it reads: its rule set, variants files, planners' files, every scenario of its sets
         // (all of them: `limit` picks among them) and every scenario's map
         let mut files: BTreeSet<PathBuf> = BTreeSet::new();
         files.insert(grid_path.clone());
         files.extend(grid.rules.iter().map(|r| base.join(r)));
         files.extend(grid.variants_file.iter().map(|f| base.join(f)));
         files.extend(variants.iter().cloned());
+        // the files the grid's planners take as their argument (`script:PATH`), resolved
+        files.extend(
+            all.iter()
+                .filter_map(|j| rulesim_planners::builtin::file_arg(&j.planner))
+                .map(PathBuf::from),
+        );
         for set in &grid.scenario_sets {
             let dir = base.join(set);
             let listed = std::fs::read_dir(&dir).map_err(|cause| DaemonError::Io {
