@@ -5,7 +5,7 @@
 //! with their position, before any planner starts; `rulesim variants`, which prints them for the
 //! Python environment after the same checks.
 
-use rulesim_e2e::{refused, rulesim, scratch, stderr, stdout};
+use rulesim_e2e::{ok, refused, rulesim, scratch, stderr, stdout};
 
 const SCENARIO: &str = "scenarios/hand/hand_01_single_merge.toml";
 const RULES: &str = "scenarios/examples/keep-lane-rules.toml";
@@ -180,10 +180,28 @@ fn the_variants_subcommand_prints_the_variants_after_the_run_checks() {
             ],
             "file": "scenarios/mcts/variants.toml",
             "bundled": true,
+            "default": true,
             "agents": 0,
             "cooperation": 0.0,
             "others": ["collision", "zipper", "safe_distance", "base"],
         })
+    );
+    // the default variant (what `mcts` runs, the Python environment's default) is said once
+    assert_eq!(all["default"], "sa-lex-zip-sd");
+    let defaults: Vec<&serde_json::Value> = all["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["default"] == true)
+        .collect();
+    assert_eq!(defaults.len(), 1);
+    let only = json(&["variants", "--default", "--json"]);
+    assert_eq!(only["variants"].as_array().unwrap().len(), 1);
+    assert_eq!(only["variants"][0], all["variants"][4]);
+    assert!(ok(&rulesim(&["variants"])).contains("sa-lex-zip-sd (default): SA-Lex (Zip > SD)"));
+    refused(
+        &["variants", "--no-rules", "--default"],
+        "variant 'sa-lex-zip-sd': element 'zipper' is neither",
     );
     // a multi-agent variant says how many agents plan and what they optimise
     let ma = json(&[

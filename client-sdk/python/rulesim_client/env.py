@@ -48,7 +48,7 @@ profile's). Weights: `reward_params` (the keys of `DEFAULT_REWARD`; the former `
 `safe_distance_rule` are refused: a variant's elements name its rules).
 
 Vector reward: `info["reward_vector"]` is the reward vector of the MCTS variant `reward_variant`
-(default `sa-lex-zip-sd`), one value per element in the variant's priority order, which
+(default: the MCTS planner's own default, as `rulesim variants --default` names it), one value per element in the variant's priority order, which
 `info["reward_elements"]` names as the variants file writes them. The variants are rulesim's
 own: the paper's six bundled with the `rulesim` binary (`scenarios/mcts/variants.toml`) and
 those of the files `variants=PATH` (or a list of paths; format `rulesim-variants`, see
@@ -208,7 +208,7 @@ class RulesimEnv(gym.Env):
         time_limit_s: Optional[float] = None,
         action_type: str = "discrete",
         n_others: int = 8,
-        reward_variant: str = "sa-lex-zip-sd",
+        reward_variant: Optional[str] = None,
         variants: Union[None, PathLike, Sequence[PathLike]] = None,
         reward_params: Optional[Dict[str, Any]] = None,
         instance: Optional[str] = None,
@@ -266,6 +266,8 @@ class RulesimEnv(gym.Env):
             raise ValueError(f"reward_variant {reward_variant!r}: {e}") from None
         #: the reward variant as rulesim defines it (`rulesim_client.variants.Variant`)
         self.variant: Variant = self._resolved[self._key].variant
+        # the default resolved to its name: later rule sets resolve the same variant
+        self.reward_variant = self.variant.name
         self.step_timeout_ms = step_timeout_ms
         self.timeout_s = timeout_s
         if action_type == "discrete":

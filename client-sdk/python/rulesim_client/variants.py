@@ -90,7 +90,7 @@ def _variant(v: Any) -> Variant:
 
 
 def resolve_variant(
-    name: str,
+    name: Optional[str],
     *,
     variants: Sequence[PathLike] = (),
     rules: Optional[PathLike] = None,
@@ -98,11 +98,14 @@ def resolve_variant(
     binary: Optional[str] = None,
     timeout_s: float = 60.0,
 ) -> Resolved:
-    """The variant `name` of the bundled ones and those of the files `variants`, checked
-    against the rule set `rules` (a rule set file; None: the bundled merge rules; `no_rules`:
-    none), by `rulesim variants` (`binary`, else what `server.find_binary` finds: $RULESIM_BIN,
-    the one installed with the package, `rulesim` on the PATH)."""
-    args = [find_binary(binary), "variants", "--variant", name, "--json"]
+    """The variant `name` (None: the default variant, the one rulesim's MCTS planner runs when
+    none is named, as `rulesim variants --default` says) of the bundled ones and those of the
+    files `variants`, checked against the rule set `rules` (a rule set file; None: the bundled
+    merge rules; `no_rules`: none), by `rulesim variants` (`binary`, else what
+    `server.find_binary` finds: $RULESIM_BIN, the one installed with the package, `rulesim` on
+    the PATH)."""
+    which = ["--default"] if name is None else ["--variant", name]
+    args = [find_binary(binary), "variants", *which, "--json"]
     for f in variants:
         args += ["--variants", os.fspath(f)]
     if no_rules:

@@ -242,8 +242,14 @@ class EnvTest(unittest.TestCase):
     def test_the_bundled_variants_give_their_elements_from_rulesim(self):
         out = subprocess.run([BIN, "variants", "--json"], check=True, capture_output=True,
                              text=True, cwd=ROOT)
-        bundled = json.loads(out.stdout)["variants"]
+        listed = json.loads(out.stdout)
+        bundled = listed["variants"]
         self.assertEqual(len(bundled), 6)
+        # the default variant is rulesim's, said once by the binary and read here
+        self.assertEqual([v["name"] for v in bundled if v["default"]], [listed["default"]])
+        plain = self.make()
+        self.assertEqual(plain.variant.name, listed["default"])
+        self.assertEqual(plain.reward_variant, listed["default"])
         for v in bundled:
             env = self.make(reward_variant=v["name"])
             env.reset(seed=3)

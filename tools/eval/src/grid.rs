@@ -42,27 +42,56 @@ pub enum GridError {
     /// The grid's variants file or an added one is refused.
     #[error(transparent)]
     Variants(#[from] LoadVariantsError),
-    /// A scenario set folder cannot be listed.
-    #[error("scenario set {set}: cannot list {dir}: {cause}")]
-    List {
+    /// A scenario set folder cannot be listed or holds no scenarios.
+    #[error("scenario set {set}: {source}")]
+    Set {
         /// The set as written.
         set: String,
+        /// What is wrong with its folder.
+        source: ScenarioSetError,
+    },
+    /// A shard that is not a slice of the grid.
+    #[error("{0}")]
+    Shard(String),
+}
+
+/// Why a folder is not a scenario set.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioSetError {
+    /// The folder cannot be listed.
+    #[error("cannot list {dir}: {cause}")]
+    List {
         /// The folder.
         dir: String,
         /// The I/O error.
         cause: std::io::Error,
     },
-    /// A scenario set has no scenarios.
-    #[error("scenario set {set}: {dir} holds no *.toml scenarios")]
-    EmptySet {
-        /// The set as written.
-        set: String,
+    /// The folder holds no scenario file.
+    #[error("{dir} holds no *.toml scenario files")]
+    Empty {
         /// The folder.
         dir: String,
     },
-    /// A shard that is not a slice of the grid.
-    #[error("{0}")]
-    Shard(String),
+}
+
+/// The scenario set of a folder: its `*.toml` files, sorted by name, at least one. The one
+/// door from a folder to a scenario set: a grid's `scenario_sets`, `rulesim run --scenario DIR`,
+/// `rules lint --scenarios DIR` and an evaluation daemon's snapshot list it here.
+pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, ScenarioSetError> {
+    let shown = || dir.display().to_string();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|cause| ScenarioSetError::List {
+            dir: shown(),
+            cause,
+        })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(ScenarioSetError::Empty { dir: shown() });
+    }
+    Ok(files)
 }
 
 /// A slice of the grid: jobs whose index is `index` modulo `count`.
@@ -252,23 +281,10 @@ pub fn jobs(
     }
     let mut out = Vec::new();
     for set in &grid.scenario_sets {
-        let dir = base.join(set);
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .map_err(|cause| GridError::List {
-                set: set.clone(),
-                dir: dir.display().to_string(),
-                cause,
-            })?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-            .collect();
-        files.sort();
-        if files.is_empty() {
-            return Err(GridError::EmptySet {
-                set: set.clone(),
-                dir: dir.display().to_string(),
-            });
-        }
+        let mut files = scenario_files(&base.join(set)).map_err(|source| GridError::Set {
+            set: set.clone(),
+            source,
+        })?;
         if let Some(n) = grid.limit {
             files = pick(files, n, grid.spread);
         }

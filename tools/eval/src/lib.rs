@@ -27,7 +27,10 @@ pub use batch::{
     BatchControl, BatchError, BatchOptions, BatchSummary, Progress, Quiet, check_grid, job_work,
     planner_sets, read_grid, run_grid, run_grid_file,
 };
-pub use grid::{GridBase, GridError, Job, Shard, grid_planner, grid_variants, jobs, shard_jobs};
+pub use grid::{
+    GridBase, GridError, Job, ScenarioSetError, Shard, grid_planner, grid_variants, jobs,
+    scenario_files, shard_jobs,
+};
 pub use rows::{
     CsvAppender, ResultsFile, RowsError, read_csv, read_parquet, read_results, read_rows,
     write_parquet,

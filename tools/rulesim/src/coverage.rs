@@ -70,7 +70,7 @@ pub fn coverage(
     planner: &PlannerSpec,
     workers: usize,
 ) -> Result<Vec<Coverage>> {
-    let files = crate::run::scenario_files(dir)?;
+    let files = rulesim_eval::scenario_files(dir)?;
     let n = book.rules().len();
     let total = Mutex::new(vec![Coverage::default(); n]);
     let next = std::sync::atomic::AtomicUsize::new(0);

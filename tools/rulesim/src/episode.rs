@@ -10,6 +10,7 @@ use rulesim_eval::request_episode;
 use rulesim_schemas::wire::{ControlReply, ControlRequest, EpisodeRequest};
 
 use crate::out;
+use crate::rule_args::EpisodeArgs;
 
 /// `rulesim episode`.
 #[derive(clap::Args)]
@@ -42,16 +43,9 @@ pub struct Args {
     /// How long the server waits for a planner to attach (ms; default: the server's).
     #[arg(long)]
     attach_timeout_ms: Option<u32>,
-    /// The rule set the server's LTL evaluators use (default: the bundled merge rules).
-    #[arg(long)]
-    rules: Option<PathBuf>,
-    /// Run without LTL evaluators.
-    #[arg(long)]
-    no_rules: bool,
-    /// Behaviour defaults for every agent, an inline TOML table, as if the scenario said
-    /// `behavior = TABLE` at its top level (e.g. '{ cut_in_check = true }').
-    #[arg(long)]
-    behavior: Option<String>,
+    /// The server's rule set and the behaviour defaults.
+    #[command(flatten)]
+    episode: EpisodeArgs,
     /// How long to wait for the result (s).
     #[arg(long, default_value_t = 300)]
     timeout_s: u64,
@@ -72,12 +66,10 @@ fn absolute(p: &Path) -> Result<String> {
 }
 
 pub fn command(a: Args) -> Result<()> {
-    if a.rules.is_some() && a.no_rules {
-        anyhow::bail!("--rules and --no-rules exclude each other");
-    }
-    if let Some(r) = &a.rules {
-        // a bad rule set is reported here, with its positions, before the server sees it
-        crate::rules::load(r)?;
+    // a bad rule set is reported here, with its positions, before the server sees it
+    let rules = &a.episode.rules;
+    if rules.rules.is_some() || rules.no_rules {
+        rules.book()?;
     }
     let client = ControlClient::connect(&a.instance, None, Duration::from_secs(5))?;
     if a.cancel {
@@ -99,9 +91,9 @@ pub fn command(a: Args) -> Result<()> {
         step_timeout_ms: a.step_timeout_ms,
         attach_timeout_ms: a.attach_timeout_ms,
         record: a.record.as_deref().map(absolute).transpose()?,
-        rules: a.rules.as_deref().map(absolute).transpose()?,
-        no_rules: a.no_rules,
-        behavior: a.behavior,
+        rules: rules.server_path()?,
+        no_rules: rules.no_rules,
+        behavior: a.episode.behavior.clone(),
     };
     let mut r = request_episode(&client, &req, Duration::from_secs(a.timeout_s))?;
     if r.recording.is_some() {

@@ -26,6 +26,7 @@ mod planner;
 mod progress;
 mod replay;
 mod report;
+mod rule_args;
 mod rules;
 mod run;
 mod scenarios;

@@ -202,17 +202,6 @@ pub fn bundled() -> Result<Arc<RuleBook>> {
     rulesim_engine::bundled_rules().context("the bundled rule set does not load")
 }
 
-/// The rules `rulesim run` uses: `--no-rules` none, `--rules FILE` that file, else the
-/// bundled merge rules.
-pub fn choose(path: Option<&Path>, none: bool) -> Result<Option<Arc<RuleBook>>> {
-    match (path, none) {
-        (Some(_), true) => anyhow::bail!("--rules and --no-rules exclude each other"),
-        (_, true) => Ok(None),
-        (Some(p), false) => load(p).map(Some),
-        (None, false) => bundled().map(Some),
-    }
-}
-
 /// What `rules check` reports per rule.
 #[derive(Debug, serde::Serialize)]
 struct RuleReport {

@@ -22,6 +22,7 @@ use rulesim_world::RuleBook;
 
 use crate::out;
 use crate::planner::PlannerArgs;
+use crate::rule_args::EpisodeArgs;
 
 /// The folder a spawned server may write this run's recordings in (created here, by the user's
 /// own process): the recording's folder, or the working folder without one.
@@ -46,16 +47,9 @@ pub struct Args {
     seed: u64,
     #[command(flatten)]
     planner: PlannerArgs,
-    /// The rule set the LTL evaluators use (default: the bundled merge rules).
-    #[arg(long)]
-    rules: Option<PathBuf>,
-    /// Run without LTL evaluators.
-    #[arg(long)]
-    no_rules: bool,
-    /// Behaviour defaults for every agent, an inline TOML table, as if the scenario said
-    /// `behavior = TABLE` at its top level (e.g. '{ cut_in_check = true }').
-    #[arg(long)]
-    behavior: Option<String>,
+    /// The rule set of the evaluators and the behaviour defaults.
+    #[command(flatten)]
+    episode: EpisodeArgs,
     /// Write a recording here (a folder when --scenario is a folder).
     #[arg(long)]
     record: Option<PathBuf>,
@@ -89,16 +83,8 @@ struct Runner {
 
 pub fn command(a: Args) -> Result<()> {
     let planner = a.planner.spec()?;
-    let rules = crate::rules::choose(a.rules.as_deref(), a.no_rules)?;
-    let rules_path = match &a.rules {
-        Some(p) => Some(
-            std::path::absolute(p)
-                .with_context(|| format!("cannot resolve {}", p.display()))?
-                .display()
-                .to_string(),
-        ),
-        None => None,
-    };
+    let rules = a.episode.rules.book()?;
+    let rules_path = a.episode.rules.server_path()?;
     let over_wire = !a.in_process && a.trace_csv.is_none();
     if a.scenario.is_dir() && a.trace_csv.is_some() {
         anyhow::bail!(
@@ -111,7 +97,7 @@ pub fn command(a: Args) -> Result<()> {
         planner,
         rules,
         rules_path,
-        behavior: a.behavior.clone(),
+        behavior: a.episode.behavior.clone(),
         pair: None,
     };
     // the planner process would refuse these; say so before anything is spawned (the
@@ -215,7 +201,7 @@ impl Runner {
     /// recording goes to `DIR/<scenario file stem>.rsrec`. Prints one result per scenario and,
     /// without `--json`, a closing tally.
     fn folder(&mut self, dir: &Path, record: Option<&Path>, json: bool, wire: bool) -> Result<()> {
-        let files = scenario_files(dir)?;
+        let files = rulesim_eval::scenario_files(dir)?;
         if wire {
             self.start_pair(&record_dir(record)?)?;
         }
@@ -321,18 +307,4 @@ pub fn summary(r: &EpisodeResult) -> String {
         s.push_str(&format!(", recording {p}"));
     }
     s
-}
-
-/// The `*.toml` scenario files of a folder, sorted by name; none is an error.
-pub fn scenario_files(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot list {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        anyhow::bail!("{} holds no *.toml scenario files", dir.display());
-    }
-    Ok(files)
 }

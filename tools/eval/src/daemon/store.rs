@@ -200,16 +200,15 @@ impl Store {
                 .map(PathBuf::from),
         );
         for set in &grid.scenario_sets {
-            let dir = base.join(set);
-            let listed = std::fs::read_dir(&dir).map_err(|cause| DaemonError::Io {
-                what: format!("cannot list {}", dir.display()),
-                cause,
-            })?;
-            for f in listed.flatten().map(|e| e.path()) {
-                if f.extension().is_some_and(|e| e == "toml") {
-                    files.insert(scenario_map(&f)?);
-                    files.insert(f);
+            let listed = crate::grid::scenario_files(&base.join(set)).map_err(|source| {
+                crate::grid::GridError::Set {
+                    set: set.clone(),
+                    source,
                 }
+            })?;
+            for f in listed {
+                files.insert(scenario_map(&f)?);
+                files.insert(f);
             }
         }
         let files: Vec<PathBuf> = files

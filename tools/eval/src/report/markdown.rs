@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use super::{GroupStats, Link, SAFE_DISTANCE_RULE, metrics, rule_title};
+use super::{GroupStats, Link, metrics};
 
 /// Escapes a table cell (pipes, newlines).
 fn cell(s: &str) -> String {
@@ -86,44 +86,7 @@ pub fn markdown_with(
         }
         s.push('\n');
     }
-    if stats.iter().any(|g| {
-        g.rule(SAFE_DISTANCE_RULE).is_some()
-            && (g.safe_distance_initial.is_some() || g.safe_distance_later.is_some())
-    }) {
-        s.push_str(
-            "\n## Safe distance and the initial state\n\n\
-             The initial state (tick 0) is evaluated like every other. *Initial*: episodes whose \
-             first state already violates the safe distance (the scenario's doing, the same for \
-             every planner); *later*: episodes with a safe-distance violation that began after \
-             tick 0 (the planner's doing). Read from the recordings.\n\n",
-        );
-        let _ = writeln!(
-            s,
-            "| Variant | Iterations | {} | Initial | Later |",
-            rule_title(SAFE_DISTANCE_RULE)
-        );
-        s.push_str("|---|---:|---:|---:|---:|\n");
-        let show = |m: Option<super::Share>| {
-            m.map_or("–".into(), |m| {
-                format!("{}/{} ({:.1} %)", m.k, m.n, m.p * 100.0)
-            })
-        };
-        for g in stats {
-            let sd = g
-                .rule(SAFE_DISTANCE_RULE)
-                .unwrap_or(super::Share::wilson(0, 0));
-            let _ = writeln!(
-                s,
-                "| {} | {} | {}/{} | {} | {} |",
-                cell(&g.label),
-                g.iterations,
-                sd.k,
-                sd.n,
-                show(g.safe_distance_initial),
-                show(g.safe_distance_later),
-            );
-        }
-    }
+    initial_states(&mut s, stats);
     if failed > 0 {
         s.push_str("\n## Failed episodes\n\n");
         for g in stats {
@@ -147,4 +110,41 @@ pub fn markdown_with(
         }
     }
     s
+}
+
+/// The section that splits every rule's violations into those of the initial state and later
+/// ones, for the groups whose recordings were all read (none: no section).
+fn initial_states(s: &mut String, stats: &[GroupStats]) {
+    let Some(rules) = stats.iter().find_map(|g| g.starts.as_ref()) else {
+        return;
+    };
+    if rules.is_empty() {
+        return;
+    }
+    s.push_str(
+        "\n## Violations and the initial state\n\n\
+         The initial state (tick 0) is evaluated like every other. Per rule, *initial*: episodes \
+         whose first state already violates it (the scenario's doing, the same for every \
+         planner); *later*: episodes with a violation of it that began after tick 0 (the \
+         planner's doing). Read from the recordings.\n\n",
+    );
+    let names: Vec<&str> = rules.iter().map(|r| r.rule.as_str()).collect();
+    s.push_str("| Variant | Iterations |");
+    for r in &names {
+        let _ = write!(s, " {r}: initial | {r}: later |");
+    }
+    let _ = writeln!(s, "\n|---|---:|{}", "---:|---:|".repeat(names.len()));
+    let show = |m: &super::Share| format!("{}/{} ({:.1} %)", m.k, m.n, m.p * 100.0);
+    for g in stats {
+        let _ = write!(s, "| {} | {} |", cell(&g.label), g.iterations);
+        for r in &names {
+            match g.starts.iter().flatten().find(|x| x.rule == *r) {
+                Some(x) => {
+                    let _ = write!(s, " {} | {} |", show(&x.initial), show(&x.later));
+                }
+                None => s.push_str(" – | – |"),
+            }
+        }
+        s.push('\n');
+    }
 }

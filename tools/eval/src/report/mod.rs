@@ -13,7 +13,7 @@ pub mod svg;
 #[cfg(test)]
 mod tests;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Component, Path, PathBuf};
 
 use rulesim_schemas::VariantSet;
@@ -156,13 +156,12 @@ pub struct GroupStats {
     /// Per rule of the report, in its order: episodes with at least one violation of it (over
     /// the ok episodes whose rows have the rule).
     pub rules: Vec<(String, Share)>,
-    /// Episodes whose initial state (tick 0) already violates the safe distance: the paper's
-    /// explanation of the violations that remain. `None` unless the recording of every ok
-    /// episode was read (recordings of rulesim before version 3 evaluated no initial state).
-    pub safe_distance_initial: Option<Share>,
-    /// Episodes with a safe-distance violation that began after the initial state (a new
-    /// unsafe situation the ego entered or caused); `None` as for `safe_distance_initial`.
-    pub safe_distance_later: Option<Share>,
+    /// Per rule of the report, in its order: the episodes whose initial state (tick 0) already
+    /// violates it and those with a violation of it that began later (every rule gets the
+    /// split; for the safe distance it is the paper's explanation of the violations that
+    /// remain). `None` unless the recording of every ok episode was read (recordings of
+    /// rulesim before version 3 evaluated no initial state).
+    pub starts: Option<Vec<RuleStart>>,
     /// Mean of the episodes' mean planning times (ms); `None` without ok episodes.
     pub planning_ms_mean: Option<f64>,
     /// Failed rows: key and reason.
@@ -195,29 +194,43 @@ pub fn metrics(g: &GroupStats) -> Vec<(String, Share)> {
 /// Sort key of a group: variant rank, variant, iterations.
 type GroupKey = ((usize, String), String, u32);
 
-/// What an episode's recording says about safe-distance violations and the initial state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// One rule's violations of a group split by when they began.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RuleStart {
+    /// The rule.
+    pub rule: String,
+    /// Episodes whose initial state (tick 0) violates it: the scenario's doing, the same for
+    /// every planner.
+    pub initial: Share,
+    /// Episodes with a violation of it that began after tick 0 (or at the end): the
+    /// planner's doing.
+    pub later: Share,
+}
+
+/// What an episode's recording says about when each rule's violations began.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Start {
-    /// A safe-distance violation found in the state of tick 0.
-    pub safe_distance_initial: bool,
-    /// A safe-distance violation found at a later tick (or by the final transits).
-    pub safe_distance_later: bool,
+    /// The rules violated in the state of tick 0 (not by a final transit).
+    pub initial: BTreeSet<String>,
+    /// The rules violated at a later tick, or by the final transits.
+    pub later: BTreeSet<String>,
 }
 
 impl Start {
     /// Reads the violation timeline of a recording.
     pub fn of(events: &[rulesim_schemas::ViolationEvent]) -> Start {
-        let sd = |e: &&rulesim_schemas::ViolationEvent| e.rule == SAFE_DISTANCE_RULE;
-        Start {
-            safe_distance_initial: events.iter().filter(sd).any(|e| e.tick == 0 && !e.at_end),
-            safe_distance_later: events.iter().filter(sd).any(|e| e.tick > 0 || e.at_end),
+        let mut s = Start::default();
+        for e in events {
+            let when = if e.tick == 0 && !e.at_end {
+                &mut s.initial
+            } else {
+                &mut s.later
+            };
+            when.insert(e.rule.clone());
         }
+        s
     }
 }
-
-/// The rule whose violations the report splits into those of the initial state and later ones
-/// (the paper's explanation of the safe-distance violations that remain).
-pub const SAFE_DISTANCE_RULE: &str = "safe_distance";
 
 /// Groups rows by (variant, iterations), in the paper's variant order then ascending budget,
 /// with a share per rule of `rules` (in that order).
@@ -247,14 +260,12 @@ pub fn summarize_with(
             let count = |f: &dyn Fn(&BatchRow) -> bool| ok.iter().filter(|r| f(r)).count();
             let all_read = n_ok > 0 && ok.iter().all(|r| starts.contains_key(&r.key));
             let start_share = |f: &dyn Fn(&Start) -> bool| {
-                all_read.then(|| {
-                    Share::wilson(
-                        ok.iter()
-                            .filter(|r| starts.get(&r.key).is_some_and(f))
-                            .count(),
-                        n_ok,
-                    )
-                })
+                Share::wilson(
+                    ok.iter()
+                        .filter(|r| starts.get(&r.key).is_some_and(f))
+                        .count(),
+                    n_ok,
+                )
             };
             let planning_ms_mean = (n_ok > 0)
                 .then(|| ok.iter().map(|r| r.planning_ms_mean).sum::<f64>() / n_ok as f64);
@@ -276,8 +287,16 @@ pub fn summarize_with(
                         (rule.clone(), Share::wilson(k, n))
                     })
                     .collect(),
-                safe_distance_initial: start_share(&|s| s.safe_distance_initial),
-                safe_distance_later: start_share(&|s| s.safe_distance_later),
+                starts: all_read.then(|| {
+                    rules
+                        .iter()
+                        .map(|rule| RuleStart {
+                            rule: rule.clone(),
+                            initial: start_share(&|s| s.initial.contains(rule)),
+                            later: start_share(&|s| s.later.contains(rule)),
+                        })
+                        .collect()
+                }),
                 planning_ms_mean,
                 failures: rs
                     .iter()

@@ -7,6 +7,7 @@ use rulesim_schemas::batch::BatchRow;
 
 use super::*;
 use crate::rows::{read_results, read_rows};
+use std::collections::BTreeSet;
 
 #[test]
 fn wilson_matches_a_hand_computation() {
@@ -219,20 +220,28 @@ fn event(rule: &str, tick: u64, at_end: bool) -> rulesim_schemas::ViolationEvent
 }
 
 #[test]
-fn start_tells_initial_from_later_safe_distance_violations() {
+fn start_tells_initial_from_later_violations_of_every_rule() {
+    let set = |v: &[&str]| {
+        v.iter()
+            .map(|s| s.to_string())
+            .collect::<BTreeSet<String>>()
+    };
     let s = Start::of(&[event("safe_distance", 0, false), event("zipper", 9, false)]);
     assert_eq!(
         s,
         Start {
-            safe_distance_initial: true,
-            safe_distance_later: false
+            initial: set(&["safe_distance"]),
+            later: set(&["zipper"])
         }
     );
     let s = Start::of(&[event("zipper", 0, false), event("safe_distance", 4, false)]);
-    assert!(!s.safe_distance_initial && s.safe_distance_later);
+    assert_eq!(
+        (s.initial, s.later),
+        (set(&["zipper"]), set(&["safe_distance"]))
+    );
     // a final transit at tick 0 (an episode of no steps) is not the initial state's verdict
     let s = Start::of(&[event("safe_distance", 0, true)]);
-    assert!(!s.safe_distance_initial && s.safe_distance_later);
+    assert_eq!((s.initial, s.later), (set(&[]), set(&["safe_distance"])));
     assert_eq!(Start::of(&[]), Start::default());
 }
 
@@ -297,19 +306,35 @@ fn initial_state_shares_come_from_the_recordings_and_only_when_all_were_read() {
     let plain: Vec<BatchRow> = rows.iter().map(|s| s.row.clone()).collect();
     let starts = read_starts(&rows);
     assert_eq!(starts.len(), rows.len());
-    let rules = ["zipper".to_string(), SAFE_DISTANCE_RULE.to_string()];
+    let rules = ["zipper".to_string(), "safe_distance".to_string()];
     let g = &summarize_with(&plain, &rules, &starts)[0];
     let n = rows.len();
-    assert_eq!(g.safe_distance_initial, Some(Share::wilson(1, n)));
-    assert_eq!(g.safe_distance_later, Some(Share::wilson(1, n)));
+    // every rule gets the split, none by its name
+    let split: Vec<(&str, Share, Share)> = g
+        .starts
+        .as_ref()
+        .unwrap()
+        .iter()
+        .map(|s| (s.rule.as_str(), s.initial, s.later))
+        .collect();
+    assert_eq!(
+        split,
+        [
+            ("zipper", Share::wilson(0, n), Share::wilson(0, n)),
+            ("safe_distance", Share::wilson(1, n), Share::wilson(1, n))
+        ]
+    );
     let md = markdown(std::slice::from_ref(g), std::slice::from_ref(&file), &[]);
+    assert!(md.contains("## Violations and the initial state"), "{md}");
     assert!(
-        md.contains("## Safe distance and the initial state"),
+        md.contains(
+            "| zipper: initial | zipper: later | safe_distance: initial | safe_distance: later |"
+        ),
         "{md}"
     );
     assert!(
         md.contains(&format!(
-            "| 1/{n} ({:.1} %) | 1/{n} ({:.1} %) |",
+            "| 0/{n} (0.0 %) | 0/{n} (0.0 %) | 1/{n} ({:.1} %) | 1/{n} ({:.1} %) |",
             100.0 / n as f64,
             100.0 / n as f64
         )),
@@ -321,15 +346,12 @@ fn initial_state_shares_come_from_the_recordings_and_only_when_all_were_read() {
     let starts = read_starts(&rows);
     assert_eq!(starts.len(), rows.len() - 1);
     let g = &summarize_with(&plain, &rules, &starts)[0];
-    assert_eq!(
-        (g.safe_distance_initial, g.safe_distance_later),
-        (None, None)
-    );
+    assert_eq!(g.starts, None);
     assert!(!markdown(std::slice::from_ref(g), &[file], &[]).contains("initial state"));
     // without recordings, summarize leaves them out too
-    assert!(summarize(&plain, &rules)[0].safe_distance_initial.is_none());
-    // nor without the rule
-    let g = &summarize_with(&plain, &rules[..1], &starts)[0];
+    assert!(summarize(&plain, &rules)[0].starts.is_none());
+    // nor without rules
+    let g = &summarize_with(&plain, &[], &starts)[0];
     assert!(!markdown(std::slice::from_ref(g), &[], &[]).contains("initial state"));
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -31,6 +31,30 @@ pub(crate) fn row_bytes(layout: &RowLayout, row: &BatchRow) -> Result<Vec<u8>, S
     record_bytes(cells.iter().map(Cell::to_text))
 }
 
+/// The rows of several groups as one CSV text: a first column `label_column` holding each
+/// group's label, then the result-row columns of `layout` (the row macro's fields and the
+/// rules', as in a results file), every record written and quoted as a results file's (`rulesim
+/// study`'s `study.csv`).
+pub fn labelled_csv(
+    label_column: &str,
+    layout: &RowLayout,
+    groups: &[(&str, &[BatchRow])],
+) -> Result<String, RowsError> {
+    let names = std::iter::once(label_column.to_string())
+        .chain(layout.columns().into_iter().map(|c| c.name));
+    let mut bytes = record_bytes(names).map_err(RowsError::Csv)?;
+    for (label, rows) in groups {
+        for r in *rows {
+            let cells = layout
+                .cells(r)
+                .map_err(|e| RowsError::Csv(format!("{label}: row {}: {e}", r.key)))?;
+            let texts = std::iter::once(label.to_string()).chain(cells.iter().map(Cell::to_text));
+            bytes.extend(record_bytes(texts).map_err(RowsError::Csv)?);
+        }
+    }
+    String::from_utf8(bytes).map_err(|e| RowsError::Csv(e.to_string()))
+}
+
 /// Appends rows to a CSV results file, one flushed write per row, in one layout.
 pub struct CsvAppender {
     file: File,

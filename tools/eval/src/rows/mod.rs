@@ -30,7 +30,7 @@ use rulesim_schemas::batch::{
     VERSION_COLUMN,
 };
 
-pub use self::csv::{CsvAppender, read_csv, read_csv_file, rewrite_csv};
+pub use self::csv::{CsvAppender, labelled_csv, read_csv, read_csv_file, rewrite_csv};
 pub use self::parquet::{read_parquet, read_parquet_file, write_parquet};
 
 /// Why a results file could not be read or written.
