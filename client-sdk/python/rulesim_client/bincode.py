@@ -73,6 +73,11 @@ class Reader:
     def seq(self, read: Callable[[], T]) -> List[T]:
         return [read() for _ in range(self.varint())]
 
+    def end(self) -> None:
+        """Refuses bytes after the message (as the Rust decoder does)."""
+        if self.pos != len(self.buf):
+            raise DecodeError(f"{len(self.buf) - self.pos} trailing bytes after byte {self.pos}")
+
 
 class Writer:
     """Appends bincode values to a buffer."""

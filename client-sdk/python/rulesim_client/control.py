@@ -51,6 +51,20 @@ def encode_episode_request(
     return w.bool(no_rules).option(behavior, w.string)
 
 
+#: `ControlRequest`s without data, by their bincode variant index (WIRE.md)
+STATUS, SHUTDOWN, CANCEL = bytes([1]), bytes([2]), bytes([3])
+
+
+def encode_start(**request: Any) -> bytes:
+    """A `ControlRequest::StartEpisode` (`encode_episode_request`'s arguments)."""
+    return Writer().varint(0).finish() + encode_episode_request(**request).finish()
+
+
+def encode_envelope(request_id: int, request: bytes) -> bytes:
+    """A `ControlEnvelope`: the request id, then the request's bincode."""
+    return Writer().varint(request_id).finish() + request
+
+
 def _evaluators(r: Reader) -> Dict[str, Any]:
     return {
         "collision": r.option(lambda: (r.varint(), r.varint())),
@@ -117,23 +131,28 @@ def decode_reply(buf: bytes) -> Tuple[int, str, Any]:
     r = Reader(buf)
     rid = r.varint()
     kind = r.varint()
+    value: Any = None
     if kind == 0:
-        return rid, "episode", decode_result(r)
-    if kind == 1:
-        return rid, "refused", r.string()
-    if kind == 2:
-        return rid, "status", decode_status(r)
-    if kind == 3:
-        return rid, "shutting_down", None
-    if kind == 4:
-        return rid, "cancelled", r.varint()
-    if kind in (5, 6):
+        name, value = "episode", decode_result(r)
+    elif kind == 1:
+        name, value = "refused", r.string()
+    elif kind == 2:
+        name, value = "status", decode_status(r)
+    elif kind == 3:
+        name = "shutting_down"
+    elif kind == 4:
+        name, value = "cancelled", r.varint()
+    elif kind in (5, 6):
         from .jobs import decode_job  # the evaluation daemon's replies
 
         if kind == 5:
-            return rid, "job", decode_job(r)
-        return rid, "jobs", r.seq(lambda: decode_job(r))
-    raise ControlError(f"unknown control reply variant {kind}")
+            name, value = "job", decode_job(r)
+        else:
+            name, value = "jobs", r.seq(lambda: decode_job(r))
+    else:
+        raise ControlError(f"unknown control reply variant {kind}")
+    r.end()
+    return rid, name, value
 
 
 class Pending:
@@ -214,7 +233,7 @@ class ControlClient:
     def send(self, request: bytes, what: str) -> Pending:
         """Sends a `ControlRequest` (its bincode, variant first) with a fresh request id."""
         rid = (os.getpid() << 32) | next(_ids)
-        data = Writer().varint(rid).finish() + request
+        data = encode_envelope(rid, request)
         req = self.client.loan_slice_uninit(len(data))
         ctypes.memmove(req.payload().as_ptr(), data, len(data))
         return Pending(rid, req.assume_init().send(), what)
@@ -222,17 +241,21 @@ class ControlClient:
     def start_episode(self, **request: Any) -> Pending:
         """Asks for an episode (`encode_episode_request`'s arguments); the reply comes when
         the episode ends (or at once when refused)."""
-        body = Writer().varint(0).finish() + encode_episode_request(**request).finish()
-        return self.send(body, "the episode request")
+        return self.send(encode_start(**request), "the episode request")
 
     def status(self, timeout: float = 5.0) -> Dict[str, Any]:
-        kind, value = self.send(bytes([1]), "status").wait(timeout)
+        kind, value = self.send(STATUS, "status").wait(timeout)
         if kind != "status":
             raise ControlError(f"status answered with {kind}: {value}")
         return dict(value)
 
     def shutdown(self, timeout: float = 5.0) -> None:
-        self.send(bytes([2]), "shutdown").wait(timeout)
+        self.send(SHUTDOWN, "shutdown").wait(timeout)
+
+    def cancel(self, timeout: float = 5.0) -> Tuple[str, Any]:
+        """Cancels the running episode: ("cancelled", its id), or ("refused", why) when none
+        runs."""
+        return self.send(CANCEL, "cancel").wait(timeout)
 
     def delete(self) -> None:
         """Drops the port (the node and service go with the last reference)."""

@@ -53,6 +53,28 @@ def _strings(w: Writer, items: Sequence[str]) -> Writer:
     return w
 
 
+def encode_submit(grid: str, cwd: str, sets: Sequence[str] = (), variants: Sequence[str] = (),
+                  threads: int = 1, shard: Optional[str] = None) -> bytes:
+    """A `ControlRequest::SubmitJob(JobSubmission)`."""
+    w = Writer().varint(_SUBMIT_JOB).string(grid).string(cwd)
+    _strings(_strings(w, list(sets)), list(variants)).varint(threads)
+    return w.option(shard, w.string).finish()
+
+
+#: `ControlRequest::ListJobs`
+LIST_JOBS = bytes([_LIST_JOBS])
+
+
+def encode_job_status(job_id: int) -> bytes:
+    """A `ControlRequest::JobStatus(id)`."""
+    return Writer().varint(_JOB_STATUS).varint(job_id).finish()
+
+
+def encode_cancel_job(job_id: int) -> bytes:
+    """A `ControlRequest::CancelJob(id)`."""
+    return Writer().varint(_CANCEL_JOB).varint(job_id).finish()
+
+
 class JobsClient:
     """A client of the evaluation daemon `instance` (iceoryx2 prefix `prefix`, default
     `$RULESIM_IOX_PREFIX`); raises `ControlError` when no daemon answers within `timeout`."""
@@ -78,25 +100,23 @@ class JobsClient:
                shard: Optional[str] = None) -> Dict[str, Any]:
         """Queues a grid file (checked and copied by the daemon now; `shard` "i/n" runs a
         slice of it); the new job."""
-        w = Writer().varint(_SUBMIT_JOB).string(grid).string(cwd or os.getcwd())
-        _strings(_strings(w, list(sets)), list(variants)).varint(threads)
-        w.option(shard, w.string)
-        return self._job(w.finish(), "the job submission")
+        body = encode_submit(grid, cwd or os.getcwd(), sets, variants, threads, shard)
+        return self._job(body, "the job submission")
 
     def list(self) -> List[Dict[str, Any]]:
         """Every job, oldest first."""
-        kind, value = self._ask(bytes([_LIST_JOBS]), "the job list")
+        kind, value = self._ask(LIST_JOBS, "the job list")
         if kind != "jobs":
             raise ControlError(f"the job list answered with {kind}")
         return list(value)
 
     def status(self, job_id: int) -> Dict[str, Any]:
         """One job: state, episodes done of all, rate, ETA, where its results are."""
-        return self._job(Writer().varint(_JOB_STATUS).varint(job_id).finish(), "job status")
+        return self._job(encode_job_status(job_id), "job status")
 
     def cancel(self, job_id: int) -> Dict[str, Any]:
         """Cancels a queued or running job (its rows are kept)."""
-        return self._job(Writer().varint(_CANCEL_JOB).varint(job_id).finish(), "job cancel")
+        return self._job(encode_cancel_job(job_id), "job cancel")
 
     def wait(self, job_id: int, timeout: Optional[float] = None,
              poll: float = 0.5) -> Dict[str, Any]:

@@ -1,7 +1,8 @@
 """ctypes mirrors of rulesim's wire types (schemas/src/wire.rs, layout in schemas/WIRE.md).
 
 Every fixed-size type declares the same iceoryx2 type name as the Rust type; size, alignment
-and field offsets must agree too (the end-to-end test `python_layouts_match_rust` checks it).
+and field offsets must agree too (the end-to-end test `python_layouts_match_rust` checks it),
+and every message decodes to and encodes from Rust's values (`tests/tests/python_wire.rs`).
 """
 
 import ctypes
@@ -183,8 +184,46 @@ def session_kind(buf: bytes) -> int:
     return read_varint(buf)[0]
 
 
+#: `BehaviorSpec`'s fields in order (WIRE.md): a name and how it reads, enums by their
+#: variant names in declaration order (the names the scenario files write)
+BEHAVIOR_FIELDS: "tuple[tuple[str, Any], ...]" = (
+    *((k, "f64") for k in (
+        "v0", "a_max", "headway", "b_comf", "s0", "delta", "politeness", "b_safe", "a_thr",
+        "min_rear_gap", "min_front_gap", "time_gap", "accel_noise_std",
+    )),
+    ("lane_change_gaps", ("bumper", "centre")),
+    ("cut_in_check", "bool"),
+    ("lane_end", ("bark", "bumper")),
+    ("lane_end_stop_m", "f64"),
+    ("lane_end_brake_within_m", "f64"),
+    ("ego_lane_change", ("hold", "revert")),
+    ("idm_leader", ("centre", "overlap")),
+    ("lane_change_targets", ("bark", "longer")),
+    ("lane_change_min_remaining_m", "f64"),
+    ("tracking", ("stanley", "pursuit")),
+    ("tracking_gain", "f64"),
+)
+#: `WaitMode` by its bincode index
+WAIT_MODES = ("spin", "event")
+
+
+def _behavior(r: Reader) -> "dict[str, Any]":
+    """A `BehaviorSpec`: every field, None where the scenario leaves the default."""
+    out: "dict[str, Any]" = {}
+    for name, kind in BEHAVIOR_FIELDS:
+        if kind == "f64":
+            out[name] = r.option(r.f64)
+        elif kind == "bool":
+            out[name] = r.option(r.bool)
+        else:
+            index = r.option(r.varint)
+            out[name] = None if index is None else kind[index]
+    return out
+
+
 def parse_header(buf: bytes) -> "dict[str, Any]":
-    """The fields of a SessionMsg::Header a client needs (WIRE.md, `EpisodeHeader`)."""
+    """A SessionMsg::Header as a dict of every `EpisodeHeader` field (WIRE.md), `wait_mode`
+    by name ("spin", "event"), each agent's `behavior` as a dict."""
     r = Reader(buf)
     if r.varint() != SESSION_HEADER:
         raise ValueError("not an episode header")
@@ -193,36 +232,26 @@ def parse_header(buf: bytes) -> "dict[str, Any]":
         "episode_id": r.varint(),
         "scenario_name": r.string(),
         "scenario_path": r.string(),
+        "scenario_text": r.string(),
+        "map_path": r.string(),
+        "map_text": r.string(),
+        "ego": r.varint(),
+        "seed": r.varint(),
+        "step_ms": r.varint(),
+        "substeps": r.varint(),
+        "max_ticks": r.varint(),
+        "step_timeout_ms": r.varint(),
+        "wait_mode": WAIT_MODES[r.varint()],
     }
-    r.string()  # scenario_text
-    h["map_path"] = r.string()
-    r.string()  # map_text
-    h["ego"] = r.varint()
-    h["seed"] = r.varint()
-    h["step_ms"] = r.varint()
-    h["substeps"] = r.varint()
-    h["max_ticks"] = r.varint()
-    h["step_timeout_ms"] = r.varint()
-    h["wait_mode"] = ("spin", "event")[r.varint()]
-    agents = []
-    for _ in range(r.varint()):
-        a = {"id": r.varint(), "length": r.f64(), "width": r.f64(), "entry_tick": r.varint()}
-        for _ in range(13):
-            r.option(r.f64)
-        r.option(r.varint)  # lane_change_gaps
-        r.option(r.bool)  # cut_in_check
-        r.option(r.varint)  # lane_end
-        r.option(r.f64)  # lane_end_stop_m
-        r.option(r.f64)  # lane_end_brake_within_m
-        r.option(r.varint)  # ego_lane_change
-        r.option(r.varint)  # idm_leader
-        r.option(r.varint)  # lane_change_targets
-        r.option(r.f64)  # lane_change_min_remaining_m
-        r.option(r.varint)  # tracking
-        r.option(r.f64)  # tracking_gain
-        agents.append(a)
-    h["agents"] = agents
+    h["agents"] = r.seq(lambda: {
+        "id": r.varint(),
+        "length": r.f64(),
+        "width": r.f64(),
+        "entry_tick": r.varint(),
+        "behavior": _behavior(r),
+    })
     h["rules_text"] = r.string()
+    r.end()
     return h
 
 
@@ -240,6 +269,7 @@ def parse_end(buf: bytes) -> "dict[str, Any]":
         "final_digest": f"{r.varint():016x}",
     }
     raw = r.bytes()
+    r.end()
     end["final_snapshot"] = (
         Snapshot.from_buffer_copy(raw) if len(raw) == ctypes.sizeof(Snapshot) else None
     )
