@@ -127,7 +127,10 @@ fn action_bytes(a: &Action) -> Vec<u8> {
     put(offset_of!(Action, kind), &a.kind.to_le_bytes());
     put(offset_of!(Action, episode_id), &a.episode_id.to_le_bytes());
     put(offset_of!(Action, tick), &a.tick.to_le_bytes());
-    put(offset_of!(Action, macro_action), &a.macro_action.to_le_bytes());
+    put(
+        offset_of!(Action, macro_action),
+        &a.macro_action.to_le_bytes(),
+    );
     put(offset_of!(Action, reason_len), &a.reason_len.to_le_bytes());
     put(offset_of!(Action, accel), &a.accel.to_le_bytes());
     put(offset_of!(Action, steer), &a.steer.to_le_bytes());

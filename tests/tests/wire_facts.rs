@@ -2,7 +2,10 @@
 //! learn by experiment (issue 28, item 6), each checked against a real `rulesim serve` process:
 //! the request id of a refused undecodable control envelope, the episode seed of
 //! `planner_seed`, where `record` paths may point, how `time_limit_s` becomes a tick count,
-//! and what the server does with the give-up fields of macro and raw actions.
+//! what the server does with the give-up fields of macro and raw actions (issue 28), and
+//! (issue 39, item 7) the integer widths a varint field takes, how request overrides show in
+//! the header's `scenario_path` and `scenario_text`, which time limits are refused, and the
+//! form `behavior` must have.
 //!
 //! The planner runs in a thread of the test process (`rulesim_client::Attachment` with a
 //! planner that sets every wire field), the control requests go through
@@ -205,30 +208,41 @@ fn attach(
     })
 }
 
-/// Fact 1: an undecodable control envelope is refused with the leading varint of its bytes as
-/// the reply's `request_id` (any of the four widths, non-minimal ones too), and 0 when the
-/// bytes do not start with a `u64` varint; the server carries on.
-#[test]
-fn an_undecodable_control_envelope_is_refused_with_its_leading_varint_as_request_id() {
+/// Sends raw envelope bytes on the control service and returns the reply (the server's).
+fn raw_control(ipc: &Ipc, inst: &str, server: &Proc) -> impl Fn(&[u8]) -> ControlReplyEnvelope {
     use rulesim_ipc::services::{self, Access, CONTROL_SLICE_LEN};
-    let ipc = Ipc::new("wire_facts_request_id");
-    let inst = "wfid";
-    let (mut server, control) = serve(&ipc, inst, &[], None);
     let cfg = rulesim_ipc::config(Some(&ipc.prefix)).unwrap();
     let node = rulesim_ipc::create_node(&cfg, rulesim_ipc::Role::Control, inst).unwrap();
     let service = services::control(&node, inst, Access::Open).unwrap();
     let client = services::slice_client(&service, CONTROL_SLICE_LEN).unwrap();
-    let raw = |bytes: &[u8]| -> ControlReplyEnvelope {
+    let stderr = server.stderr();
+    move |bytes: &[u8]| {
+        // the node and service live as long as the client port
+        let _keep = (&node, &service);
         let pending = services::send_request(&client, bytes, "raw control").unwrap();
         let start = Instant::now();
         loop {
             if let Some(r) = pending.receive().unwrap() {
                 return wire::decode("control reply", r.payload()).unwrap();
             }
-            assert!(start.elapsed() < T, "no reply; server: {}", server.stderr());
+            assert!(
+                start.elapsed() < T,
+                "no reply; the server's log when the port opened: {stderr}"
+            );
             std::thread::sleep(Duration::from_millis(2));
         }
-    };
+    }
+}
+
+/// Fact 1: an undecodable control envelope is refused with the leading varint of its bytes as
+/// the reply's `request_id` (any of the four widths, non-minimal ones too), and 0 when the
+/// bytes do not start with a `u64` varint; the server carries on.
+#[test]
+fn an_undecodable_control_envelope_is_refused_with_its_leading_varint_as_request_id() {
+    let ipc = Ipc::new("wire_facts_request_id");
+    let inst = "wfid";
+    let (mut server, control) = serve(&ipc, inst, &[], None);
+    let raw = raw_control(&ipc, inst, &server);
     let big_id = 0x0123_4567_89ab_cdef_u64;
     let mut u64_id = vec![253];
     u64_id.extend(big_id.to_le_bytes());
@@ -283,6 +297,7 @@ fn an_undecodable_control_envelope_is_refused_with_its_leading_varint_as_request
     let reply = raw(&[250, 1]);
     assert_eq!(reply.request_id, 250);
     assert!(matches!(reply.reply, ControlReply::Status(_)), "{reply:?}");
+    drop(raw);
     shutdown(&control, &mut server);
 }
 
@@ -525,5 +540,185 @@ fn the_give_up_fields_of_macro_and_raw_actions_are_ignored() {
     assert_eq!(gave_up.steps, 3);
     let reason = gave_up.reason.unwrap_or_default();
     assert!(reason.ends_with("planner gave up: stop here"), "{reason}");
+    shutdown(&control, &mut server);
+}
+
+/// Fact 6: a varint is read by its field's type: a `u32` field or an enum's variant index
+/// sent with the tag of a `u64` (253) is refused as undecodable (`InvalidIntegerType`) even
+/// when the value fits, while the `u16` and `u32` tags (251, 252) are read there, and a
+/// non-minimal form is accepted in every field (a `u64` in any width).
+#[test]
+fn a_u64_tag_in_a_u32_field_is_refused_and_non_minimal_varints_are_read() {
+    let ipc = Ipc::new("wire_facts_varint");
+    let inst = "wfvarint";
+    let (mut server, control) = serve(&ipc, inst, &[], None);
+    let raw = raw_control(&ipc, inst, &server);
+    // `ControlEnvelope { request_id: 9, request }` with the request's variant index as given
+    let status = |index: &[u8]| {
+        let mut b = vec![9];
+        b.extend_from_slice(index);
+        raw(&b)
+    };
+    for index in [&[1u8][..], &[251, 1, 0], &[252, 1, 0, 0, 0]] {
+        let r = status(index);
+        assert!(
+            matches!(r.reply, ControlReply::Status(_)),
+            "{index:?}: {r:?}"
+        );
+    }
+    let r = status(&[253, 1, 0, 0, 0, 0, 0, 0, 0]);
+    assert_eq!(r.request_id, 9);
+    let ControlReply::Refused(why) = r.reply else {
+        panic!("a u64-tagged variant index: {r:?}")
+    };
+    assert!(
+        why.starts_with("undecodable control message: ") && why.contains("InvalidIntegerType"),
+        "{why}"
+    );
+    // a StartEpisode whose `seed` (u64) and `ego` (Option<u32>) take the given forms, for a
+    // scenario that does not exist: decoded, it is refused for the file; not, as undecodable
+    let start = |seed: &[u8], ego: &[u8]| -> String {
+        let mut b = vec![9, 0];
+        let path = b"/no/such/scenario.toml";
+        b.push(path.len() as u8);
+        b.extend_from_slice(path);
+        b.extend_from_slice(seed);
+        b.push(1);
+        b.extend_from_slice(ego);
+        // time_limit_s, step_timeout_ms, attach_timeout_ms, record, rules: None; no_rules;
+        // behavior: None
+        b.extend_from_slice(&[0, 0, 0, 0, 0, 0, 0]);
+        match raw(&b).reply {
+            ControlReply::Refused(why) => why,
+            other => panic!("{seed:?} {ego:?}: {other:?}"),
+        }
+    };
+    let u64_five = [253, 5, 0, 0, 0, 0, 0, 0, 0];
+    for (seed, ego) in [
+        (&[5u8][..], &[3u8][..]),
+        (&[251, 5, 0], &[251, 3, 0]),
+        (&[252, 5, 0, 0, 0], &[252, 3, 0, 0, 0]),
+        (&u64_five, &[3]),
+    ] {
+        let why = start(seed, ego);
+        assert!(
+            why.contains("/no/such/scenario.toml") && !why.starts_with("undecodable"),
+            "seed {seed:?}, ego {ego:?}: {why}"
+        );
+    }
+    let why = start(&[5], &[253, 3, 0, 0, 0, 0, 0, 0, 0]);
+    assert!(
+        why.starts_with("undecodable control message: ") && why.contains("InvalidIntegerType"),
+        "{why}"
+    );
+    drop(raw);
+    shutdown(&control, &mut server);
+}
+
+/// Fact 7: with overrides the header names and carries the episode as played:
+/// `scenario_path` is the file, then ` (ego N)`, ` (time limit Ts)` and ` (behavior TABLE)`,
+/// and `scenario_text` the file with `ego = N` replaced in place and `time_limit_s = T` and
+/// `behavior = TABLE` added as top-level lines after the `ego` line (the file has neither).
+#[test]
+fn request_overrides_are_named_in_the_scenario_path_and_written_into_the_scenario_text() {
+    let ipc = Ipc::new("wire_facts_overrides");
+    let inst = "wfover";
+    let (mut server, control) = serve(&ipc, inst, &[], None);
+    let file = zipper();
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(
+        !text.contains("time_limit_s") && !text.contains("\nbehavior"),
+        "the scenario sets neither key itself"
+    );
+    let ego_line = text
+        .lines()
+        .find(|l| l.starts_with("ego = "))
+        .expect("an ego line")
+        .to_string();
+    // another agent that enters at tick 0
+    let other: u32 = if ego_line == "ego = 1" { 2 } else { 1 };
+    let planner = attach(&ipc, inst, Probe::new(Fields::Clean), 1);
+    let mut r = request(0);
+    r.ego = Some(other);
+    r.time_limit_s = Some(1.5);
+    r.behavior = Some("{ cut_in_check = true }".into());
+    let res = episode(&control, r);
+    assert_ne!(res.outcome, Outcome::Aborted, "{res:?}");
+    let p = planner.join().expect("the planner thread");
+    let h = &p.headers[0];
+    assert_eq!(
+        h.scenario_path,
+        format!("{file} (ego {other}) (time limit 1.5s) (behavior {{ cut_in_check = true }})")
+    );
+    let want = text.replacen(
+        &format!("{ego_line}\n"),
+        &format!("ego = {other}\nbehavior = {{ cut_in_check = true }}\ntime_limit_s = 1.5\n"),
+        1,
+    );
+    assert_eq!(h.scenario_text, want);
+    assert_eq!(h.ego, other);
+    assert_eq!(h.max_ticks, 8, "1.5 s is 7.5 steps, rounded away from zero");
+    shutdown(&control, &mut server);
+}
+
+/// Fact 8: a time limit must be a finite number above 0: NaN, infinities, 0 and negative
+/// values are refused before a planner is asked, though `max(1, round(T / dt))` would make
+/// them one step.
+#[test]
+fn a_time_limit_that_is_not_a_finite_positive_number_is_refused() {
+    let ipc = Ipc::new("wire_facts_bad_limit");
+    let inst = "wfbadlimit";
+    let (mut server, control) = serve(&ipc, inst, &[], None);
+    for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, -1.0] {
+        let mut r = request(0);
+        r.time_limit_s = Some(t);
+        r.attach_timeout_ms = Some(1);
+        let why = refusal(&control, r);
+        assert!(
+            why.contains(&format!(
+                "time limit {t} s requested, expected a finite number > 0"
+            )),
+            "{t}: {why}"
+        );
+    }
+    shutdown(&control, &mut server);
+}
+
+/// Fact 9: `behavior` must be an inline TOML table on one line (after trimming it starts with
+/// `{` and ends with `}`, no newline inside: so no comment after it) and its numbers finite:
+/// anything else is refused before a planner is asked.
+#[test]
+fn behavior_must_be_a_one_line_inline_table_of_finite_numbers() {
+    let ipc = Ipc::new("wire_facts_behavior");
+    let inst = "wfbehavior";
+    let (mut server, control) = serve(&ipc, inst, &[], None);
+    let one_line = "expected an inline TOML table on one line";
+    for (table, want) in [
+        ("{ cut_in_check = true }\n{ v0 = 3.0 }", one_line),
+        ("{ cut_in_check = true } # a comment", one_line),
+        ("{ cut_in_check = true,\n v0 = 3.0 }", one_line),
+        ("cut_in_check = true", one_line),
+        (
+            "{ v0 = nan }",
+            "behavior.v0: expected a finite number > 0, found NaN",
+        ),
+        (
+            "{ headway = inf }",
+            "behavior.headway: expected a finite number >= 0, found inf",
+        ),
+    ] {
+        let mut r = request(0);
+        r.behavior = Some(table.into());
+        r.attach_timeout_ms = Some(1);
+        let why = refusal(&control, r);
+        assert!(why.contains(want), "{table:?}: {why}");
+    }
+    // the same table on one line, with spaces around it, runs
+    let planner = attach(&ipc, inst, Probe::new(Fields::Clean), 1);
+    let mut r = request(0);
+    r.behavior = Some("  { cut_in_check = true, v0 = 12.0 }  ".into());
+    r.time_limit_s = Some(1.0);
+    assert_ne!(episode(&control, r).outcome, Outcome::Aborted);
+    planner.join().expect("the planner thread");
     shutdown(&control, &mut server);
 }
