@@ -35,6 +35,20 @@ fn grid_of(dir: &Path, rest: &str) -> String {
     g.display().to_string()
 }
 
+/// `rulesim batch --grid G --out DIR/out --json`: the output folder and the summary.
+fn batch_json(ipc: &Ipc, grid: &str) -> (std::path::PathBuf, serde_json::Value) {
+    let out = ipc.dir.join("out");
+    let out_s = out.display().to_string();
+    let s = ipc
+        .run(
+            "batch",
+            &["batch", "--grid", grid, "--out", &out_s, "--json"],
+            T,
+        )
+        .json();
+    (out, s)
+}
+
 /// The first row's final digest of a results CSV, counted from the row's end (a quoted
 /// reason before it may hold commas).
 fn first_digest(csv: &Path) -> String {
@@ -270,15 +284,8 @@ fn a_grid_runs_every_planner_the_command_line_takes() {
         &ipc.dir,
         "variants = [\"mobil\", \"constant\", \"script:steady.txt\", \"sa\"]\niterations = [5]\nlimit = 1\n",
     );
-    let out = ipc.dir.join("out");
+    let (out, s) = batch_json(&ipc, &g);
     let out_s = out.display().to_string();
-    let s = ipc
-        .run(
-            "batch",
-            &["batch", "--grid", &g, "--out", &out_s, "--json"],
-            T,
-        )
-        .json();
     assert_eq!(
         (s["ran"].as_u64(), s["failed"].as_u64()),
         (Some(4), Some(0)),
@@ -510,15 +517,8 @@ fn every_rule_of_the_grids_rule_set_has_its_columns_and_report_panel() {
             examples.join("keep-lane-variants.toml").display()
         ),
     );
-    let out = ipc.dir.join("out");
+    let (out, s) = batch_json(&ipc, &g);
     let out_s = out.display().to_string();
-    let s = ipc
-        .run(
-            "batch",
-            &["batch", "--grid", &g, "--out", &out_s, "--json"],
-            T,
-        )
-        .json();
     assert_eq!(
         (s["ran"].as_u64(), s["failed"].as_u64()),
         (Some(2), Some(0))
