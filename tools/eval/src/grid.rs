@@ -20,12 +20,14 @@ pub struct Job {
     pub set: String,
     /// The scenario file.
     pub file: PathBuf,
-    /// The grid's name of the planner (an MCTS variant, or `idm` / `constant`): the result
-    /// row's `variant` column.
+    /// The grid's name of the planner (a variant's name, or a built-in planner such as `idm`,
+    /// `mobil` or `script:PATH`, as `--planner` takes them): the result row's `variant` column.
     pub variant: String,
     /// The planner that runs it.
     pub planner: PlannerSpec,
-    /// Iterations per planning step.
+    /// The grid's `iterations` value of this job: an MCTS planner's budget per planning step,
+    /// and the row's `iterations` column for every planner (the grid's axis, which a planner
+    /// that does not search ignores).
     pub iterations: u32,
     /// Episode seed.
     pub seed: u64,
@@ -40,27 +42,56 @@ pub enum GridError {
     /// The grid's variants file or an added one is refused.
     #[error(transparent)]
     Variants(#[from] LoadVariantsError),
-    /// A scenario set folder cannot be listed.
-    #[error("scenario set {set}: cannot list {dir}: {cause}")]
-    List {
+    /// A scenario set folder cannot be listed or holds no scenarios.
+    #[error("scenario set {set}: {source}")]
+    Set {
         /// The set as written.
         set: String,
+        /// What is wrong with its folder.
+        source: ScenarioSetError,
+    },
+    /// A shard that is not a slice of the grid.
+    #[error("{0}")]
+    Shard(String),
+}
+
+/// Why a folder is not a scenario set.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioSetError {
+    /// The folder cannot be listed.
+    #[error("cannot list {dir}: {cause}")]
+    List {
         /// The folder.
         dir: String,
         /// The I/O error.
         cause: std::io::Error,
     },
-    /// A scenario set has no scenarios.
-    #[error("scenario set {set}: {dir} holds no *.toml scenarios")]
-    EmptySet {
-        /// The set as written.
-        set: String,
+    /// The folder holds no scenario file.
+    #[error("{dir} holds no *.toml scenario files")]
+    Empty {
         /// The folder.
         dir: String,
     },
-    /// A shard that is not a slice of the grid.
-    #[error("{0}")]
-    Shard(String),
+}
+
+/// The scenario set of a folder: its `*.toml` files, sorted by name, at least one. The one
+/// door from a folder to a scenario set: a grid's `scenario_sets`, `rulesim run --scenario DIR`,
+/// `rules lint --scenarios DIR` and an evaluation daemon's snapshot list it here.
+pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, ScenarioSetError> {
+    let shown = || dir.display().to_string();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|cause| ScenarioSetError::List {
+            dir: shown(),
+            cause,
+        })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(ScenarioSetError::Empty { dir: shown() });
+    }
+    Ok(files)
 }
 
 /// A slice of the grid: jobs whose index is `index` modulo `count`.
@@ -207,35 +238,53 @@ pub fn grid_variants(
     Ok(VariantSet::load(&files)?)
 }
 
+/// The planner a grid names `name` with the budget `iterations`: the command line's parse
+/// (`rulesim_planners::parse`: a built-in planner, or a variant of `variants`), an MCTS
+/// planner with the grid's budget and the set's added variants files (a budget in the name is
+/// refused: the grid's `iterations` give them), a file argument (`script:PATH`) relative to
+/// the grid's folder.
+pub fn grid_planner(
+    name: &str,
+    iterations: u32,
+    variants: &VariantSet,
+    base: &GridBase,
+) -> Result<PlannerSpec, PlannerSpecError> {
+    match rulesim_planners::parse(name, variants)? {
+        PlannerSpec::Mcts(mut m) => {
+            if m.iterations.is_some() {
+                return Err(PlannerSpecError::GridBudget(name.to_string()));
+            }
+            variants.get(m.variant())?;
+            m.iterations = Some(iterations);
+            m.variants = variants.added_files().to_vec();
+            Ok(PlannerSpec::Mcts(m))
+        }
+        spec => Ok(match rulesim_planners::builtin::file_arg(&spec) {
+            Some(f) => PlannerSpec::Builtin {
+                name: rulesim_planners::builtin::row(&spec)?.name.to_string(),
+                arg: Some(base.join(f).display().to_string()),
+            },
+            None => spec,
+        }),
+    }
+}
+
 /// The jobs of a grid (paths relative to `base`, the grid file's folder), in the fixed order;
-/// its planner names are those of `variants` (or `idm`, `constant`).
+/// its planners are named as [`grid_planner`] reads them.
 pub fn jobs(
     grid: &GridFile,
     base: &GridBase,
     variants: &VariantSet,
 ) -> Result<Vec<Job>, GridError> {
     for v in &grid.variants {
-        PlannerSpec::from_grid(v, 1, variants)?;
+        grid_planner(v, 1, variants, base)?;
     }
     let mut out = Vec::new();
     for set in &grid.scenario_sets {
-        let dir = base.join(set);
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .map_err(|cause| GridError::List {
-                set: set.clone(),
-                dir: dir.display().to_string(),
-                cause,
-            })?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-            .collect();
-        files.sort();
-        if files.is_empty() {
-            return Err(GridError::EmptySet {
-                set: set.clone(),
-                dir: dir.display().to_string(),
-            });
-        }
+        let mut files = scenario_files(&base.join(set)).map_err(|source| GridError::Set {
+            set: set.clone(),
+            source,
+        })?;
         if let Some(n) = grid.limit {
             files = pick(files, n, grid.spread);
         }
@@ -249,7 +298,7 @@ pub fn jobs(
                             set: set.clone(),
                             file: f.clone(),
                             variant: v.clone(),
-                            planner: PlannerSpec::from_grid(v, it, variants)?,
+                            planner: grid_planner(v, it, variants, base)?,
                             iterations: it,
                             seed,
                         });
@@ -371,7 +420,20 @@ mod tests {
         let e = jobs(&g, &GridBase::new(root()), VariantSet::bundled())
             .unwrap_err()
             .to_string();
-        assert!(e.contains("unknown variant 'sa-lexx'"), "{e}");
+        assert!(
+            e.contains("unknown planner 'sa-lexx', expected idm,"),
+            "{e}"
+        );
+        assert!(e.contains("or a variant's name (sa, sa-lex,"), "{e}");
+        // a grid's budgets are its `iterations`
+        g.variants = vec!["mcts:sa:5".into()];
+        let e = jobs(&g, &GridBase::new(root()), VariantSet::bundled())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("the grid's `iterations` give the budgets"),
+            "{e}"
+        );
         let e = jobs(
             &grid(&["scenarios/nope"], None),
             &GridBase::new(root()),

@@ -22,6 +22,7 @@ use rulesim_world::RuleBook;
 
 use crate::out;
 use crate::planner::PlannerArgs;
+use crate::rule_args::EpisodeArgs;
 
 /// The folder a spawned server may write this run's recordings in (created here, by the user's
 /// own process): the recording's folder, or the working folder without one.
@@ -46,16 +47,9 @@ pub struct Args {
     seed: u64,
     #[command(flatten)]
     planner: PlannerArgs,
-    /// The rule set the LTL evaluators use (default: the bundled merge rules).
-    #[arg(long)]
-    rules: Option<PathBuf>,
-    /// Run without LTL evaluators.
-    #[arg(long)]
-    no_rules: bool,
-    /// Behaviour defaults for every agent, an inline TOML table, as if the scenario said
-    /// `behavior = TABLE` at its top level (e.g. '{ cut_in_check = true }').
-    #[arg(long)]
-    behavior: Option<String>,
+    /// The rule set of the evaluators and the behaviour defaults.
+    #[command(flatten)]
+    episode: EpisodeArgs,
     /// Write a recording here (a folder when --scenario is a folder).
     #[arg(long)]
     record: Option<PathBuf>,
@@ -89,16 +83,8 @@ struct Runner {
 
 pub fn command(a: Args) -> Result<()> {
     let planner = a.planner.spec()?;
-    let rules = crate::rules::choose(a.rules.as_deref(), a.no_rules)?;
-    let rules_path = match &a.rules {
-        Some(p) => Some(
-            std::path::absolute(p)
-                .with_context(|| format!("cannot resolve {}", p.display()))?
-                .display()
-                .to_string(),
-        ),
-        None => None,
-    };
+    let rules = a.episode.rules.book()?;
+    let rules_path = a.episode.rules.server_path()?;
     let over_wire = !a.in_process && a.trace_csv.is_none();
     if a.scenario.is_dir() && a.trace_csv.is_some() {
         anyhow::bail!(
@@ -111,20 +97,12 @@ pub fn command(a: Args) -> Result<()> {
         planner,
         rules,
         rules_path,
-        behavior: a.behavior.clone(),
+        behavior: a.episode.behavior.clone(),
         pair: None,
     };
     // the planner process would refuse these; say so before anything is spawned (the
     // variants are checked against the rule set in both modes, before any episode)
-    match &runner.planner {
-        PlannerSpec::Mcts(m) => {
-            rulesim_planners::check_mcts(m, runner.rules.as_deref())?;
-        }
-        PlannerSpec::Script(path) if over_wire => {
-            rulesim_planners::script_policy(path)?;
-        }
-        _ => {}
-    }
+    rulesim_planners::check(&runner.planner, runner.rules.as_deref())?;
     if a.scenario.is_dir() {
         return runner.folder(&a.scenario, a.record.as_deref(), a.json, over_wire);
     }
@@ -176,7 +154,7 @@ impl Runner {
         self.pair = Some(Pair::spawn(
             &exe,
             &["--wait", "event", "--data-dir", &dir],
-            &self.planner.plan_args()?,
+            &rulesim_planners::plan_args(&self.planner)?,
         )?);
         Ok(())
     }
@@ -216,17 +194,14 @@ impl Runner {
             no_rules: self.rules.is_none(),
             behavior: self.behavior.clone(),
         };
-        let mut r = request_episode(&pair.client, &req, EPISODE_TIMEOUT)?;
-        // the planner process does not report its budget: this run knows it
-        r.set_search_rate(rulesim_planners::search_iterations(&self.planner)?);
-        Ok(r)
+        Ok(request_episode(&pair.client, &req, EPISODE_TIMEOUT)?)
     }
 
     /// Runs every `*.toml` scenario of a folder (sorted by file name); with `--record DIR` each
     /// recording goes to `DIR/<scenario file stem>.rsrec`. Prints one result per scenario and,
     /// without `--json`, a closing tally.
     fn folder(&mut self, dir: &Path, record: Option<&Path>, json: bool, wire: bool) -> Result<()> {
-        let files = scenario_files(dir)?;
+        let files = rulesim_eval::scenario_files(dir)?;
         if wire {
             self.start_pair(&record_dir(record)?)?;
         }
@@ -332,18 +307,4 @@ pub fn summary(r: &EpisodeResult) -> String {
         s.push_str(&format!(", recording {p}"));
     }
     s
-}
-
-/// The `*.toml` scenario files of a folder, sorted by name; none is an error.
-pub fn scenario_files(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot list {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        anyhow::bail!("{} holds no *.toml scenario files", dir.display());
-    }
-    Ok(files)
 }

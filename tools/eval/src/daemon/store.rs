@@ -184,26 +184,31 @@ impl Store {
             .map(Shard::parse)
             .transpose()?
             .unwrap_or(Shard::ALL);
-        let episodes = shard_jobs(all, shard).len() as u64;
+        let episodes = shard_jobs(all.clone(), shard).len() as u64;
 
-        // the grid and what it reads: its rule set, variants files, every scenario of its sets
+        // the grid and what it reads: its rule set, variants files, planners' files, every scenario of its sets
         // (all of them: `limit` picks among them) and every scenario's map
         let mut files: BTreeSet<PathBuf> = BTreeSet::new();
         files.insert(grid_path.clone());
         files.extend(grid.rules.iter().map(|r| base.join(r)));
         files.extend(grid.variants_file.iter().map(|f| base.join(f)));
         files.extend(variants.iter().cloned());
+        // the files the grid's planners take as their argument (`script:PATH`), resolved
+        files.extend(
+            all.iter()
+                .filter_map(|j| rulesim_planners::builtin::file_arg(&j.planner))
+                .map(PathBuf::from),
+        );
         for set in &grid.scenario_sets {
-            let dir = base.join(set);
-            let listed = std::fs::read_dir(&dir).map_err(|cause| DaemonError::Io {
-                what: format!("cannot list {}", dir.display()),
-                cause,
-            })?;
-            for f in listed.flatten().map(|e| e.path()) {
-                if f.extension().is_some_and(|e| e == "toml") {
-                    files.insert(scenario_map(&f)?);
-                    files.insert(f);
+            let listed = crate::grid::scenario_files(&base.join(set)).map_err(|source| {
+                crate::grid::GridError::Set {
+                    set: set.clone(),
+                    source,
                 }
+            })?;
+            for f in listed {
+                files.insert(scenario_map(&f)?);
+                files.insert(f);
             }
         }
         let files: Vec<PathBuf> = files
